@@ -1,0 +1,25 @@
+# The kernel: libperitherm (shared, so that run-time plugins and the
+# executable share one registry and one set of types).
+set(PERITHERM_ABI_VERSION 1 PARENT_SCOPE)
+set(PERITHERM_ABI_VERSION 1)
+file(GLOB_RECURSE kernel_sources CONFIGURE_DEPENDS
+  ${CMAKE_CURRENT_SOURCE_DIR}/core/*.cpp
+  ${CMAKE_CURRENT_SOURCE_DIR}/input/*.cpp
+  ${CMAKE_CURRENT_SOURCE_DIR}/grid/*.cpp
+  ${CMAKE_CURRENT_SOURCE_DIR}/state/*.cpp
+  ${CMAKE_CURRENT_SOURCE_DIR}/run/*.cpp
+  ${CMAKE_CURRENT_SOURCE_DIR}/io/*.cpp
+  ${CMAKE_CURRENT_SOURCE_DIR}/backend/*.cpp)
+add_library(peritherm SHARED ${kernel_sources})
+add_library(Peritherm::peritherm ALIAS peritherm)
+target_include_directories(peritherm PUBLIC
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}>
+  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}/peritherm>)
+target_link_libraries(peritherm PUBLIC yaml-cpp OpenMP::OpenMP_CXX PRIVATE ${HDF5_C_LIBRARIES} PNG::PNG ${CMAKE_DL_LIBS})
+target_include_directories(peritherm PRIVATE ${HDF5_C_INCLUDE_DIRS})
+target_compile_definitions(peritherm PUBLIC $<$<BOOL:${PERITHERM_HAVE_CUDA}>:PERITHERM_CUDA_BUILD=1>)
+target_compile_options(peritherm PRIVATE $<$<COMPILE_LANGUAGE:CXX>:-Wall -Wextra>)
+set_target_properties(peritherm PROPERTIES VERSION ${PROJECT_VERSION} SOVERSION 0)
+install(TARGETS peritherm EXPORT PerithermTargets LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR})
+install(DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/peritherm
+  FILES_MATCHING PATTERN "*.hpp")

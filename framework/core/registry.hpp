@@ -1,0 +1,68 @@
+#pragma once
+// The plugin registry: an object (not a global) mapping (kind, type name) to
+// the type's parameter schema and factory. Duplicate names are rejected.
+#include <functional>
+#include <map>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "core/schema.hpp"
+#include "core/version.hpp"
+
+namespace peritherm {
+
+class ThermalField;
+class MechanicsModel;
+class Solver;
+class FailureCriterion;
+class Analysis;
+struct Setup;
+
+enum class PluginKind { Thermal, Mechanics, Solver, Failure, Analysis };
+const char* kind_name(PluginKind k);      // "thermal field", ...
+const char* kind_section(PluginKind k);   // deck section: "thermal", "mechanics", ...
+
+template <class T>
+using Factory = std::function<std::unique_ptr<T>(const Params&, const Setup&)>;
+
+class Registry {
+ public:
+  struct Entry {
+    PluginKind kind = PluginKind::Thermal;
+    Schema schema;
+    std::string origin;  // "builtin" or the shared library path
+    Factory<ThermalField> thermal;
+    Factory<MechanicsModel> mechanics;
+    Factory<Solver> solver;
+    Factory<FailureCriterion> failure;
+    Factory<Analysis> analysis;
+  };
+
+  void add_thermal(Schema s, Factory<ThermalField> f);
+  void add_mechanics(Schema s, Factory<MechanicsModel> f);
+  void add_solver(Schema s, Factory<Solver> f);
+  void add_failure(Schema s, Factory<FailureCriterion> f);
+  void add_analysis(Schema s, Factory<Analysis> f);
+
+  const Entry* find(PluginKind k, const std::string& name) const;
+  std::vector<std::string> names(PluginKind k) const;
+  std::vector<const Entry*> all() const;
+  // Finds a type by name across kinds (for `describe TYPE`).
+  std::vector<const Entry*> find_any(const std::string& name) const;
+
+  // Load a shared-library plugin: dlopen, check the ABI, call its entry.
+  // Errors (missing file, missing symbol, ABI mismatch, duplicate names)
+  // throw InputError at `mark`.
+  void load_library(const std::string& path, const SourceMark& mark);
+
+  void set_origin(std::string o) { origin_ = std::move(o); }
+
+ private:
+  void add(PluginKind k, Schema s, Entry e);
+  std::map<std::pair<int, std::string>, Entry> entries_;
+  std::string origin_ = "builtin";
+  std::vector<void*> handles_;
+};
+
+}  // namespace peritherm

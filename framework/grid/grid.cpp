@@ -1,0 +1,140 @@
+#include "grid/grid.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+#include "core/error.hpp"
+
+namespace peritherm {
+
+Grid Grid::rectangle(double length, double width, double dx, double x0, double y0) {
+  PERITHERM_VERIFY(dx > 0 && length > 0 && width > 0, "grid needs positive sizes");
+  Grid g;
+  g.dx = dx;
+  g.nx = static_cast<int>(std::lround(length / dx));
+  g.ny = static_cast<int>(std::lround(width / dx));
+  g.x0 = x0;
+  g.y0 = y0;
+  PERITHERM_VERIFY(g.nx >= 1 && g.ny >= 1, "grid has no nodes");
+  return g;
+}
+
+Stencil Stencil::build(double horizon, int m) {
+  PERITHERM_VERIFY(horizon > 0 && m >= 1, "stencil needs horizon > 0 and m >= 1");
+  Stencil s;
+  s.horizon = horizon;
+  s.m = m;
+  s.dx = horizon / m;
+  const double dx = s.dx;
+  const int r = m + 1;
+  for (int dj = -r; dj <= r; ++dj) {
+    for (int di = -r; di <= r; ++di) {
+      if (di == 0 && dj == 0) continue;
+      const double len = dx * std::sqrt(double(di * di + dj * dj));
+      if (len > horizon + 0.5 * dx + 1e-12 * dx) continue;
+      StencilOffset o;
+      o.di = di, o.dj = dj;
+      o.xi_x = di * dx, o.xi_y = dj * dx;
+      o.length = len;
+      o.micromodulus = std::max(0.0, 1.0 - len / horizon);  // Eq. 7, g = 0 for |xi| >= delta
+      if (len <= horizon - 0.5 * dx)
+        o.volume_factor = 1.0;  // HHB: fully inside
+      else
+        o.volume_factor = std::clamp((horizon + 0.5 * dx - len) / dx, 0.0, 1.0);
+      s.offsets.push_back(o);
+    }
+  }
+  // Force-carrying first; within each group by (length, dj, di) for locality.
+  std::stable_sort(s.offsets.begin(), s.offsets.end(), [](const StencilOffset& a, const StencilOffset& b) {
+    bool fa = a.micromodulus > 0, fb = b.micromodulus > 0;
+    if (fa != fb) return fa;
+    if (a.dj != b.dj) return a.dj < b.dj;
+    return a.di < b.di;
+  });
+  s.force_count = 0;
+  for (const auto& o : s.offsets) s.force_count += (o.micromodulus > 0) ? 1 : 0;
+  for (std::size_t k = 0; k < s.offsets.size(); ++k)
+    for (std::size_t q = 0; q < s.offsets.size(); ++q)
+      if (s.offsets[q].di == -s.offsets[k].di && s.offsets[q].dj == -s.offsets[k].dj)
+        s.offsets[k].opposite = static_cast<int>(q);
+  return s;
+}
+
+BondState::BondState(const Grid& g, const Stencil& s) : grid_(&g), stencil_(&s), w_(s.words_per_node()) {
+  bits_.assign(g.size() * w_, 0u);
+  for (int j = 0; j < g.ny; ++j)
+    for (int i = 0; i < g.nx; ++i) {
+      const std::size_t n = g.index(i, j);
+      for (int k = 0; k < s.size(); ++k) {
+        const int ii = i + s.offsets[k].di, jj = j + s.offsets[k].dj;
+        if (ii >= 0 && ii < g.nx && jj >= 0 && jj < g.ny) bits_[n * w_ + (k >> 5)] |= (1u << (k & 31));
+      }
+    }
+}
+
+std::size_t BondState::neighbour(std::size_t n, int k) const {
+  const auto& o = stencil_->offsets[k];
+  return static_cast<std::size_t>(static_cast<long long>(n) + static_cast<long long>(o.dj) * grid_->nx + o.di);
+}
+
+bool BondState::break_bond(std::size_t n, int k) {
+  if (!intact(n, k)) return false;
+  bits_[n * w_ + (k >> 5)] &= ~(1u << (k & 31));
+  const std::size_t nb = neighbour(n, k);
+  const int kb = stencil_->offsets[k].opposite;
+  bits_[nb * w_ + (kb >> 5)] &= ~(1u << (kb & 31));
+  return true;
+}
+
+std::size_t BondState::count_intact() const {
+  std::size_t c = 0;
+  for (auto w : bits_) c += static_cast<std::size_t>(__builtin_popcount(w));
+  return c;
+}
+
+void compute_damage(const Grid& g, const Stencil& s, const BondState& b, std::span<double> damage) {
+  PERITHERM_VERIFY(damage.size() == g.size(), "damage array size");
+#pragma omp parallel for schedule(static)
+  for (int j = 0; j < g.ny; ++j)
+    for (int i = 0; i < g.nx; ++i) {
+      const std::size_t n = g.index(i, j);
+      double all = 0, alive = 0;
+      for (int k = 0; k < s.force_count; ++k) {
+        const int ii = i + s.offsets[k].di, jj = j + s.offsets[k].dj;
+        if (ii < 0 || ii >= g.nx || jj < 0 || jj >= g.ny) continue;
+        const double w = s.offsets[k].volume_factor;
+        all += w;
+        if (b.intact(n, k)) alive += w;
+      }
+      damage[n] = all > 0 ? 1.0 - alive / all : 0.0;
+    }
+}
+
+// Proper segment intersection (touching counts as crossing so a bond lying
+// exactly on the crack line through a node is cut consistently on both sides).
+static bool segments_cross(double px, double py, double qx, double qy, double ax, double ay, double bx,
+                           double by) {
+  auto orient = [](double ax, double ay, double bx, double by, double cx, double cy) {
+    return (bx - ax) * (cy - ay) - (by - ay) * (cx - ax);
+  };
+  const double d1 = orient(ax, ay, bx, by, px, py), d2 = orient(ax, ay, bx, by, qx, qy);
+  const double d3 = orient(px, py, qx, qy, ax, ay), d4 = orient(px, py, qx, qy, bx, by);
+  return ((d1 > 0) != (d2 > 0) || d1 == 0 || d2 == 0) && ((d3 > 0) != (d4 > 0) || d3 == 0 || d4 == 0) &&
+         !(d1 == 0 && d2 == 0);
+}
+
+std::size_t cut_bonds_crossing(const Grid& g, const Stencil& s, BondState& b, double ax, double ay,
+                               double bx, double by) {
+  std::size_t cut = 0;
+  for (std::size_t n = 0; n < g.size(); ++n) {
+    const double px = g.xn(n), py = g.yn(n);
+    for (int k = 0; k < s.size(); ++k) {
+      if (!b.intact(n, k)) continue;
+      const auto& o = s.offsets[k];
+      if (segments_cross(px, py, px + o.xi_x, py + o.xi_y, ax, ay, bx, by)) cut += b.break_bond(n, k);
+    }
+  }
+  return cut;
+}
+
+}  // namespace peritherm

@@ -1,0 +1,420 @@
+#include "input/deck.hpp"
+
+#include <yaml-cpp/yaml.h>
+
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include "core/error.hpp"
+#include "run/material.hpp"
+
+namespace peritherm {
+
+namespace fs = std::filesystem;
+
+Schema domain_schema() {
+  Schema s("domain", "the plate: a rectangle x in [x0, x0 + length], y in [-width/2, width/2], "
+                     "uniform grid dx = horizon / m");
+  s.add_required_real("length", Dimension::Length, "plate length L along x (Table 1: 30 mm)").positive();
+  s.add_required_real("width", Dimension::Length, "plate width w along y (Table 1: 4-18 mm)").positive();
+  s.add_required_real("horizon", Dimension::Length, "peridynamic horizon delta (Table 1: 0.4 or 0.2 mm)").positive();
+  s.add_int("m", 6, "horizon over grid spacing, m = delta / dx (Table 1: 6)").range(2, 24);
+  s.add_real("x0", 0.0, Dimension::Length, "x of the plate's left (cold, notched) edge");
+  s.add_int("max_nodes", 20000000, "refuse grids larger than this (guards against unit slips)").range(1, 1e10);
+  return s;
+}
+
+Schema cold_front_schema() {
+  Schema s("cold_front", "the water-gap interface in plate coordinates; it advances a fixed "
+                         "increment per step (paper: 0.015 mm x 1600 steps)");
+  s.add_real("start", 0.0, Dimension::Length, "front position at step 0");
+  s.add_real("increment", 1.5e-5, Dimension::Length, "front advance per step (Table 1: 0.015 mm)").range(0, std::nullopt);
+  s.add_optional_real("speed", Dimension::Velocity, "immersion speed v (selects tabulated profiles; time = advance / v)").positive();
+  return s;
+}
+
+Schema active_region_schema() {
+  Schema s("active_region", "which nodes the solver moves; the rest are inactive (held at u = 0)");
+  s.add_choice("mode", "front", {"all", "front"},
+               "all nodes active, or inactive beyond front + inactive_beyond (Fig. 1)");
+  s.add_real("inactive_beyond", 0.010, Dimension::Length,
+             "nodes with x > front + this are inactive (gap h 5 mm + 5 mm into the oven)").positive();
+  return s;
+}
+
+Schema run_schema() {
+  Schema s("run", "the step cycle (Fig. 2)");
+  s.add_int("steps", 1600, "number of front advances (Sect. 3: 1600)").range(0, 1e8);
+  s.add_int("output_every", 50, "write fields every N steps (0: only the last)").range(0, 1e8);
+  s.add_int("checkpoint_every", 0, "write a checkpoint every N steps (0: off)").range(0, 1e8);
+  s.add_real("checkpoint_minutes", 10.0, Dimension::None, "also checkpoint every this many minutes of wall time (0: off)").range(0, std::nullopt);
+  s.add_bool("resolve", false, "re-solve and re-check until no bond breaks in a step (Sect. 3; paper: off)");
+  s.add_int("max_rounds", 20, "cap on re-solve rounds per step").range(1, 100000);
+  s.add_choice("warm_start", "previous", {"previous", "previous_plus_thermal"},
+               "initial guess of each step: previous solution (paper), or plus the step's change of the thermal-expansion guess");
+  s.add_choice("on_solver_failure", "stop", {"stop", "continue"},
+               "when a solve fails (cap, NaN, diverging line search): stop the run, or report and continue");
+  s.add_real("progress_seconds", 10.0, Dimension::None, "interval of progress lines when not on a terminal").positive();
+  return s;
+}
+
+Schema output_schema() {
+  Schema s("output", "results: one HDF5 file (+ XDMF sidecar) and a summary YAML");
+  s.add_string("directory", "", "output directory (default: out/<deck name>; -o overrides)");
+  s.add_strings("fields", {"displacement", "temperature", "damage", "velocity"},
+                "nodal fields written at output steps");
+  s.add_bool("bonds", false, "also write the bond-state bits at output steps");
+  return s;
+}
+
+Schema execution_schema() {
+  Schema s("execution", "where and how the mechanics runs");
+  s.add_choice("backend", "cpu", {"cpu", "cuda"}, "cpu (reference, OpenMP) or cuda");
+  s.add_choice("precision", "fp64", {"fp64", "fp32"}, "floating point of the force kernel (fp32: cuda only)");
+  s.add_int("threads", 0, "OpenMP threads (0: OMP_NUM_THREADS or all cores)").range(0, 4096);
+  return s;
+}
+
+Schema precrack_schema() {
+  Schema s("precrack", "a straight pre-crack: bonds crossing the segment start broken");
+  s.add_required_reals("start", Dimension::Length, "start point [x, y] (e.g. on the left edge [0, 0])").size(2);
+  s.add_required_real("length", Dimension::Length, "segment length (paper: 1 mm)").positive();
+  s.add_real("angle", 0.0, Dimension::Angle, "angle to the +x axis (paper: 45 or 0)");
+  return s;
+}
+
+std::vector<std::pair<std::string, Schema>> kernel_sections() {
+  return {{"domain", domain_schema()},       {"material", material_schema()},
+          {"cold_front", cold_front_schema()}, {"active_region", active_region_schema()},
+          {"run", run_schema()},             {"output", output_schema()},
+          {"execution", execution_schema()}};
+}
+
+static SourceMark mark_of(const YAML::Node& n, const std::string& file) {
+  SourceMark m;
+  m.file = file;
+  if (n.IsDefined()) {
+    auto mk = n.Mark();
+    if (mk.line >= 0) m.line = mk.line + 1, m.column = mk.column + 1;
+  }
+  return m;
+}
+
+// --set a.b.c=value (numeric components index lists).
+static void apply_override(YAML::Node& root, const std::string& spec, Diagnostics& diag) {
+  const auto eq = spec.find('=');
+  SourceMark cli{"--set", -1, -1};
+  if (eq == std::string::npos || eq == 0) {
+    diag.add(cli, spec, "expected --set key.path=value");
+    return;
+  }
+  std::string keypath = spec.substr(0, eq), value = spec.substr(eq + 1);
+  std::vector<std::string> parts;
+  std::stringstream ss(keypath);
+  for (std::string p; std::getline(ss, p, '.');) parts.push_back(p);
+  YAML::Node val;
+  try {
+    val = YAML::Load(value);
+  } catch (const YAML::Exception&) {
+    val = YAML::Node(value);
+  }
+  std::vector<YAML::Node> chain{root};
+  for (std::size_t i = 0; i + 1 < parts.size(); ++i) {
+    YAML::Node cur = chain.back();
+    const std::string& p = parts[i];
+    bool numeric = !p.empty() && std::all_of(p.begin(), p.end(), ::isdigit);
+    if (numeric && cur.IsSequence()) {
+      std::size_t idx = std::stoul(p);
+      if (idx >= cur.size()) {
+        diag.add(cli, keypath, "index " + p + " is past the end of the list");
+        return;
+      }
+      chain.push_back(cur[idx]);
+    } else {
+      if (cur.IsDefined() && !cur.IsNull() && !cur.IsMap()) {
+        diag.add(cli, keypath, "'" + p + "' is not inside a section");
+        return;
+      }
+      YAML::Node next = cur[p];
+      if (!next.IsDefined() || next.IsNull()) {
+        cur[p] = YAML::Node(YAML::NodeType::Map);
+        next = cur[p];
+      }
+      chain.push_back(next);
+    }
+  }
+  YAML::Node last = chain.back();
+  const std::string& p = parts.back();
+  bool numeric = !p.empty() && std::all_of(p.begin(), p.end(), ::isdigit);
+  if (numeric && last.IsSequence()) {
+    std::size_t idx = std::stoul(p);
+    if (idx >= last.size()) {
+      diag.add(cli, keypath, "index " + p + " is past the end of the list");
+      return;
+    }
+    last[idx] = val;
+  } else if (last.IsMap() || last.IsNull() || !last.IsDefined()) {
+    last[p] = val;
+  } else {
+    diag.add(cli, keypath, "cannot set a key inside a value");
+  }
+}
+
+static PluginSection plugin_section(PluginKind kind, const YAML::Node& node, const std::string& path,
+                                    const std::string& file, const std::string& default_type,
+                                    Registry& reg, Diagnostics& diag) {
+  PluginSection ps;
+  ps.kind = kind;
+  const SourceMark m = mark_of(node, file);
+  std::string type = default_type;
+  YAML::Node tnode;
+  if (node.IsDefined() && !node.IsNull()) {
+    if (!node.IsMap()) {
+      diag.add(m, path, std::string("expected a map with a 'type' key naming a ") + kind_name(kind));
+      return ps;
+    }
+    tnode = node["type"];
+    if (tnode.IsDefined()) {
+      if (!tnode.IsScalar()) {
+        diag.add(mark_of(tnode, file), path + ".type", "expected a plugin type name");
+        return ps;
+      }
+      type = tnode.Scalar();
+    }
+  }
+  if (type.empty()) {
+    diag.add(m, path + ".type", std::string("missing required key 'type' (a ") + kind_name(kind) +
+                                    "; one of: " + [&] {
+                                      std::string s;
+                                      for (auto& n : reg.names(kind)) s += (s.empty() ? "" : ", ") + n;
+                                      return s;
+                                    }() + ")");
+    return ps;
+  }
+  ps.type = type;
+  ps.entry = reg.find(kind, type);
+  if (!ps.entry) {
+    std::string known;
+    for (auto& n : reg.names(kind)) known += (known.empty() ? "" : ", ") + n;
+    std::string msg = std::string("unknown ") + kind_name(kind) + " type '" + type + "' (known: " + known + ")";
+    std::string dym = did_you_mean(type, reg.names(kind));
+    if (!dym.empty()) msg += "; did you mean '" + dym + "'?";
+    diag.add(tnode.IsDefined() ? mark_of(tnode, file) : m, path + ".type", msg);
+    return ps;
+  }
+  ps.params = ps.entry->schema.validate(node, path, file, diag, {"type"});
+  ps.params.set("type", type, tnode.IsDefined() ? mark_of(tnode, file) : m, tnode.IsDefined());
+  return ps;
+}
+
+static std::vector<PluginSection> plugin_list(PluginKind kind, const YAML::Node& node,
+                                              const std::string& path, const std::string& file,
+                                              Registry& reg, Diagnostics& diag) {
+  std::vector<PluginSection> out;
+  if (!node.IsDefined() || node.IsNull()) return out;
+  if (!node.IsSequence()) {
+    diag.add(mark_of(node, file), path,
+             std::string("expected a list of ") + kind_name(kind) + " entries (each '- type: ...')");
+    return out;
+  }
+  for (std::size_t i = 0; i < node.size(); ++i)
+    out.push_back(plugin_section(kind, node[i], path + "[" + std::to_string(i) + "]", file, "", reg, diag));
+  return out;
+}
+
+static Deck load_tree(YAML::Node root, const std::string& file, const std::string& dir,
+                      const std::string& name, const std::vector<std::string>& overrides, Registry& reg) {
+  Diagnostics diag;
+  if (!root.IsDefined() || root.IsNull()) {
+    throw InputError(SourceMark{file, 1, 1}, "", "the deck is empty");
+  }
+  if (!root.IsMap()) {
+    throw InputError(mark_of(root, file), "", "the deck must be a map of sections (domain:, thermal:, ...)");
+  }
+  for (const auto& o : overrides) apply_override(root, o, diag);
+  diag.raise_if_any();
+
+  Deck d;
+  d.file = file;
+  d.dir = dir;
+  d.name = name;
+
+  // Known top-level keys; duplicates and misspellings.
+  std::vector<std::string> known = {"plugins", "thermal", "mechanics", "solver", "failure",
+                                    "analysis", "precracks", "description"};
+  for (auto& [n, s] : kernel_sections()) known.push_back(n);
+  std::map<std::string, int> seen;
+  for (auto it = root.begin(); it != root.end(); ++it) {
+    if (!it->first.IsScalar()) {
+      diag.add(mark_of(it->first, file), "", "a section name must be a plain word");
+      continue;
+    }
+    const std::string key = it->first.Scalar();
+    if (seen.count(key)) {
+      diag.add(mark_of(it->first, file), key,
+               "duplicate section (first given at line " + std::to_string(seen[key]) + ")");
+      continue;
+    }
+    seen[key] = mark_of(it->first, file).line;
+    if (std::find(known.begin(), known.end(), key) == known.end()) {
+      std::string msg = "unknown section '" + key + "'";
+      std::string dym = did_you_mean(key, known);
+      if (!dym.empty()) msg += "; did you mean '" + dym + "'?";
+      diag.add(mark_of(it->first, file), key, msg);
+    }
+  }
+
+  // Shared-library plugins first: they add types the rest may name.
+  if (YAML::Node pl = root["plugins"]; pl.IsDefined() && !pl.IsNull()) {
+    if (!pl.IsSequence()) {
+      diag.add(mark_of(pl, file), "plugins", "expected a list of shared-library paths");
+    } else {
+      for (std::size_t i = 0; i < pl.size(); ++i) {
+        if (!pl[i].IsScalar()) {
+          diag.add(mark_of(pl[i], file), "plugins[" + std::to_string(i) + "]", "expected a path");
+          continue;
+        }
+        std::string p = pl[i].Scalar();
+        if (!p.empty() && p[0] != '/' && !dir.empty()) {
+          fs::path cand = fs::path(dir) / p;
+          if (fs::exists(cand)) p = cand.string();
+        }
+        try {
+          reg.load_library(p, mark_of(pl[i], file));
+          d.plugin_libs.push_back(p);
+        } catch (const InputError& e) {
+          for (const auto& it : e.items()) diag.add(it.mark, it.path, it.message);
+        }
+      }
+    }
+  }
+
+  auto sec = [&](const std::string& key, const Schema& s) { return s.validate(root[key], key, file, diag); };
+  d.domain = sec("domain", domain_schema());
+  d.material = sec("material", material_schema());
+  d.cold_front = sec("cold_front", cold_front_schema());
+  d.active_region = sec("active_region", active_region_schema());
+  d.run = sec("run", run_schema());
+  d.output = sec("output", output_schema());
+  d.execution = sec("execution", execution_schema());
+  if (YAML::Node pc = root["precracks"]; pc.IsDefined() && !pc.IsNull()) {
+    if (!pc.IsSequence()) {
+      diag.add(mark_of(pc, file), "precracks", "expected a list of pre-cracks (each '- start: [x, y]')");
+    } else {
+      const Schema s = precrack_schema();
+      for (std::size_t i = 0; i < pc.size(); ++i)
+        d.precracks.push_back(s.validate(pc[i], "precracks[" + std::to_string(i) + "]", file, diag));
+    }
+  }
+  if (!root["thermal"].IsDefined() || root["thermal"].IsNull())
+    diag.add(SourceMark{file, 1, 1}, "thermal",
+             "missing required section 'thermal' (a thermal field: type analytical, tabulated, uniform, ...)");
+  else
+    d.thermal = plugin_section(PluginKind::Thermal, root["thermal"], "thermal", file, "", reg, diag);
+  d.mechanics = plugin_section(PluginKind::Mechanics, root["mechanics"], "mechanics", file,
+                               reg.find(PluginKind::Mechanics, "pmb") ? "pmb" : "", reg, diag);
+  d.solver = plugin_section(PluginKind::Solver, root["solver"], "solver", file,
+                            reg.find(PluginKind::Solver, "ncg") ? "ncg" : "", reg, diag);
+  d.failure = plugin_list(PluginKind::Failure, root["failure"], "failure", file, reg, diag);
+  d.analysis = plugin_list(PluginKind::Analysis, root["analysis"], "analysis", file, reg, diag);
+  diag.raise_if_any();
+
+  // Cross-section checks that need several sections.
+  const double h = d.domain.real("horizon");
+  const int m = static_cast<int>(d.domain.integer("m"));
+  const double dx = h / m;
+  const double nodes = std::round(d.domain.real("length") / dx) * std::round(d.domain.real("width") / dx);
+  if (nodes > static_cast<double>(d.domain.integer("max_nodes")))
+    diag.add(d.domain.mark("horizon"), "domain.horizon",
+             "the grid would have " + std::to_string(static_cast<long long>(nodes)) +
+                 " nodes, more than domain.max_nodes = " + std::to_string(d.domain.integer("max_nodes")) +
+                 " (check the units of length, width and horizon)");
+  if (nodes < 1 || d.domain.real("width") < dx || d.domain.real("length") < dx)
+    diag.add(d.domain.mark("horizon"), "domain.horizon", "the plate is smaller than one grid spacing");
+  if (d.active_region.string("mode") == "front") {
+    const double x_end = d.cold_front.real("start") +
+                         d.cold_front.real("increment") * static_cast<double>(d.run.integer("steps")) +
+                         d.active_region.real("inactive_beyond");
+    const double plate_end = d.domain.real("x0") + d.domain.real("length");
+    if (x_end >= plate_end - dx)
+      diag.add(d.cold_front.mark("start"), "cold_front.start",
+               "the inactive region would vanish before the last step: front end " +
+                   std::to_string(x_end - d.active_region.real("inactive_beyond")) + " m + inactive_beyond " +
+                   std::to_string(d.active_region.real("inactive_beyond")) + " m reaches the plate end at " +
+                   std::to_string(plate_end) +
+                   " m, leaving no fixed node (rigid-body modes); start the front further left, "
+                   "shorten the run or set active_region.mode: all with a constraint");
+  }
+  if (d.execution.string("precision") == "fp32" && d.execution.string("backend") != "cuda")
+    diag.add(d.execution.mark("precision"), "execution.precision", "fp32 is offered by the cuda backend only");
+  diag.raise_if_any();
+  if (d.failure.empty()) d.warnings.push_back("no failure criterion: bonds never break");
+  if (d.cold_front.real("increment") > dx)
+    d.warnings.push_back("cold_front.increment exceeds the grid spacing dx = " + std::to_string(dx) +
+                         " m: the paper keeps the advance well below dx (0.015 mm vs 0.067 mm)");
+  return d;
+}
+
+Deck load_deck_string(const std::string& text, const std::string& name, const std::string& dir,
+                      const std::vector<std::string>& overrides, Registry& reg) {
+  YAML::Node root;
+  try {
+    root = YAML::Load(text);
+  } catch (const YAML::ParserException& e) {
+    throw InputError(SourceMark{name, e.mark.line + 1, e.mark.column + 1}, "", "YAML syntax error: " + e.msg);
+  } catch (const YAML::Exception& e) {
+    throw InputError(SourceMark{name, -1, -1}, "", std::string("YAML error: ") + e.what());
+  }
+  try {
+    return load_tree(root, name, dir, fs::path(name).stem().string(), overrides, reg);
+  } catch (const YAML::Exception& e) {
+    throw InputError(SourceMark{name, e.mark.line + 1, e.mark.column + 1}, "", std::string("YAML error: ") + e.what());
+  }
+}
+
+Deck load_deck(const std::string& path, const std::vector<std::string>& overrides, Registry& reg) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw InputError(SourceMark{path, -1, -1}, "", "cannot open deck file");
+  std::stringstream ss;
+  ss << in.rdbuf();
+  std::string dir = fs::path(path).parent_path().string();
+  return load_deck_string(ss.str(), path, dir.empty() ? "." : dir, overrides, reg);
+}
+
+std::string Deck::resolved_yaml() const {
+  YAML::Emitter out;
+  out << YAML::BeginMap;
+  if (!plugin_libs.empty()) {
+    out << YAML::Key << "plugins" << YAML::Value << YAML::BeginSeq;
+    for (auto& p : plugin_libs) out << p;
+    out << YAML::EndSeq;
+  }
+  auto sec = [&](const char* k, const Params& p) {
+    out << YAML::Key << k << YAML::Value;
+    p.emit(out);
+  };
+  sec("domain", domain);
+  sec("material", material);
+  sec("cold_front", cold_front);
+  sec("active_region", active_region);
+  out << YAML::Key << "precracks" << YAML::Value << YAML::BeginSeq;
+  for (auto& p : precracks) p.emit(out);
+  out << YAML::EndSeq;
+  sec("thermal", thermal.params);
+  sec("mechanics", mechanics.params);
+  sec("solver", solver.params);
+  out << YAML::Key << "failure" << YAML::Value << YAML::BeginSeq;
+  for (auto& p : failure) p.params.emit(out);
+  out << YAML::EndSeq;
+  out << YAML::Key << "analysis" << YAML::Value << YAML::BeginSeq;
+  for (auto& p : analysis) p.params.emit(out);
+  out << YAML::EndSeq;
+  sec("run", run);
+  sec("output", output);
+  sec("execution", execution);
+  out << YAML::EndMap;
+  return std::string(out.c_str()) + "\n";
+}
+
+}  // namespace peritherm

@@ -1,0 +1,51 @@
+#pragma once
+// Material data of the `material` deck section and the fracture-energy model.
+#include <cmath>
+#include <optional>
+
+namespace peritherm {
+
+class Params;
+class Schema;
+
+// G0 constant, or G0(T) of Eq. A2: G0 = G0_min + (G0_max - G0_min) exp(-beta (T - T0)).
+struct FractureEnergy {
+  bool temperature_dependent = false;
+  double G0 = 3.8;          // J/m^2 (constant model)
+  double G0_max = 3.8, G0_min = 1.6;  // J/m^2
+  double beta = 1.0 / 14.0; // 1/K
+  double T0 = 303.15;       // K (30 degC)
+
+  double at(double T) const {
+    if (!temperature_dependent) return G0;
+    return G0_min + (G0_max - G0_min) * std::exp(-beta * (T - T0));  // Eq. A2
+  }
+  // Largest G0 over temperature (used for the solver scales of Eq. 13/14).
+  double reference() const { return temperature_dependent ? G0_max : G0; }
+};
+
+struct Material {
+  double youngs_modulus = 72e9;    // E (Pa)
+  double density = 2440;           // rho (kg/m^3)
+  double thermal_expansion = 9e-6; // alpha_T (1/K)
+  std::optional<double> reference_temperature;  // stress-free T (K); default: the thermal field's
+  FractureEnergy fracture_energy;
+  // Thermal data (used by the heat-conduction plugin).
+  double conductivity = 1.0;       // W/(m K)
+  double heat_capacity = 840;      // J/(kg K)
+
+  double bulk_modulus() const { return 0.75 * youngs_modulus; }  // k = 3E/4 (2D, nu = 1/3)
+  // Eq. 8: c = 36 E / (pi delta^3), conical micromodulus, 2D plane stress
+  double micromodulus_c(double horizon) const {
+    return 36.0 * youngs_modulus / (M_PI * horizon * horizon * horizon);
+  }
+  // Eq. 10: s0 = sqrt(5 pi G0 / (9 k delta))
+  double critical_stretch(double G0, double horizon) const {
+    return std::sqrt(5.0 * M_PI * G0 / (9.0 * bulk_modulus() * horizon));
+  }
+};
+
+Schema material_schema();
+Material material_from(const Params& p);
+
+}  // namespace peritherm

@@ -1,0 +1,194 @@
+#pragma once
+// The interfaces a plugin implements, and the data it sees. Plugin authors
+// include this header (and core/registry.hpp) only.
+//
+// Kinds:
+//   ThermalField      nodal temperature for each step (analytical, tabulated, pd_heat, ...)
+//   MechanicsModel    forces and energy of a displacement field (pmb)
+//   Solver            finds F(u) = 0 for a MechanicsModel (ncg, ...)
+//   FailureCriterion  breaks bonds between solves (critical_stretch, bridging_bonds, ...)
+//   Analysis          looks at each step and writes to the summary (crack, ...)
+#include <cstddef>
+#include <map>
+#include <memory>
+#include <span>
+#include <string>
+#include <vector>
+
+#include "core/log.hpp"
+#include "grid/grid.hpp"
+#include "run/material.hpp"
+
+namespace YAML {
+class Node;
+}
+
+namespace peritherm {
+
+class Params;
+class CheckpointWriter;
+class CheckpointReader;
+
+// Where the run is. The cold front (water-gap interface, in plate
+// coordinates) advances by a fixed increment per step; time = (front -
+// front_start) / speed when a speed is given (else 0).
+struct StepInfo {
+  int step = 0;        // 0 = initial state, 1..steps
+  int steps = 0;       // total steps of the run
+  double front = 0;    // cold-front position x_front (m)
+  double time = 0;     // s
+};
+
+struct ColdFront {
+  double start = 0;      // x_front at step 0 (m)
+  double increment = 0;  // per step (m)
+  double speed = 0;      // immersion speed v (m/s); 0 if not given
+  double at(int step) const { return start + increment * step; }
+  double time_at(int step) const { return speed > 0 ? increment * step / speed : 0.0; }
+};
+
+// Node-wise fields of the run. Vectors of two components are stored as
+// [x components of all nodes | y components of all nodes] (length 2N).
+struct Fields {
+  std::vector<double> u;         // displacement (m), 2N
+  std::vector<double> u_prev;    // displacement of the previous step's solution, 2N
+  std::vector<double> velocity;  // u - u_prev ("velocity" of Sect. 4.1), 2N
+  std::vector<double> T;         // temperature (K), N
+  std::vector<double> damage;    // Eq. 11, N
+  std::vector<std::uint8_t> fixed;  // 1 = inactive node (held at u = 0), N
+  void resize(std::size_t n);
+};
+
+// What a plugin's factory sees when it is built.
+struct Setup {
+  const Grid& grid;
+  const Stencil& stencil;
+  const Material& material;
+  const ColdFront& front;
+  std::string deck_dir;  // directory of the deck (for relative data paths)
+  Log& log;
+  int steps = 0;
+  std::string backend = "cpu";  // execution.backend
+  std::string precision = "fp64";
+  int threads = 0;
+};
+
+// The state of the run handed to plugins during the step cycle.
+struct RunState {
+  const Grid& grid;
+  const Stencil& stencil;
+  const Material& material;
+  BondState& bonds;
+  Fields& fields;
+  StepInfo step;
+  double reference_temperature = 0;  // stress-free temperature (K)
+  Log& log;
+};
+
+// ----------------------------------------------------------------------------
+class ThermalField {
+ public:
+  virtual ~ThermalField() = default;
+  // Absolute temperature (K) at every node for this step.
+  virtual void evaluate(const StepInfo& step, std::span<double> T) = 0;
+  // The stress-free reference temperature this field suggests (the oven
+  // temperature for a quench field); used when material.reference_temperature
+  // is not given.
+  virtual double default_reference_temperature() const = 0;
+  // Fields with internal state (a transient heat solve) save and restore it.
+  virtual void save(CheckpointWriter&) const {}
+  virtual void load(CheckpointReader&) {}
+  // Statistics for the summary (e.g. CVODE counters), key -> value.
+  virtual std::map<std::string, double> statistics() const { return {}; }
+};
+
+// ----------------------------------------------------------------------------
+class MechanicsModel {
+ public:
+  virtual ~MechanicsModel() = default;
+  // Called once per step before the solve, after temperatures/bonds/fixed are set.
+  virtual void prepare(const RunState& state) = 0;
+  virtual std::size_t dofs() const = 0;  // 2N
+  // Force density F(u) (Eq. 12) at every node; zero on fixed dofs.
+  virtual void force(std::span<const double> u, std::span<double> F) = 0;
+  // F(u) and F(u) . d in one pass (the line search's dot product).
+  virtual double force_dot(std::span<const double> u, std::span<const double> d, std::span<double> F);
+  // Total strain energy W(u) with F = -dW/du (per unit thickness).
+  virtual double energy(std::span<const double> u) = 0;
+  // Unrestricted thermal expansion (the paper's initial guess).
+  virtual void thermal_expansion_guess(std::span<double> u) = 0;
+  // Scales for the stopping rules: c (Eq. 8), dx, s0 (Eq. 10 at the reference G0), dV.
+  virtual double spring_constant() const = 0;
+  virtual double grid_spacing() const = 0;
+  virtual double critical_stretch_ref() const = 0;
+  virtual double node_volume() const = 0;
+  // Number of force-evaluation passes done so far (for statistics).
+  virtual long force_evaluations() const = 0;
+};
+
+struct SolveReport {
+  bool converged = false;
+  std::string status = "not run";  // converged | max_iterations | non_finite | line_search_diverged
+  long iterations = 0;
+  long force_evaluations = 0;
+  double residual2 = 0;   // sum F_i^2 at exit
+  double tolerance2 = 0;  // N_DOF eps_CG^2 F_bmax^2
+  double seconds = 0;
+};
+
+class Solver {
+ public:
+  virtual ~Solver() = default;
+  // Solve F(u) = 0 starting from u (in/out). Never changes bond state.
+  virtual SolveReport solve(MechanicsModel& model, std::span<double> u, const RunState& state) = 0;
+  // What to do on failure: "stop" or "continue" (deck option of the solver).
+  virtual bool stop_on_failure() const { return true; }
+};
+
+// ----------------------------------------------------------------------------
+class FailureCriterion {
+ public:
+  virtual ~FailureCriterion() = default;
+  // Break the bonds that qualify; return how many were broken. Runs between
+  // solves only. May change bond state only (state.bonds). Damage in
+  // state.fields.damage is current when this is called.
+  virtual std::size_t apply(RunState& state) = 0;
+  virtual std::string name() const = 0;
+};
+
+// ----------------------------------------------------------------------------
+class Summary;
+class Analysis {
+ public:
+  virtual ~Analysis() = default;
+  virtual void on_step(const RunState& state) = 0;
+  // Final results: write keys into the summary (e.g. crack.type).
+  virtual void finish(const RunState& state, Summary& summary) = 0;
+  virtual void save(CheckpointWriter&) const {}
+  virtual void load(CheckpointReader&) {}
+};
+
+// Key-value summary written as YAML beside the results; keys are dotted
+// ("crack.type").
+class Summary {
+ public:
+  void set(const std::string& key, double v);
+  void set(const std::string& key, long long v);
+  void set(const std::string& key, const std::string& v);
+  void set(const std::string& key, const std::vector<double>& v);
+  std::string yaml() const;
+  bool has(const std::string& key) const;
+  double number(const std::string& key) const;
+  std::string text(const std::string& key) const;
+
+ private:
+  struct Item {
+    std::string text;
+    bool is_number = false;
+    double number = 0;
+  };
+  std::vector<std::pair<std::string, Item>> items_;
+  Item* find(const std::string& key);
+};
+
+}  // namespace peritherm
