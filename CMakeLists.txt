@@ -55,6 +55,9 @@ endif()
 if(PERITHERM_BUILD_BENCHMARKS AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/tools/bench/CMakeLists.txt)
   add_subdirectory(tools/bench)
 endif()
+if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/tools/profiles/CMakeLists.txt)
+  add_subdirectory(tools/profiles)  # make_profiles (data/thermal, docs/thermal.md)
+endif()
 
 # --- exported CMake package: find_package(Peritherm) for out-of-tree plugins ---
 include(CMakePackageConfigHelpers)

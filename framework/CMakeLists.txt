@@ -12,6 +12,10 @@ file(GLOB_RECURSE kernel_sources CONFIGURE_DEPENDS
   ${CMAKE_CURRENT_SOURCE_DIR}/backend/*.cpp)
 add_library(peritherm SHARED ${kernel_sources})
 add_library(Peritherm::peritherm ALIAS peritherm)
+# The public headers use C++20 (std::span, ...): propagate it to everything
+# that links Peritherm::peritherm, including out-of-tree plugins built
+# against the exported package.
+target_compile_features(peritherm PUBLIC cxx_std_20)
 target_include_directories(peritherm PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}>
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}/peritherm>)

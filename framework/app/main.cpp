@@ -1,1 +1,244 @@
-int main(){return 0;}
+// peritherm: the command-line front end.
+//
+//   peritherm run DECK [--set a.b=v ...] [-o DIR] [--resume] [--stop-after K] [-q|-v]
+//   peritherm check DECK [--set ...]        validate; print the resolved deck
+//   peritherm describe [TYPE]               list plugin types / one type's parameters
+//   peritherm field DECK --step K [-o F.csv] temperature along the centre line
+//   peritherm plot RESULT.h5 [--step K] [-o DIR]
+//   peritherm sweep DECK --grid key=v1,v2 [--grid ...] [-j N] [-o DIR]
+//   peritherm --version
+//
+// Exit codes: 0 success, 1 run failure, 2 bad input (usage or deck).
+#include <csignal>
+#include <cstdio>
+#include <cstring>
+#include <fstream>
+#include <iostream>
+#include <string>
+#include <vector>
+
+#include "app/commands.hpp"
+#include "core/error.hpp"
+#include "core/log.hpp"
+#include "core/registry.hpp"
+#include "core/version.hpp"
+#include "input/deck.hpp"
+#include "run/builtin.hpp"
+#include "run/simulation.hpp"
+
+using namespace peritherm;
+
+namespace {
+
+const char* kUsage =
+    "usage: peritherm <command> [options]\n"
+    "  run DECK [--set key.path=value ...] [-o DIR] [--resume] [--stop-after K] [-q|-v]\n"
+    "  check DECK [--set ...]            validate the deck, print it with every default filled in\n"
+    "  describe [TYPE]                   list plugin types, or one type's parameters\n"
+    "  field DECK --step K [-o FILE.csv] x and T along the plate centre line at step K\n"
+    "  plot RESULT.h5 [--step K] [-o DIR] damage map, velocity LIC, crack-tip history (PNG)\n"
+    "  sweep DECK --grid key=v1,v2,... [--grid ...] [-j N] [-o DIR]\n"
+    "  --version\n"
+    "exit codes: 0 success, 1 run failure, 2 bad input\n";
+
+struct UsageError : std::runtime_error {
+  using std::runtime_error::runtime_error;
+};
+
+struct Args {
+  std::string deck;
+  std::vector<std::string> sets;
+  std::string out;
+  bool resume = false;
+  int stop_after = -1;
+  int step = 0;
+  bool step_given = false;
+  Log::Level level = Log::Normal;
+};
+
+int to_int(const std::string& s, const char* what) {
+  try {
+    std::size_t pos = 0;
+    int v = std::stoi(s, &pos);
+    if (pos != s.size()) throw 0;
+    return v;
+  } catch (...) {
+    throw UsageError(std::string(what) + " expects an integer, got '" + s + "'");
+  }
+}
+
+Args parse(int argc, char** argv, int first) {
+  Args a;
+  for (int i = first; i < argc; ++i) {
+    std::string s = argv[i];
+    auto need = [&](const char* opt) {
+      if (i + 1 >= argc) throw UsageError(std::string(opt) + " needs a value");
+      return std::string(argv[++i]);
+    };
+    if (s == "--set") a.sets.push_back(need("--set"));
+    else if (s.rfind("--set=", 0) == 0) a.sets.push_back(s.substr(6));
+    else if (s == "-o" || s == "--output") a.out = need("-o");
+    else if (s == "--resume") a.resume = true;
+    else if (s == "--stop-after") a.stop_after = to_int(need("--stop-after"), "--stop-after");
+    else if (s == "--step") a.step = to_int(need("--step"), "--step"), a.step_given = true;
+    else if (s == "-q" || s == "--quiet") a.level = Log::Quiet;
+    else if (s == "-v" || s == "--verbose") a.level = Log::Verbose;
+    else if (!s.empty() && s[0] == '-') throw UsageError("unknown option '" + s + "'");
+    else if (a.deck.empty()) a.deck = s;
+    else throw UsageError("unexpected argument '" + s + "'");
+  }
+  return a;
+}
+
+void on_signal(int) { Simulation::interrupt_requested = true; }
+
+void print_input_error(const InputError& e) {
+  for (const auto& d : e.items()) std::fprintf(stderr, "error: %s\n", d.str().c_str());
+  std::fprintf(stderr, "%zu error(s); nothing was run\n", e.items().size());
+}
+
+int cmd_describe(Registry& reg, int argc, char** argv) {
+  if (argc <= 2) {
+    std::printf("Kernel sections:\n");
+    for (auto& [name, s] : kernel_sections()) std::printf("  %-16s %s\n", name.c_str(), s.description().c_str());
+    std::printf("  %-16s %s\n", "precracks", precrack_schema().description().c_str());
+    for (PluginKind k : {PluginKind::Thermal, PluginKind::Mechanics, PluginKind::Solver, PluginKind::Failure,
+                         PluginKind::Analysis}) {
+      std::printf("\n%s plugins (section '%s'):\n", kind_name(k), kind_section(k));
+      for (const auto& n : reg.names(k)) {
+        const auto* e = reg.find(k, n);
+        std::printf("  %-22s %s%s\n", n.c_str(), e->schema.description().c_str(),
+                    e->origin == "builtin" ? "" : (" [" + e->origin + "]").c_str());
+      }
+    }
+    std::printf("\n'peritherm describe TYPE' prints a type's parameters; --markdown for a table.\n");
+    return 0;
+  }
+  std::string name = argv[2];
+  bool md = argc > 3 && std::string(argv[3]) == "--markdown";
+  bool found = false;
+  for (auto& [n, s] : kernel_sections()) {
+    if (n != name) continue;
+    found = true;
+    std::printf("%s (kernel section): %s\n\n%s", n.c_str(), s.description().c_str(), s.table(md).c_str());
+  }
+  if (name == "precracks" || name == "precrack") {
+    found = true;
+    auto s = precrack_schema();
+    std::printf("precracks (kernel section, a list): %s\n\n%s", s.description().c_str(), s.table(md).c_str());
+  }
+  for (const auto* e : reg.find_any(name)) {
+    found = true;
+    std::printf("%s (%s plugin, section '%s'): %s\n\n%s", name.c_str(), kind_name(e->kind), kind_section(e->kind),
+                e->schema.description().c_str(), e->schema.table(md).c_str());
+  }
+  if (!found) {
+    std::vector<std::string> all;
+    for (auto* e : reg.all()) all.push_back(e->schema.name());
+    for (auto& [n, s] : kernel_sections()) all.push_back(n);
+    std::string dym = did_you_mean(name, all);
+    std::fprintf(stderr, "error: no plugin type or section named '%s'%s\n", name.c_str(),
+                 dym.empty() ? "" : ("; did you mean '" + dym + "'?").c_str());
+    return 2;
+  }
+  return 0;
+}
+
+int cmd_field(Registry& reg, const Args& a, Log& log) {
+  if (a.deck.empty()) throw UsageError("field needs a DECK");
+  Deck d = load_deck(a.deck, a.sets, reg);
+  Simulation sim(std::move(d), reg, log);
+  const int steps = static_cast<int>(sim.deck().run.integer("steps"));
+  if (a.step < 0 || a.step > steps) throw UsageError("--step must be in [0, " + std::to_string(steps) + "]");
+  std::vector<double> T;
+  sim.temperature_at(a.step, T);
+  const Grid& g = sim.grid();
+  const int j = g.ny / 2;  // the row nearest the centre line
+  FILE* out = stdout;
+  std::ofstream f;
+  std::string text = "# step " + std::to_string(a.step) + ", cold front at x = " +
+                     std::to_string(sim.deck().cold_front.real("start") +
+                                    a.step * sim.deck().cold_front.real("increment")) +
+                     " m, row y = " + std::to_string(g.y(j)) + " m\nx_m,T_K,T_degC\n";
+  for (int i = 0; i < g.nx; ++i) {
+    char buf[96];
+    const double t = T[g.index(i, j)];
+    std::snprintf(buf, sizeof buf, "%.9g,%.9g,%.6g\n", g.x(i), t, t - 273.15);
+    text += buf;
+  }
+  if (!a.out.empty()) {
+    f.open(a.out);
+    if (!f) throw RunError("cannot write " + a.out);
+    f << text;
+    log.info("wrote " + a.out);
+  } else {
+    std::fputs(text.c_str(), out);
+  }
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  if (argc < 2) {
+    std::fputs(kUsage, stderr);
+    return 2;
+  }
+  const std::string cmd = argv[1];
+  if (cmd == "--version" || cmd == "version") {
+    std::printf("peritherm %s (plugin ABI %d)\n", PERITHERM_VERSION_STRING, PERITHERM_ABI_VERSION);
+    return 0;
+  }
+  if (cmd == "-h" || cmd == "--help" || cmd == "help") {
+    std::fputs(kUsage, stdout);
+    return 0;
+  }
+  try {
+    Registry reg;
+    register_builtin_plugins(reg);
+    if (cmd == "describe") return cmd_describe(reg, argc, argv);
+    if (cmd == "plot") return plot_command(argc - 1, argv + 1);
+    if (cmd == "sweep") return sweep_command(argc - 1, argv + 1);
+    Args a = parse(argc, argv, 2);
+    Log log(a.level);
+    if (cmd == "check") {
+      if (a.deck.empty()) throw UsageError("check needs a DECK");
+      Deck d = load_deck(a.deck, a.sets, reg);
+      for (const auto& w : d.warnings) log.warn(w);
+      // Build the problem too: plugin constructors do cross-parameter checks.
+      Simulation sim(d, reg, log);
+      std::fputs(d.resolved_yaml().c_str(), stdout);
+      log.info("deck OK: " + std::to_string(sim.grid().size()) + " nodes");
+      return 0;
+    }
+    if (cmd == "field") return cmd_field(reg, a, log);
+    if (cmd == "run") {
+      if (a.deck.empty()) throw UsageError("run needs a DECK");
+      Deck d = load_deck(a.deck, a.sets, reg);
+      Simulation sim(std::move(d), reg, log);
+      std::signal(SIGINT, on_signal);
+      std::signal(SIGTERM, on_signal);
+      RunOptions opt;
+      opt.output_dir = a.out;
+      opt.resume = a.resume;
+      if (a.stop_after >= 0) opt.stop_after = a.stop_after;
+      return sim.run(opt);
+    }
+    throw UsageError("unknown command '" + cmd + "'");
+  } catch (const UsageError& e) {
+    std::fprintf(stderr, "error: %s\n%s", e.what(), kUsage);
+    return 2;
+  } catch (const InputError& e) {
+    print_input_error(e);
+    return 2;
+  } catch (const RunError& e) {
+    std::fprintf(stderr, "error: %s\n", e.what());
+    return 1;
+  } catch (const std::bad_alloc&) {
+    std::fprintf(stderr, "error: out of memory (reduce the grid: domain.horizon, domain.m, plate size)\n");
+    return 1;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "error: %s\n", e.what());
+    return 1;
+  }
+}

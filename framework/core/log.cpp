@@ -21,6 +21,7 @@ void Log::info(const std::string& msg) {
   std::fflush(out_);
 }
 void Log::warn(const std::string& msg) {
+  if (level_ < Normal) return;
   clear_progress_line();
   std::fprintf(out_, "warning: %s\n", msg.c_str());
   std::fflush(out_);

@@ -460,16 +460,21 @@ Params Schema::validate(const YAML::Node& node, const std::string& prefix, const
 std::string Schema::table(bool markdown) const {
   std::ostringstream os;
   if (markdown) {
+    auto esc = [](std::string t) {
+      std::string o;
+      for (char ch : t) o += (ch == '|') ? std::string("\\|") : std::string(1, ch);
+      return o;
+    };
     os << "| parameter | type | default | unit | range | description |\n";
     os << "|---|---|---|---|---|---|\n";
     for (const auto& p : params_) {
       os << "| `" << p.name << "` | " << param_type_name(p.type) << " | " << p.default_str()
-         << " | " << canonical_unit(p.dim) << " | " << p.range_str() << " | " << p.doc << " |\n";
+         << " | " << canonical_unit(p.dim) << " | " << esc(p.range_str()) << " | " << esc(p.doc) << " |\n";
       if (p.sub && p.type == ParamType::Section) {
         for (const auto& q : p.sub->params())
           os << "| `" << p.name << "." << q.name << "` | " << param_type_name(q.type) << " | "
-             << q.default_str() << " | " << canonical_unit(q.dim) << " | " << q.range_str() << " | "
-             << q.doc << " |\n";
+             << q.default_str() << " | " << canonical_unit(q.dim) << " | " << esc(q.range_str()) << " | "
+             << esc(q.doc) << " |\n";
       }
     }
   } else {

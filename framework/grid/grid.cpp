@@ -119,8 +119,15 @@ static bool segments_cross(double px, double py, double qx, double qy, double ax
   };
   const double d1 = orient(ax, ay, bx, by, px, py), d2 = orient(ax, ay, bx, by, qx, qy);
   const double d3 = orient(px, py, qx, qy, ax, ay), d4 = orient(px, py, qx, qy, bx, by);
-  return ((d1 > 0) != (d2 > 0) || d1 == 0 || d2 == 0) && ((d3 > 0) != (d4 > 0) || d3 == 0 || d4 == 0) &&
-         !(d1 == 0 && d2 == 0);
+  // An end point of the crack that is collinear with the bond counts only when
+  // it lies on the bond segment (not merely on the bond's extended line).
+  auto within = [](double px, double py, double qx, double qy, double rx, double ry) {
+    return std::min(px, qx) <= rx && rx <= std::max(px, qx) && std::min(py, qy) <= ry && ry <= std::max(py, qy);
+  };
+  const bool ab_splits_pq = (d1 > 0) != (d2 > 0) || d1 == 0 || d2 == 0;
+  const bool pq_splits_ab = ((d3 > 0) != (d4 > 0) && d3 != 0 && d4 != 0) || (d3 == 0 && within(px, py, qx, qy, ax, ay)) ||
+                            (d4 == 0 && within(px, py, qx, qy, bx, by));
+  return ab_splits_pq && pq_splits_ab && !(d1 == 0 && d2 == 0);
 }
 
 std::size_t cut_bonds_crossing(const Grid& g, const Stencil& s, BondState& b, double ax, double ay,

@@ -157,7 +157,7 @@ static void apply_override(YAML::Node& root, const std::string& spec, Diagnostic
   } else if (last.IsMap() || last.IsNull() || !last.IsDefined()) {
     last[p] = val;
   } else {
-    diag.add(cli, keypath, "cannot set a key inside a value");
+    diag.add(cli, keypath, "'" + keypath.substr(0, keypath.rfind('.')) + "' is a value, not a section");
   }
 }
 

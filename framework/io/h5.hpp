@@ -53,10 +53,38 @@ class H5File {
   void flush();
   void close();
 
+  // --- additions (io layer) ---
+  // Compression of large datasets: deflate `level` (0 = off, 1..9) with the
+  // shuffle filter, applied to datasets of at least `min_elements` values
+  // (smaller ones stay contiguous). Affects datasets created afterwards.
+  void set_deflate(int level, std::size_t min_elements = 65536);
+  int deflate_level() const { return deflate_; }
+  // A 1D double series that can be rewritten with a different length without
+  // growing the file (chunked, unlimited maximum size).
+  void write_series(const std::string& dset, std::span<const double> v);
+  void write_series(const std::string& dset, std::span<const std::int64_t> v);
+  // Unlinks an object (dataset or group with everything below it); false if
+  // it did not exist. The space is not reclaimed inside the file (h5repack does).
+  bool remove(const std::string& obj);
+  // A fixed-length (NUL-padded) string dataset; read_string reads both kinds.
+  void write_string_fixed(const std::string& dset, const std::string& s);
+  bool has_attr(const std::string& obj, const std::string& name) const;
+  bool is_group(const std::string& obj) const;
+  bool is_writable() const { return writable_; }
+
  private:
   long long id_ = -1;  // hid_t
   std::string path_;
+  bool writable_ = false;
+  int deflate_ = 0;
+  std::size_t deflate_min_ = 65536;
+  // Opens `obj` (any object); creates it as a group when absent and `create`.
+  // Returns an hid_t the caller closes with H5Oclose.
   long long group_for(const std::string& obj, bool create) const;
+  void write_raw(const std::string& dset, const void* data, long long memtype, long long filetype,
+                 std::size_t count, std::vector<std::size_t> dims, bool series);
+  void read_raw(const std::string& dset, void* data, long long memtype, std::size_t count) const;
+  std::size_t count_of(const std::string& dset) const;
 };
 
 // Checkpoints: everything needed to resume a run bit-for-bit, in one HDF5

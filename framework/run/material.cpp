@@ -25,6 +25,9 @@ Schema material_schema() {
       .positive();
   s.add_real("conductivity", 1.0, Dimension::Conductivity, "thermal conductivity (heat module)").positive();
   s.add_real("heat_capacity", 840, Dimension::HeatCapacity, "specific heat capacity (heat module)").positive();
+  s.add_choice("eq10_modulus", "youngs", {"youngs", "bulk_2d"},
+               "k in Eq. 10: youngs (k = E, makes the fracture energy exactly G0 with Eq. 8) or "
+               "bulk_2d (k = 3E/4, the 2D bulk modulus: 4/3 G0)");
   s.add_section("fracture_energy", fe, "fracture energy model");
   return s;
 }
@@ -37,6 +40,7 @@ Material material_from(const Params& p) {
   m.reference_temperature = p.optional_real("reference_temperature");
   m.conductivity = p.real("conductivity");
   m.heat_capacity = p.real("heat_capacity");
+  m.eq10_bulk_2d = p.string("eq10_modulus") == "bulk_2d";
   const Params& fe = p.section("fracture_energy");
   m.fracture_energy.temperature_dependent = fe.string("model") == "temperature_dependent";
   m.fracture_energy.G0 = fe.real("G0");

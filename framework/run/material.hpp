@@ -39,9 +39,15 @@ struct Material {
   double micromodulus_c(double horizon) const {
     return 36.0 * youngs_modulus / (M_PI * horizon * horizon * horizon);
   }
-  // Eq. 10: s0 = sqrt(5 pi G0 / (9 k delta))
+  // Eq. 10: s0 = sqrt(5 pi G0 / (9 k delta)). With the conical c of Eq. 8 the
+  // energy to break every bond across a line is G0 only for k = E (derivation
+  // in docs/theory.md: G = c s0^2 delta^4 / 20 = 9 E s0^2 delta / (5 pi)); the
+  // paper calls k "the bulk modulus" (2D plane stress: 3E/4, which gives
+  // 4/3 G0). eq10_modulus chooses; the default keeps G0 exact.
+  bool eq10_bulk_2d = false;
+  double eq10_modulus() const { return eq10_bulk_2d ? bulk_modulus() : youngs_modulus; }
   double critical_stretch(double G0, double horizon) const {
-    return std::sqrt(5.0 * M_PI * G0 / (9.0 * bulk_modulus() * horizon));
+    return std::sqrt(5.0 * M_PI * G0 / (9.0 * eq10_modulus() * horizon));
   }
 };
 

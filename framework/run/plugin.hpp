@@ -28,6 +28,7 @@ namespace peritherm {
 class Params;
 class CheckpointWriter;
 class CheckpointReader;
+class H5File;
 
 // Where the run is. The cold front (water-gap interface, in plate
 // coordinates) advances by a fixed increment per step; time = (front -
@@ -164,6 +165,8 @@ class Analysis {
   virtual void on_step(const RunState& state) = 0;
   // Final results: write keys into the summary (e.g. crack.type).
   virtual void finish(const RunState& state, Summary& summary) = 0;
+  // Extra datasets in the run's HDF5 file (e.g. /crack/tip_history).
+  virtual void write_output(H5File& file) const { (void)file; }
   virtual void save(CheckpointWriter&) const {}
   virtual void load(CheckpointReader&) {}
 };

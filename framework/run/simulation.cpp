@@ -1,0 +1,378 @@
+#include "run/simulation.hpp"
+
+#include <omp.h>
+
+#include <chrono>
+#include <cmath>
+#include <filesystem>
+#include <sstream>
+
+#include "core/error.hpp"
+#include "core/version.hpp"
+#include "io/checkpoint.hpp"
+#include "io/h5.hpp"
+#include "io/output.hpp"
+#include "io/atomic_file.hpp"
+
+namespace peritherm {
+
+namespace fs = std::filesystem;
+std::atomic<bool> Simulation::interrupt_requested{false};
+
+namespace {
+double now_seconds() {
+  using namespace std::chrono;
+  return duration<double>(steady_clock::now().time_since_epoch()).count();
+}
+std::string fmt(double v, int prec = 4) {
+  std::ostringstream os;
+  os.precision(prec);
+  os << v;
+  return os.str();
+}
+}  // namespace
+
+Simulation::Simulation(Deck deck, Registry& reg, Log& log)
+    : deck_(std::move(deck)), reg_(reg), log_(log) {
+  const Params& d = deck_.domain;
+  const double horizon = d.real("horizon");
+  const int m = static_cast<int>(d.integer("m"));
+  const double dx = horizon / m;
+  grid_ = Grid::rectangle(d.real("length"), d.real("width"), dx, d.real("x0"), -0.5 * d.real("width"));
+  stencil_ = Stencil::build(horizon, m);
+  bonds_ = BondState(grid_, stencil_);
+  material_ = material_from(deck_.material);
+  front_.start = deck_.cold_front.real("start");
+  front_.increment = deck_.cold_front.real("increment");
+  front_.speed = deck_.cold_front.optional_real("speed").value_or(0.0);
+  steps_ = static_cast<int>(deck_.run.integer("steps"));
+  fields_.resize(grid_.size());
+
+  const int threads = static_cast<int>(deck_.execution.integer("threads"));
+  if (threads > 0) omp_set_num_threads(threads);
+
+  for (const auto& pc : deck_.precracks) {
+    const auto& s = pc.reals("start");
+    const double a = pc.real("angle") * M_PI / 180.0, len = pc.real("length");
+    const std::size_t cut =
+        cut_bonds_crossing(grid_, stencil_, bonds_, s[0], s[1], s[0] + len * std::cos(a), s[1] + len * std::sin(a));
+    if (cut == 0)
+      pc.error("start", "this pre-crack crosses no bond (is it inside the plate?)");
+  }
+
+  Setup setup{grid_, stencil_, material_, front_, deck_.dir, log_, steps_,
+              deck_.execution.string("backend"), deck_.execution.string("precision"), threads};
+  thermal_ = deck_.thermal.entry->thermal(deck_.thermal.params, setup);
+  model_ = deck_.mechanics.entry->mechanics(deck_.mechanics.params, setup);
+  solver_ = deck_.solver.entry->solver(deck_.solver.params, setup);
+  for (const auto& f : deck_.failure) failure_.push_back(f.entry->failure(f.params, setup));
+  for (const auto& a : deck_.analysis) analysis_.push_back(a.entry->analysis(a.params, setup));
+  T_ref_ = material_.reference_temperature ? *material_.reference_temperature
+                                           : thermal_->default_reference_temperature();
+}
+
+Simulation::~Simulation() = default;
+
+StepInfo Simulation::step_info(int k) const {
+  StepInfo s;
+  s.step = k;
+  s.steps = steps_;
+  s.front = front_.at(k);
+  s.time = front_.time_at(k);
+  return s;
+}
+
+void Simulation::temperature_at(int k, std::vector<double>& T) {
+  T.assign(grid_.size(), 0.0);
+  thermal_->evaluate(step_info(k), T);
+}
+
+std::string Simulation::output_path(const std::string& suffix) const {
+  return (fs::path(out_dir_) / (deck_.name + suffix)).string();
+}
+
+void Simulation::set_active_region(const StepInfo& s) {
+  if (deck_.active_region.string("mode") == "all") {
+    std::fill(fields_.fixed.begin(), fields_.fixed.end(), 0);
+    return;
+  }
+  const double xlim = s.front + deck_.active_region.real("inactive_beyond");
+  const std::size_t N = grid_.size();
+  std::size_t active = 0;
+  for (std::size_t n = 0; n < N; ++n) {
+    const bool fix = grid_.xn(n) > xlim;
+    if (fix && !fields_.fixed[n]) fields_.u[n] = fields_.u[n + N] = 0.0;
+    fields_.fixed[n] = fix ? 1 : 0;
+    active += fix ? 0 : 1;
+  }
+  if (active == N)
+    throw RunError("step " + std::to_string(s.step) +
+                   ": the inactive region has vanished (front + inactive_beyond = " + fmt(xlim) +
+                   " m is past the plate end); the plate would have rigid-body modes");
+}
+
+void Simulation::do_step(int k, RunState& state) {
+  const double t0 = now_seconds();
+  const std::size_t N = grid_.size();
+  state.step = step_info(k);
+  thermal_->evaluate(state.step, fields_.T);
+  for (std::size_t n = 0; n < N; ++n)
+    if (!std::isfinite(fields_.T[n]))
+      throw RunError("step " + std::to_string(k) + ": the thermal field gave a non-finite temperature at node " +
+                     std::to_string(n) + " (x = " + fmt(grid_.xn(n)) + " m, y = " + fmt(grid_.yn(n)) + " m)");
+  set_active_region(state.step);
+  model_->prepare(state);
+
+  // Initial guess: unrestricted thermal expansion at step 0; then the previous
+  // solution (optionally plus the step's change of the expansion guess).
+  const bool plus_thermal = deck_.run.string("warm_start") == "previous_plus_thermal";
+  if (k == 0 || plus_thermal) {
+    guess_cur_.assign(2 * N, 0.0);
+    model_->thermal_expansion_guess(guess_cur_);
+  }
+  if (k == 0) {
+    fields_.u = guess_cur_;
+  } else if (plus_thermal && guess_prev_.size() == 2 * N) {
+    for (std::size_t i = 0; i < 2 * N; ++i) fields_.u[i] += guess_cur_[i] - guess_prev_[i];
+  }
+  for (std::size_t n = 0; n < N; ++n)
+    if (fields_.fixed[n]) fields_.u[n] = fields_.u[n + N] = 0.0;
+  if (plus_thermal || k == 0) guess_prev_ = guess_cur_;
+
+  StepRecord rec;
+  rec.step = k;
+  rec.front = state.step.front;
+  const bool stop_on_fail = deck_.run.string("on_solver_failure") == "stop";
+  auto solve = [&]() {
+    SolveReport r = solver_->solve(*model_, fields_.u, state);
+    rec.iterations += r.iterations;
+    rec.force_evaluations += r.force_evaluations;
+    rec.residual2 = r.residual2;
+    if (!r.converged) {
+      rec.converged = 0;
+      std::string msg = "step " + std::to_string(k) + ": solver " + deck_.solver.type + " did not converge (" +
+                        r.status + ") after " + std::to_string(r.iterations) + " iterations, residual^2 " +
+                        fmt(r.residual2) + " vs tolerance^2 " + fmt(r.tolerance2);
+      if (r.status == "non_finite" || stop_on_fail) throw RunError(msg);
+      log_.warn(msg + "; continuing (run.on_solver_failure: continue)");
+    }
+  };
+  solve();
+  for (double v : fields_.u)
+    if (!std::isfinite(v)) throw RunError("step " + std::to_string(k) + ": non-finite displacement after the solve");
+
+  const bool resolve = deck_.run.boolean("resolve");
+  const int max_rounds = static_cast<int>(deck_.run.integer("max_rounds"));
+  for (int round = 0;; ++round) {
+    for (std::size_t i = 0; i < 2 * N; ++i) fields_.velocity[i] = fields_.u[i] - fields_.u_prev[i];
+    compute_damage(grid_, stencil_, bonds_, fields_.damage);
+    long broken = 0;
+    for (auto& c : failure_) {
+      const std::size_t b = c->apply(state);
+      broken += static_cast<long>(b);
+      if (b) compute_damage(grid_, stencil_, bonds_, fields_.damage);
+    }
+    rec.bonds_broken += broken;
+    rec.rounds = round + 1;
+    if (!resolve || broken == 0) break;
+    if (round + 1 >= max_rounds) {
+      log_.warn("step " + std::to_string(k) + ": bonds still breaking after run.max_rounds = " +
+                std::to_string(max_rounds) + " re-solve rounds; moving on");
+      break;
+    }
+    model_->prepare(state);
+    solve();
+  }
+  for (auto& a : analysis_) a->on_step(state);
+  fields_.u_prev = fields_.u;
+  rec.seconds = now_seconds() - t0;
+  records_.push_back(rec);
+}
+
+void Simulation::save_checkpoint(int k, double wall_so_far) {
+  const std::string path = output_path(".checkpoint.h5");
+  write_checkpoint_file(path, [&](CheckpointWriter& w) {
+    std::vector<std::int64_t> meta = {k, static_cast<std::int64_t>(grid_.size()), steps_};
+    w.write("meta", std::span<const std::int64_t>(meta));
+    w.write_string("deck", deck_.resolved_yaml());
+    w.write("u", std::span<const double>(fields_.u));
+    w.write("u_prev", std::span<const double>(fields_.u_prev));
+    w.write("velocity", std::span<const double>(fields_.velocity));
+    w.write("bonds", bonds_.words());
+    w.write("guess_prev", std::span<const double>(guess_prev_));
+    std::vector<double> wall = {wall_so_far};
+    w.write("wall", std::span<const double>(wall));
+    std::vector<double> rec;
+    for (const auto& r : records_) {
+      rec.insert(rec.end(), {double(r.step), r.front, double(r.iterations), double(r.force_evaluations),
+                             r.residual2, double(r.bonds_broken), double(r.rounds), r.seconds, double(r.converged)});
+    }
+    w.write("records", std::span<const double>(rec));
+    CheckpointWriter tw = w.sub("thermal");
+    thermal_->save(tw);
+    for (std::size_t i = 0; i < analysis_.size(); ++i) {
+      CheckpointWriter aw = w.sub("analysis" + std::to_string(i));
+      analysis_[i]->save(aw);
+    }
+  });
+}
+
+int Simulation::load_checkpoint() {
+  const std::string path = output_path(".checkpoint.h5");
+  if (!fs::exists(path)) throw InputError(SourceMark{path, -1, -1}, "", "--resume: no checkpoint file");
+  H5File f = open_checkpoint(path);
+  CheckpointReader r(f, "");
+  if (r.string("deck") != deck_.resolved_yaml())
+    throw InputError(SourceMark{path, -1, -1}, "",
+                     "--resume: the checkpoint was written for a different deck (resolved decks differ); "
+                     "resume with the same deck and --set options");
+  auto meta = r.i64("meta");
+  if (meta.size() != 3 || meta[1] != static_cast<std::int64_t>(grid_.size()))
+    throw RunError("checkpoint " + path + " does not match this grid");
+  const int k = static_cast<int>(meta[0]);
+  fields_.u = r.doubles("u");
+  fields_.u_prev = r.doubles("u_prev");
+  fields_.velocity = r.doubles("velocity");
+  auto words = r.u32("bonds");
+  PERITHERM_VERIFY(words.size() == bonds_.words().size(), "checkpoint bond words");
+  std::copy(words.begin(), words.end(), bonds_.words_mut().begin());
+  guess_prev_ = r.doubles("guess_prev");
+  wall_before_ = r.doubles("wall").at(0);
+  auto rec = r.doubles("records");
+  records_.clear();
+  for (std::size_t i = 0; i + 9 <= rec.size(); i += 9) {
+    StepRecord s;
+    s.step = int(rec[i]), s.front = rec[i + 1], s.iterations = long(rec[i + 2]);
+    s.force_evaluations = long(rec[i + 3]), s.residual2 = rec[i + 4], s.bonds_broken = long(rec[i + 5]);
+    s.rounds = int(rec[i + 6]), s.seconds = rec[i + 7], s.converged = int(rec[i + 8]);
+    records_.push_back(s);
+  }
+  CheckpointReader tr = r.sub("thermal");
+  thermal_->load(tr);
+  for (std::size_t i = 0; i < analysis_.size(); ++i) {
+    CheckpointReader ar = r.sub("analysis" + std::to_string(i));
+    analysis_[i]->load(ar);
+  }
+  // Fields derived from the state.
+  fields_.T.assign(grid_.size(), 0.0);
+  thermal_->evaluate(step_info(k), fields_.T);
+  compute_damage(grid_, stencil_, bonds_, fields_.damage);
+  set_active_region(step_info(k));
+  return k;
+}
+
+void Simulation::write_summary(const std::string& status, double wall) {
+  long iters = 0, fevals = 0, broken = 0, failed = 0;
+  for (const auto& r : records_) {
+    iters += r.iterations;
+    fevals += r.force_evaluations;
+    broken += r.bonds_broken;
+    failed += r.converged ? 0 : 1;
+  }
+  summary_.set("run.status", status);
+  summary_.set("run.steps", static_cast<long long>(records_.empty() ? 0 : records_.back().step));
+  summary_.set("run.wall_seconds", wall);
+  summary_.set("solver.ncg_iterations", static_cast<long long>(iters));
+  summary_.set("solver.force_evaluations", static_cast<long long>(fevals));
+  summary_.set("solver.unconverged_steps", static_cast<long long>(failed));
+  summary_.set("bonds.broken", static_cast<long long>(broken));
+  summary_.set("grid.nodes", static_cast<long long>(grid_.size()));
+  summary_.set("grid.dx", grid_.dx);
+  for (const auto& [k, v] : thermal_->statistics()) summary_.set("thermal." + k, v);
+}
+
+int Simulation::run(const RunOptions& opt) {
+  out_dir_ = opt.output_dir;
+  if (out_dir_.empty()) out_dir_ = deck_.output.string("directory");
+  if (out_dir_.empty()) out_dir_ = (fs::path("out") / deck_.name).string();
+  std::error_code ec;
+  fs::create_directories(out_dir_, ec);
+  if (ec) throw RunError("cannot create output directory " + out_dir_ + ": " + ec.message());
+  for (const auto& w : deck_.warnings) log_.warn(w);
+
+  const double t_start = now_seconds();
+  int first = 0;
+  RunState state{grid_, stencil_, material_, bonds_, fields_, step_info(0), T_ref_, log_};
+  const std::string h5 = output_path(".h5");
+  if (opt.resume) {
+    last_done_ = load_checkpoint();
+    first = last_done_ + 1;
+    log_.info("resuming " + deck_.name + " after step " + std::to_string(last_done_));
+    if (opt.write_output) output_ = std::make_unique<OutputWriter>(OutputWriter::resume(h5, last_done_));
+  } else {
+    write_text_atomic(output_path(".resolved.yaml"), deck_.resolved_yaml());
+    if (opt.write_output)
+      output_ = std::make_unique<OutputWriter>(h5, grid_, deck_.resolved_yaml(), PERITHERM_VERSION_STRING);
+  }
+  log_.info("peritherm " PERITHERM_VERSION_STRING ": " + deck_.name + ", " + std::to_string(grid_.nx) + " x " +
+            std::to_string(grid_.ny) + " = " + std::to_string(grid_.size()) + " nodes, " +
+            std::to_string(stencil_.force_count) + " bonds/node, " + std::to_string(steps_) + " steps, " +
+            std::to_string(omp_get_max_threads()) + " threads; output " + out_dir_);
+
+  const int out_every = static_cast<int>(deck_.run.integer("output_every"));
+  const int ck_every = static_cast<int>(deck_.run.integer("checkpoint_every"));
+  const double ck_minutes = deck_.run.real("checkpoint_minutes");
+  const std::vector<std::string> out_fields = deck_.output.strings("fields");
+  const bool out_bonds = deck_.output.boolean("bonds");
+  Progress progress(log_, steps_, deck_.run.real("progress_seconds"));
+  double last_ck = now_seconds();
+  std::string status = "completed";
+  int rc = 0;
+  try {
+    for (int k = first; k <= steps_; ++k) {
+      do_step(k, state);
+      last_done_ = k;
+      const StepRecord& r = records_.back();
+      if (output_) {
+        output_->add_step_statistics(k, {{"front", r.front},
+                                         {"ncg_iterations", double(r.iterations)},
+                                         {"force_evaluations", double(r.force_evaluations)},
+                                         {"residual2", r.residual2},
+                                         {"bonds_broken", double(r.bonds_broken)},
+                                         {"rounds", double(r.rounds)},
+                                         {"converged", double(r.converged)},
+                                         {"seconds", r.seconds}});
+        if ((out_every > 0 && k % out_every == 0) || k == steps_) output_->write_step(state, out_fields, out_bonds);
+      }
+      const bool stop_here = (opt.stop_after && k == *opt.stop_after) || interrupt_requested.load();
+      if ((ck_every > 0 && k % ck_every == 0) || (ck_minutes > 0 && now_seconds() - last_ck > 60 * ck_minutes) ||
+          stop_here) {
+        save_checkpoint(k, wall_before_ + (now_seconds() - t_start));
+        if (output_) output_->flush();
+        last_ck = now_seconds();
+      }
+      progress.update(k, "iters " + std::to_string(r.iterations) + " broken " + std::to_string(r.bonds_broken));
+      if (stop_here && k < steps_) {
+        log_.clear_progress_line();
+        log_.info("stopped after step " + std::to_string(k) + "; checkpoint written; continue with --resume");
+        if (output_) output_->flush();
+        output_.reset();  // the .partial file stays for --resume
+        return 3;
+      }
+    }
+  } catch (const RunError& e) {
+    log_.clear_progress_line();
+    log_.warn(std::string("run failed: ") + e.what());
+    status = std::string("failed: ") + e.what();
+    rc = 1;
+  } catch (const InputError& e) {
+    log_.clear_progress_line();
+    status = std::string("failed: ") + e.what();
+    rc = 2;
+    if (output_) output_->finalize(status);
+    throw;
+  }
+  const double wall = wall_before_ + (now_seconds() - t_start);
+  for (auto& a : analysis_) a->finish(state, summary_);
+  write_summary(status, wall);
+  if (output_) {
+    for (auto& a : analysis_) a->write_output(output_->file());
+    output_->finalize(status);
+  }
+  write_text_atomic(output_path(".summary.yaml"), summary_.yaml());
+  progress.finish(rc == 0 ? "" : "(failed)");
+  log_.info("results: " + h5 + ", " + output_path(".summary.yaml"));
+  return rc;
+}
+
+}  // namespace peritherm

@@ -1,0 +1,106 @@
+#pragma once
+// The step driver: the simulation cycle of the paper's Fig. 2.
+//
+//   for each step k = 0..steps:
+//     thermal plugin:   T_i for the cold front at start + k * increment
+//     active region:    nodes beyond front + inactive_beyond are fixed (u = 0)
+//     mechanics/solver: solve F(u; T) = 0 (warm start from the previous step)
+//     velocity:         v = u - u_prev (Sect. 4.1)
+//     failure plugins:  break qualified bonds, in deck order (damage, Eq. 11, kept current)
+//     (run.resolve)     re-solve and re-check until no bond breaks (capped)
+//     analysis, output every N steps, checkpoints every N steps / minutes
+#include <atomic>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "core/log.hpp"
+#include "core/registry.hpp"
+#include "input/deck.hpp"
+#include "run/plugin.hpp"
+
+namespace peritherm {
+
+class OutputWriter;
+
+struct RunOptions {
+  std::string output_dir;        // "" = deck's output.directory or out/<deck name>
+  bool resume = false;           // continue from the checkpoint
+  std::optional<int> stop_after; // stop (as if killed) after this step's checkpoint
+  bool write_output = true;
+};
+
+struct StepRecord {
+  int step = 0;
+  double front = 0;
+  long iterations = 0;
+  long force_evaluations = 0;
+  double residual2 = 0;
+  long bonds_broken = 0;
+  int rounds = 0;
+  double seconds = 0;
+  int converged = 1;
+};
+
+class Simulation {
+ public:
+  Simulation(Deck deck, Registry& reg, Log& log);
+  ~Simulation();
+  Simulation(const Simulation&) = delete;
+  Simulation& operator=(const Simulation&) = delete;
+
+  // Runs the whole cycle; returns 0 on success, 1 on a run failure (the
+  // message is logged; output and the last checkpoint stay valid).
+  int run(const RunOptions& opt);
+
+  // Temperatures at step k (for `peritherm field`); does not advance the run.
+  void temperature_at(int step, std::vector<double>& T);
+
+  const Deck& deck() const { return deck_; }
+  const Grid& grid() const { return grid_; }
+  const Stencil& stencil() const { return stencil_; }
+  const BondState& bonds() const { return bonds_; }
+  const Fields& fields() const { return fields_; }
+  const Summary& summary() const { return summary_; }
+  const std::vector<StepRecord>& records() const { return records_; }
+  double reference_temperature() const { return T_ref_; }
+  std::string output_path(const std::string& suffix) const;
+
+  // Set by SIGINT/SIGTERM handlers: the run checkpoints after the current step and stops.
+  static std::atomic<bool> interrupt_requested;
+
+ private:
+  StepInfo step_info(int k) const;
+  void set_active_region(const StepInfo& s);
+  void do_step(int k, RunState& state);
+  void save_checkpoint(int k, double wall_so_far);
+  int load_checkpoint();
+  void write_summary(const std::string& status, double wall);
+
+  Deck deck_;
+  Registry& reg_;
+  Log& log_;
+  Grid grid_;
+  Stencil stencil_;
+  BondState bonds_;
+  Material material_;
+  ColdFront front_;
+  Fields fields_;
+  std::vector<double> guess_prev_, guess_cur_;
+  double T_ref_ = 0;
+  std::unique_ptr<ThermalField> thermal_;
+  std::unique_ptr<MechanicsModel> model_;
+  std::unique_ptr<Solver> solver_;
+  std::vector<std::unique_ptr<FailureCriterion>> failure_;
+  std::vector<std::unique_ptr<Analysis>> analysis_;
+  std::vector<StepRecord> records_;
+  Summary summary_;
+  std::string out_dir_;
+  std::unique_ptr<OutputWriter> output_;
+  double wall_before_ = 0;  // wall seconds of earlier (resumed) segments
+  int steps_ = 0;
+  int last_done_ = -1;
+};
+
+}  // namespace peritherm

@@ -1,0 +1,46 @@
+# fig5f_tgap381 — paper Fig. 5f: crack regime at T_gap = 381 degC.
+# Set-up: Sect. 4.2; analytical field (Eq. A1), w = 10 mm, L = 30 mm,
+#   delta = 0.4 mm, m = 6, 45-degree 1 mm notch, Eq. 9-10 + Eq. 16.
+# Expected (paper): multiple branching (Fig. 5f).
+# Cost: CPU and GPU times in docs/performance.md; not measured for this deck unless listed there.
+domain:
+  length: 30 mm                   # Table 1
+  width: 10 mm
+  horizon: 0.4 mm
+  m: 6                            # Table 1
+material:
+  youngs_modulus: 72 GPa          # Table 1
+  density: 2440 kg/m^3            # Table 1
+  thermal_expansion: 9e-6 1/K     # not in Table 1: soda-lime glass value (about 9e-6 1/K)
+  fracture_energy:
+    model: constant
+    G0: 3.8 J/m^2                 # Table 1 (30 degC)
+precracks:
+  - start: [0 mm, 0 mm]           # left edge, centre line
+    length: 1 mm
+    angle: 45
+cold_front:
+  start: -4.5 mm                  # our choice: keeps an inactive region to step 1600
+  increment: 0.015 mm             # Table 1
+active_region:
+  mode: front
+  inactive_beyond: 10 mm          # gap h = 5 mm + 5 mm into the oven (Fig. 1)
+thermal:
+  type: analytical                # Eq. A1
+  T0: 20 degC
+  T_gap: 381 degC
+  H: 10 mm
+  L_D: 1 mm
+solver:
+  type: ncg                       # Algorithm 1, eps_LS 1e-5, eps_CG 5e-5
+failure:
+  - type: critical_stretch        # Eq. 9-10
+  - type: bridging_bonds          # Eq. 16
+    d_min: 0.3
+    theta_min: 120
+analysis:
+  - type: crack
+run:
+  steps: 1600                     # Sect. 3: 24 mm of front travel
+  output_every: 50
+  checkpoint_every: 100

@@ -1,0 +1,46 @@
+# fig8_tip_location — paper Fig. 8: equilibrium crack-tip position against w.
+# Set-up: Sect. 4.5; v = 0.1 mm/s, h = 5 mm, T_gap = 135 degC, tabulated fields,
+#   delta = 0.2 mm. Sweep w and read crack.tip_x (tip relative to the
+#   water-gap interface, m) from sweep.csv:
+#   peritherm sweep inputs/paper/fig8_tip_location.yaml -j 2 --grid "domain.width=10 mm,11 mm,12 mm,13 mm"
+# Expected (paper): straight cracks for w = 10-13 mm whose tip moves towards
+#   the oven entrance as w grows (experiment at v = 0.125 mm/s agrees).
+# Cost: CPU and GPU times in docs/performance.md; not measured for this deck unless listed there.
+domain:
+  length: 30 mm                   # Table 1
+  width: 12 mm
+  horizon: 0.2 mm
+  m: 6                            # Table 1
+material:
+  youngs_modulus: 72 GPa          # Table 1
+  density: 2440 kg/m^3            # Table 1
+  thermal_expansion: 9e-6 1/K     # not in Table 1: soda-lime glass value (about 9e-6 1/K)
+  fracture_energy:
+    model: temperature_dependent   # Eq. A2 (G0_max 3.8, G0_min 1.6 J/m^2, beta 1/14, T0 30 degC)
+precracks:
+  - start: [0 mm, 0 mm]           # left edge, centre line
+    length: 1 mm
+    angle: 45
+cold_front:
+  start: -4.5 mm                  # our choice: keeps an inactive region to step 1600
+  increment: 0.015 mm             # Table 1
+  speed: 0.1 mm/s
+active_region:
+  mode: front
+  inactive_beyond: 10 mm          # gap h = 5 mm + 5 mm into the oven (Fig. 1)
+thermal:
+  type: tabulated                 # Sect. 3 / Fig. 1: profiles per speed, Eq. 15 between them
+  files: [thermal/profile_v0.05.dat, thermal/profile_v0.3.dat, thermal/profile_v0.5.dat]
+solver:
+  type: ncg                       # Algorithm 1, eps_LS 1e-5, eps_CG 5e-5
+failure:
+  - type: critical_stretch        # Eq. 9-10
+  - type: bridging_bonds          # Eq. 16
+    d_min: 0.3
+    theta_min: 120
+analysis:
+  - type: crack
+run:
+  steps: 1600                     # Sect. 3: 24 mm of front travel
+  output_every: 50
+  checkpoint_every: 100

@@ -1,0 +1,146 @@
+#pragma once
+// Built-in failure criteria (issue 5; docs/failure.md).
+//
+//   critical_stretch  Eq. 9 with s0 of Eq. 10: a bond breaks when
+//                     s - alpha_T (T_avg - T_ref) >= s0(T_avg), G0 constant or
+//                     G0(T) of Eq. A2 (material.fracture_energy).
+//   bridging_bonds    Eq. 16: a bond ij breaks when D_i > d_min, D_j > d_min
+//                     and cos(v_i, v_j) < cos(theta_min).
+//
+// Both act on the force-carrying bonds (stencil offsets [0, force_count)) that
+// are intact, decide for every bond first and break afterwards, so the result
+// does not depend on the order of nodes or on the number of OpenMP threads.
+#include <cmath>
+#include <cstddef>
+#include <cstdint>
+#include <optional>
+#include <span>
+#include <string>
+#include <vector>
+
+#include "core/schema.hpp"
+#include "run/plugin.hpp"
+
+namespace peritherm {
+class Registry;
+}
+
+namespace peritherm::failure {
+
+// Stretch of bond (n, offset k) for displacements u (SoA, 2N), Eq. 6:
+// s = (|xi + eta| - |xi|) / |xi|, eta = u_j - u_i; written as the pmb
+// kernel writes it (|xi + eta| * (1/|xi|) - 1) so both round alike.
+inline double bond_stretch(const Stencil& s, std::size_t N, std::span<const double> u, std::size_t n,
+                           std::size_t nb, int k) {
+  const StencilOffset& o = s.offsets[k];
+  const double yx = o.xi_x + (u[nb] - u[n]);
+  const double yy = o.xi_y + (u[N + nb] - u[N + n]);
+  return std::sqrt(yx * yx + yy * yy) * (1.0 / o.length) - 1.0;
+}
+
+// True for the one offset of each opposite pair that this node "owns"
+// (its neighbour has the larger node index): dj > 0, or dj == 0 and di > 0.
+inline bool owns_bond(const StencilOffset& o) { return o.dj > 0 || (o.dj == 0 && o.di > 0); }
+
+// Decide-then-break over the intact force-carrying bonds. `decide(n, nb, k)`
+// is called once per intact bond (from the node that owns it) and must only
+// read; afterwards every bond it returned true for is broken (both halves).
+// Returns the number of bonds broken. Deterministic and OpenMP-parallel.
+template <class Decide>
+std::size_t decide_then_break(const Grid& g, const Stencil& s, BondState& b, Decide&& decide) {
+  const std::size_t N = g.size();
+  const int W = b.words_per_node();
+  const int K = s.force_count;
+  // Per offset: the node-index shift dj*nx + di (valid wherever the bit is
+  // set: an existing bond has both ends on the grid), and the owned offsets.
+  std::vector<long long> shift(K);
+  std::vector<int> owned;
+  for (int k = 0; k < K; ++k) {
+    shift[k] = static_cast<long long>(s.offsets[k].dj) * g.nx + s.offsets[k].di;
+    if (owns_bond(s.offsets[k])) owned.push_back(k);
+  }
+  const int KO = static_cast<int>(owned.size());
+  const std::uint32_t* bits = b.words().data();
+  std::vector<std::uint32_t> mark(N * static_cast<std::size_t>(W), 0u);
+  std::size_t count = 0;
+  const long long NN = static_cast<long long>(N);
+#pragma omp parallel for schedule(static) reduction(+ : count)
+  for (long long nn = 0; nn < NN; ++nn) {
+    const std::size_t n = static_cast<std::size_t>(nn);
+    const std::uint32_t* w = bits + n * W;
+    for (int q = 0; q < KO; ++q) {
+      const int k = owned[q];
+      if (!((w[k >> 5] >> (k & 31)) & 1u)) continue;
+      const std::size_t nb = static_cast<std::size_t>(nn + shift[k]);
+      if (decide(n, nb, k)) {
+        mark[n * W + (k >> 5)] |= (1u << (k & 31));
+        ++count;
+      }
+    }
+  }
+  if (count == 0) return 0;
+  // Each node clears its own halves: the owned ones from its own marks, the
+  // others from the owner's mark (neighbour, opposite offset). A thread writes
+  // only the words of its own node.
+  std::uint32_t* words = b.words_mut().data();
+#pragma omp parallel for schedule(static)
+  for (long long nn = 0; nn < NN; ++nn) {
+    const std::size_t n = static_cast<std::size_t>(nn);
+    for (int k = 0; k < K; ++k) {
+      const std::uint32_t bit = 1u << (k & 31);
+      if (!(words[n * W + (k >> 5)] & bit)) continue;
+      const StencilOffset& o = s.offsets[k];
+      bool brk;
+      if (owns_bond(o)) {
+        brk = mark[n * W + (k >> 5)] & bit;
+      } else {
+        const std::size_t nb = static_cast<std::size_t>(nn + shift[k]);
+        const int kb = o.opposite;
+        brk = (mark[nb * W + (kb >> 5)] >> (kb & 31)) & 1u;
+      }
+      if (brk) words[n * W + (k >> 5)] &= ~bit;
+    }
+  }
+  return count;
+}
+
+// cos(deg) that is exact where the exact value is representable (0, 60, 90,
+// 120, 180 degrees), so that "exactly 120 degrees" compares as the paper means.
+double cos_degrees(double deg);
+
+// ---------------------------------------------------------------------------
+class CriticalStretch final : public FailureCriterion {
+ public:
+  CriticalStretch(const Params& p, const Setup& s);
+  std::size_t apply(RunState& state) override;
+  std::string name() const override { return "critical_stretch"; }
+  static Schema schema();
+
+ private:
+  bool enabled_ = true;
+  std::optional<double> s0_fixed_;  // overrides Eq. 10 when given
+};
+
+class BridgingBonds final : public FailureCriterion {
+ public:
+  BridgingBonds(const Params& p, const Setup& s);
+  std::size_t apply(RunState& state) override;
+  std::string name() const override { return "bridging_bonds"; }
+  static Schema schema();
+
+  double cos_min() const { return cos_min_; }
+
+ private:
+  bool enabled_ = true;
+  double d_min_ = 0.3;
+  double theta_min_ = 120.0;
+  double cos_min_ = -0.5;
+  double min_velocity_ = 1e-30;       // m
+  double relative_min_velocity_ = 1e-9;
+};
+
+}  // namespace peritherm::failure
+
+namespace peritherm::plugins {
+void register_failure_criteria(Registry& reg);
+}

@@ -1,0 +1,522 @@
+// CUDA backend of the mechanics `pmb` (issue 7): the stencil force kernel.
+// One thread per node; the node's own displacement and temperature in
+// registers; neighbours read through the read-only cache (__ldg) at the
+// constant shift dj*nx + di of each offset; offsets with their reference
+// geometry in __constant__ memory (the loop over k is warp-uniform, so every
+// constant read is a broadcast); one bit per bond, no per-bond index lists.
+// The bit loop visits the offsets in increasing k like the CPU kernel, so
+// the per-node sums are taken in the same order.
+#include <cuda_runtime.h>
+
+#include <cmath>
+#include <mutex>
+#include <vector>
+
+#include "core/error.hpp"
+#include "core/schema.hpp"
+#include "pmb_cuda_impl.cuh"
+
+namespace peritherm::pmb::cuda {
+
+void check(cudaError_t e, const char* what) {
+  if (e != cudaSuccess)
+    throw RunError(std::string("CUDA backend: ") + what + ": " + cudaGetErrorString(e));
+}
+
+bool device_available(std::string* why) {
+  int n = 0;
+  const cudaError_t e = cudaGetDeviceCount(&n);
+  if (e != cudaSuccess || n == 0) {
+    if (why) *why = e != cudaSuccess ? std::string(cudaGetErrorString(e)) : std::string("no CUDA device");
+    cudaGetLastError();  // clear the sticky error of a failed query
+    return false;
+  }
+  return true;
+}
+
+std::string device_name() {
+  if (!device_available()) return "";
+  int dev = 0;
+  cudaGetDevice(&dev);
+  cudaDeviceProp p{};
+  cudaGetDeviceProperties(&p, dev);
+  return std::string(p.name) + ", " + std::to_string(p.multiProcessorCount) + " SMs, sm_" +
+         std::to_string(p.major) + std::to_string(p.minor);
+}
+
+Arithmetic arithmetic_from(const std::string& precision, const std::string& fp64_variant) {
+  if (precision == "fp32") return Arithmetic::Fp32;
+  return fp64_variant == "ieee" ? Arithmetic::Fp64Ieee : Arithmetic::Fp64;
+}
+const char* arithmetic_name(Arithmetic a) {
+  switch (a) {
+    case Arithmetic::Fp64: return "fp64";
+    case Arithmetic::Fp64Ieee: return "fp64_ieee";
+    case Arithmetic::Fp32: return "fp32";
+  }
+  return "?";
+}
+
+// ---------------------------------------------------------------------------
+// Stencil in constant memory (force-carrying offsets [0, K) only).
+constexpr int kMaxK = 512;
+__constant__ int c_shift[kMaxK];
+__constant__ double c_xx[kMaxK], c_xy[kMaxK], c_inv_len[kMaxK], c_coef[kMaxK];
+__constant__ float f_xx[kMaxK], f_xy[kMaxK], f_len[kMaxK], f_inv_len[kMaxK], f_coef[kMaxK];
+
+namespace {
+std::mutex g_const_mutex;
+const CudaPmbImpl* g_const_owner = nullptr;  // whose stencil is in constant memory
+struct HostStencil {
+  std::vector<int> shift;
+  std::vector<double> xx, xy, inv_len, coef;
+  std::vector<float> fxx, fxy, flen, finv, fcoef;
+};
+std::vector<std::pair<const CudaPmbImpl*, HostStencil>> g_stencils;
+HostStencil* stencil_of(const CudaPmbImpl* p) {
+  for (auto& e : g_stencils)
+    if (e.first == p) return &e.second;
+  return nullptr;
+}
+}  // namespace
+
+// ---------------------------------------------------------------------------
+// Guards and epilogues of Algorithm 1 (single thread, device scalars).
+__device__ __forceinline__ bool guard_ok(const NcgState* st, int g) {
+  if (g == kAlways) return true;
+  const bool go = st->active && !st->stalled;
+  return g == kGo ? go : (go && st->ls_active);
+}
+
+// Lines 17-21 of Algorithm 1 for one secant step with eta = F(u).d.
+__device__ void ls_round(NcgState* st, double eta) {
+  st->do_axpy = 0;
+  if (!(st->active && !st->stalled && st->ls_active)) return;
+  st->first = 0;
+  const double alpha = st->alpha * eta / (st->eta_prev - eta);  // line 17
+  if (!isfinite(alpha)) {
+    ++st->iterations;
+    st->status = isfinite(eta) ? 4 : 3;
+    st->active = 0;
+    st->ls_active = 0;
+    return;
+  }
+  st->alpha = alpha;
+  st->do_axpy = 1;      // line 18 (next kernel)
+  st->eta_prev = eta;   // line 19
+  ++st->i_ls;           // line 20
+  st->ls_active = (st->i_ls < st->max_ls && alpha * alpha * st->dd > st->ls_tol2);  // line 21
+}
+
+// Lines 22-33 after r = F(u) with r.r and r.s fused into the pass.
+__device__ void end_iteration(NcgState* st, double rr, double rs) {
+  st->dold = st->dnew;                     // line 23
+  st->dnew = rr;                           // line 24
+  st->dmid = rs;                           // line 25
+  st->beta = (rr - rs) / st->dold;         // line 27
+  ++st->iterations;
+  st->ls_rounds_last = st->i_ls;
+  if (!isfinite(rr)) {
+    st->status = 3, st->active = 0;
+    return;
+  }
+  if (sqrt(rr) > st->blowup) {
+    st->status = 4, st->active = 0;
+    return;
+  }
+  ++st->i_reset;                                                          // line 28
+  if ((st->n_reset > 0 && st->i_reset == st->n_reset) || st->beta <= 0) {  // line 29
+    st->reset = 1;                                                        // line 30 (d update kernel)
+    st->i_reset = 0;                                                      // line 31
+  } else {
+    st->reset = 0;                                                        // line 33
+  }
+  if (!(st->iterations < st->max_iterations && rr > st->tol2)) {         // line 9
+    st->active = 0;
+    st->status = rr <= st->tol2 ? 1 : 2;
+  }
+}
+
+// Lines 4-9: r = F(u_0), d = s = r, delta_new = r.r.
+__device__ void init_solve(NcgState* st, double rr) {
+  st->dnew = rr;
+  if (!isfinite(rr)) {
+    st->status = 3, st->active = 0;
+    return;
+  }
+  st->blowup = st->blowup_factor * fmax(sqrt(rr), sqrt(st->tol2));
+  st->reset = 1;  // d = r
+  if (!(st->iterations < st->max_iterations && rr > st->tol2)) {
+    st->active = 0;
+    st->status = rr <= st->tol2 ? 1 : 2;
+  } else {
+    st->active = 1;
+  }
+}
+
+__device__ void run_epilogue(int epi, NcgState* st, double* out, double p0, double p1) {
+  switch (epi) {
+    case kStore: out[0] = p0, out[1] = p1; break;
+    case kEtaPrev: st->eta_prev = p0; break;           // line 14
+    case kLsRound: ls_round(st, p0); break;            // lines 16-21
+    case kEndIteration: end_iteration(st, p0, p1); break;
+    case kInit: init_solve(st, p0); break;
+  }
+}
+
+// Block sum of (p0, p1), then the last block to finish sums the per-block
+// partials in block order and runs the epilogue (threadFenceReduction pattern).
+__device__ __forceinline__ void block_dots_epilogue(double p0, double p1, double* partials, unsigned int* ticket,
+                                                    int epi, NcgState* st, double* out) {
+  __shared__ double s0[32], s1[32];
+  __shared__ bool last;
+  for (int o = 16; o > 0; o >>= 1) {
+    p0 += __shfl_down_sync(0xffffffffu, p0, o);
+    p1 += __shfl_down_sync(0xffffffffu, p1, o);
+  }
+  const int lane = threadIdx.x & 31, wid = threadIdx.x >> 5, nwarp = (blockDim.x + 31) >> 5;
+  if (lane == 0) s0[wid] = p0, s1[wid] = p1;
+  __syncthreads();
+  if (threadIdx.x == 0) {
+    double a = 0, b = 0;
+    for (int i = 0; i < nwarp; ++i) a += s0[i], b += s1[i];
+    partials[2 * blockIdx.x] = a;
+    partials[2 * blockIdx.x + 1] = b;
+    __threadfence();
+    const unsigned int t = atomicAdd(ticket, 1u);
+    last = (t == gridDim.x - 1);
+  }
+  __syncthreads();
+  if (!last) return;
+  __threadfence();
+  double a = 0, b = 0;
+  for (unsigned int i = threadIdx.x; i < gridDim.x; i += blockDim.x) {
+    a += __ldcg(partials + 2 * i);
+    b += __ldcg(partials + 2 * i + 1);
+  }
+  for (int o = 16; o > 0; o >>= 1) {
+    a += __shfl_down_sync(0xffffffffu, a, o);
+    b += __shfl_down_sync(0xffffffffu, b, o);
+  }
+  __syncthreads();
+  if (lane == 0) s0[wid] = a, s1[wid] = b;
+  __syncthreads();
+  if (threadIdx.x == 0) {
+    double x = 0, y = 0;
+    for (int i = 0; i < nwarp; ++i) x += s0[i], y += s1[i];
+    run_epilogue(epi, st, out, x, y);
+    *ticket = 0u;
+  }
+}
+
+struct ForceArgs {
+  const double* u;
+  double* F;
+  const double* d;
+  const double* T;
+  const double* phi;
+  const float* theta;
+  const std::uint8_t* fixed;
+  const std::uint32_t* words;
+  int N, W, K, nw;
+  std::uint32_t lastmask;
+  double a2, aref;
+  NcgState* st;
+  int guard, epi;
+  double* partials;
+  unsigned int* ticket;
+  unsigned long long* evals;
+  double* out;
+};
+
+// 1/sqrt(r2) from the hardware's approximate FP64 reciprocal square root
+// (MUFU.RSQ64H, about 2^-22 relative), then one correction of third order:
+// y (1 + e/2 + 3e^2/8) with e = 1 - r2 y^2 leaves ~1 ulp.
+__device__ __forceinline__ double rsqrt_refined(double r2) {
+  double y;
+  asm("rsqrt.approx.ftz.f64 %0, %1;" : "=d"(y) : "d"(r2));
+  const double h = r2 * y;
+  const double e = fma(-h, y, 1.0);
+  const double p = fma(0.375, e, 0.5);
+  return fma(y * e, p, y);
+}
+
+template <int A, int MODE>
+__global__ void __launch_bounds__(256) force_kernel(ForceArgs a) {
+  if (!guard_ok(a.st, a.guard)) return;
+  const int n = blockIdx.x * blockDim.x + threadIdx.x;
+  if (n == 0) atomicAdd(a.evals, 1ull);
+  const int N = a.N;
+  double p0 = 0, p1 = 0;
+  if (n < N) {
+    const double* __restrict__ ux = a.u;
+    const double* __restrict__ uy = a.u + N;
+    double fx = 0, fy = 0;
+    if (!a.fixed[n]) {
+      const double uxn = ux[n], uyn = uy[n];
+      double Tn = 0, phin = 0;
+      float thn = 0;
+      if (A == 1) Tn = a.T[n];
+      if (A == 0) phin = a.phi[n];
+      if (A == 2) thn = a.theta[n];
+      float gx = 0, gy = 0;  // FP32 accumulators
+      const std::uint32_t* wp = a.words + static_cast<std::size_t>(n) * a.W;
+      for (int q = 0; q < a.nw; ++q) {
+        std::uint32_t w = wp[q];
+        if (q == a.nw - 1) w &= a.lastmask;
+        const int kb = 32 * q;
+        const int ke = min(32, a.K - kb);
+#pragma unroll 4
+        for (int b = 0; b < ke; ++b) {
+          if (!((w >> b) & 1u)) continue;
+          const int k = kb + b;
+          const int nb = n + c_shift[k];
+          const double ex = __ldg(ux + nb) - uxn;  // eta (Eq. 4)
+          const double ey = __ldg(uy + nb) - uyn;
+          if (A == 0) {
+            const double yx = c_xx[k] + ex, yy = c_xy[k] + ey;  // xi + eta
+            const double r2 = fma(yx, yx, yy * yy);
+            const double ri = rsqrt_refined(r2);
+            const double L = r2 * ri;
+            // s - alpha (T_avg - T_ref) = |y|/|xi| - (phi_i + phi_j), phi = 1/2 + alpha/2 (T - T_ref)
+            const double e = fma(L, c_inv_len[k], -(phin + __ldg(a.phi + nb)));
+            const double f = c_coef[k] * e * ri;
+            fx = fma(f, yx, fx);
+            fy = fma(f, yy, fy);
+          } else if (A == 1) {
+            // pmb_model.cpp, operation by operation, IEEE rounding, no contraction
+            const double yx = __dadd_rn(c_xx[k], ex);
+            const double yy = __dadd_rn(c_xy[k], ey);
+            const double L = __dsqrt_rn(__dadd_rn(__dmul_rn(yx, yx), __dmul_rn(yy, yy)));
+            const double s = __dsub_rn(__dmul_rn(L, c_inv_len[k]), 1.0);
+            const double e = __dsub_rn(s, __dsub_rn(__dmul_rn(a.a2, __dadd_rn(Tn, __ldg(a.T + nb))), a.aref));
+            const double f = __ddiv_rn(__dmul_rn(c_coef[k], e), L);
+            fx = __dadd_rn(fx, __dmul_rn(f, yx));
+            fy = __dadd_rn(fy, __dmul_rn(f, yy));
+          } else {
+            // FP32 without cancellation: |y| - |xi| = q / (|y| + |xi|), q = eta.(2 xi + eta)
+            const float hx = static_cast<float>(ex), hy = static_cast<float>(ey);
+            const float yx = f_xx[k] + hx, yy = f_xy[k] + hy;
+            const float q = fmaf(hx, f_xx[k] + yx, hy * (f_xy[k] + yy));
+            const float r2 = fmaf(yx, yx, yy * yy);
+            const float ri = rsqrtf(r2);
+            const float L = r2 * ri;
+            const float s = __fdividef(q * f_inv_len[k], L + f_len[k]);
+            const float e = s - 0.5f * (thn + __ldg(a.theta + nb));
+            const float f = f_coef[k] * e * ri;
+            gx = fmaf(f, yx, gx);
+            gy = fmaf(f, yy, gy);
+          }
+        }
+      }
+      if (A == 2) fx = gx, fy = gy;
+    }
+    a.F[n] = fx;
+    a.F[n + N] = fy;
+    if (MODE == kDotD) p0 = fx * a.d[n] + fy * a.d[n + N];
+    if (MODE == kDotFF_FS) {
+      p0 = fx * fx + fy * fy;
+      p1 = fx * a.d[n] + fy * a.d[n + N];
+    }
+    if (MODE == kDotFF) p0 = fx * fx + fy * fy;
+  }
+  if (MODE != kNoDot) block_dots_epilogue(p0, p1, a.partials, a.ticket, a.epi, a.st, a.out);
+}
+
+// ---------------------------------------------------------------------------
+CudaPmbImpl::CudaPmbImpl(const Grid& g, const Stencil& s, const Material& m, Arithmetic a) : arith(a) {
+  std::string why;
+  if (!device_available(&why)) throw RunError("CUDA backend: no CUDA device (" + why + ")");
+  N = static_cast<int>(g.size());
+  PERITHERM_VERIFY(g.size() < (1u << 30), "pmb (cuda): grid too large for 32-bit node indices");
+  nx = g.nx;
+  K = s.force_count;
+  W = s.words_per_node();
+  nw = (K + 31) / 32;
+  const int rem = K - 32 * (nw - 1);
+  lastmask = rem >= 32 ? 0xffffffffu : ((1u << rem) - 1u);
+  if (K > kMaxK) throw RunError("CUDA backend: stencil has " + std::to_string(K) + " force offsets; at most " +
+                                std::to_string(kMaxK) + " fit in constant memory");
+  alpha = m.thermal_expansion;
+  a2 = 0.5 * alpha;
+  // The same coefficients, computed the same way, as PmbModel::init().
+  const double c = m.micromodulus_c(s.horizon);
+  const double dV = g.node_volume();
+  HostStencil h;
+  for (int k = 0; k < K; ++k) {
+    const auto& o = s.offsets[k];
+    const double coef = c * o.micromodulus * o.volume_factor * dV;
+    h.shift.push_back(o.dj * g.nx + o.di);
+    h.xx.push_back(o.xi_x), h.xy.push_back(o.xi_y);
+    h.inv_len.push_back(1.0 / o.length);
+    h.coef.push_back(coef);
+    h.fxx.push_back(float(o.xi_x)), h.fxy.push_back(float(o.xi_y)), h.flen.push_back(float(o.length));
+    h.finv.push_back(float(1.0 / o.length)), h.fcoef.push_back(float(coef));
+  }
+  {
+    std::lock_guard<std::mutex> lk(g_const_mutex);
+    g_stencils.emplace_back(this, std::move(h));
+  }
+  PT_CUDA(cudaStreamCreateWithFlags(&stream, cudaStreamNonBlocking));
+  PT_CUDA(cudaMalloc(&fixed, N));
+  PT_CUDA(cudaMalloc(&words, sizeof(std::uint32_t) * std::size_t(N) * W));
+  if (arith == Arithmetic::Fp64Ieee) PT_CUDA(cudaMalloc(&T, sizeof(double) * N));
+  if (arith == Arithmetic::Fp64) PT_CUDA(cudaMalloc(&phi, sizeof(double) * N));
+  if (arith == Arithmetic::Fp32) PT_CUDA(cudaMalloc(&theta, sizeof(float) * N));
+  PT_CUDA(cudaMalloc(&partials, sizeof(double) * 2 * blocks()));
+  PT_CUDA(cudaMalloc(&ticket, sizeof(unsigned int)));
+  PT_CUDA(cudaMemset(ticket, 0, sizeof(unsigned int)));
+  PT_CUDA(cudaMalloc(&evals, sizeof(unsigned long long)));
+  PT_CUDA(cudaMemset(evals, 0, sizeof(unsigned long long)));
+  PT_CUDA(cudaMalloc(&out, 2 * sizeof(double)));
+  PT_CUDA(cudaMalloc(&st, sizeof(NcgState)));
+  PT_CUDA(cudaMemset(st, 0, sizeof(NcgState)));
+  PT_CUDA(cudaMalloc(&du, sizeof(double) * 2 * N));
+  PT_CUDA(cudaMalloc(&dF, sizeof(double) * 2 * N));
+  PT_CUDA(cudaMalloc(&dd, sizeof(double) * 2 * N));
+}
+
+CudaPmbImpl::~CudaPmbImpl() {
+  {
+    std::lock_guard<std::mutex> lk(g_const_mutex);
+    if (g_const_owner == this) g_const_owner = nullptr;
+    for (auto it = g_stencils.begin(); it != g_stencils.end(); ++it)
+      if (it->first == this) {
+        g_stencils.erase(it);
+        break;
+      }
+  }
+  for (void* p : {(void*)T, (void*)phi, (void*)theta, (void*)fixed, (void*)words, (void*)partials, (void*)ticket,
+                  (void*)evals, (void*)out, (void*)st, (void*)du, (void*)dF, (void*)dd})
+    if (p) cudaFree(p);
+  if (stream) cudaStreamDestroy(stream);
+}
+
+void CudaPmbImpl::upload_constants() {
+  std::lock_guard<std::mutex> lk(g_const_mutex);
+  if (g_const_owner == this) return;
+  HostStencil* h = stencil_of(this);
+  PERITHERM_VERIFY(h != nullptr, "pmb (cuda): stencil not registered");
+  const std::size_t nd = sizeof(double) * K, nf = sizeof(float) * K;
+  PT_CUDA(cudaMemcpyToSymbolAsync(c_shift, h->shift.data(), sizeof(int) * K, 0, cudaMemcpyHostToDevice, stream));
+  PT_CUDA(cudaMemcpyToSymbolAsync(c_xx, h->xx.data(), nd, 0, cudaMemcpyHostToDevice, stream));
+  PT_CUDA(cudaMemcpyToSymbolAsync(c_xy, h->xy.data(), nd, 0, cudaMemcpyHostToDevice, stream));
+  PT_CUDA(cudaMemcpyToSymbolAsync(c_inv_len, h->inv_len.data(), nd, 0, cudaMemcpyHostToDevice, stream));
+  PT_CUDA(cudaMemcpyToSymbolAsync(c_coef, h->coef.data(), nd, 0, cudaMemcpyHostToDevice, stream));
+  PT_CUDA(cudaMemcpyToSymbolAsync(f_xx, h->fxx.data(), nf, 0, cudaMemcpyHostToDevice, stream));
+  PT_CUDA(cudaMemcpyToSymbolAsync(f_xy, h->fxy.data(), nf, 0, cudaMemcpyHostToDevice, stream));
+  PT_CUDA(cudaMemcpyToSymbolAsync(f_len, h->flen.data(), nf, 0, cudaMemcpyHostToDevice, stream));
+  PT_CUDA(cudaMemcpyToSymbolAsync(f_inv_len, h->finv.data(), nf, 0, cudaMemcpyHostToDevice, stream));
+  PT_CUDA(cudaMemcpyToSymbolAsync(f_coef, h->fcoef.data(), nf, 0, cudaMemcpyHostToDevice, stream));
+  PT_CUDA(cudaStreamSynchronize(stream));  // host vectors may go away; other streams see it after this
+  g_const_owner = this;
+}
+
+void CudaPmbImpl::prepare(const double* T_host, const std::uint32_t* words_host, std::size_t nwords,
+                          const std::uint8_t* fixed_host, double T_ref_) {
+  PERITHERM_VERIFY(nwords == std::size_t(N) * W, "pmb (cuda): bond state does not match the grid");
+  T_ref = T_ref_;
+  aref = alpha * T_ref;
+  PT_CUDA(cudaStreamSynchronize(stream));
+  PT_CUDA(cudaMemcpy(words, words_host, sizeof(std::uint32_t) * nwords, cudaMemcpyHostToDevice));
+  PT_CUDA(cudaMemcpy(fixed, fixed_host, N, cudaMemcpyHostToDevice));
+  if (arith == Arithmetic::Fp64Ieee) {
+    PT_CUDA(cudaMemcpy(T, T_host, sizeof(double) * N, cudaMemcpyHostToDevice));
+  } else if (arith == Arithmetic::Fp64) {
+    std::vector<double> h(N);
+    for (int n = 0; n < N; ++n) h[n] = 0.5 + a2 * (T_host[n] - T_ref);
+    PT_CUDA(cudaMemcpy(phi, h.data(), sizeof(double) * N, cudaMemcpyHostToDevice));
+  } else {
+    std::vector<float> h(N);
+    for (int n = 0; n < N; ++n) h[n] = static_cast<float>(alpha * (T_host[n] - T_ref));
+    PT_CUDA(cudaMemcpy(theta, h.data(), sizeof(float) * N, cudaMemcpyHostToDevice));
+  }
+  prepared = true;
+}
+
+void CudaPmbImpl::launch_force(const double* u, double* F, const double* d, ForceMode mode, Epilogue epi,
+                               Guard guard) {
+  PERITHERM_VERIFY(prepared, "pmb (cuda): prepare() was not called before use");
+  upload_constants();
+  ForceArgs a{u, F, d, T, phi, theta, fixed, words, N, W, K, nw, lastmask, a2, aref, st, guard, epi, partials,
+              ticket, evals, out};
+  const int nb = blocks();
+#define PT_LAUNCH(AR)                                                                     \
+  switch (mode) {                                                                         \
+    case kNoDot: force_kernel<AR, kNoDot><<<nb, block, 0, stream>>>(a); break;            \
+    case kDotD: force_kernel<AR, kDotD><<<nb, block, 0, stream>>>(a); break;              \
+    case kDotFF_FS: force_kernel<AR, kDotFF_FS><<<nb, block, 0, stream>>>(a); break;      \
+    case kDotFF: force_kernel<AR, kDotFF><<<nb, block, 0, stream>>>(a); break;            \
+  }
+  switch (arith) {
+    case Arithmetic::Fp64: PT_LAUNCH(0) break;
+    case Arithmetic::Fp64Ieee: PT_LAUNCH(1) break;
+    case Arithmetic::Fp32: PT_LAUNCH(2) break;
+  }
+#undef PT_LAUNCH
+  PT_CUDA(cudaGetLastError());
+}
+
+// ---------------------------------------------------------------------------
+static const std::string& option_or(const Params& p, const char* key, const std::string& def, std::string& buf) {
+  buf = p.has(key) ? p.string(key) : def;
+  return buf;
+}
+
+CudaPmbModel::CudaPmbModel(const Params& p, const Setup& s)
+    : grid_(s.grid), cpu_(s.grid, s.stencil, s.material, s.threads) {
+  if (p.has("kernel") && p.string("kernel") != "conical") p.error("kernel", "only the conical kernel is implemented");
+  std::string buf;
+  arith_ = arithmetic_from(s.precision, option_or(p, "cuda_fp64", "fast", buf));
+  impl_ = std::make_unique<CudaPmbImpl>(s.grid, s.stencil, s.material, arith_);
+  s.log.info(std::string("mechanics.pmb: CUDA backend on ") + device_name() + ", arithmetic " +
+             arithmetic_name(arith_));
+}
+
+CudaPmbModel::CudaPmbModel(const Grid& g, const Stencil& st, const Material& mat, Arithmetic a)
+    : grid_(g), cpu_(g, st, mat), arith_(a), impl_(std::make_unique<CudaPmbImpl>(g, st, mat, a)) {}
+
+CudaPmbModel::~CudaPmbModel() = default;
+
+void CudaPmbModel::prepare(const RunState& state) {
+  prepare(state.fields.T, state.bonds, state.fields.fixed, state.reference_temperature);
+}
+
+void CudaPmbModel::prepare(std::span<const double> T, const BondState& bonds, std::span<const std::uint8_t> fixed,
+                           double T_ref) {
+  cpu_.prepare(T, bonds, fixed, T_ref);  // checks sizes and finiteness; keeps the mask
+  impl_->prepare(T.data(), bonds.words().data(), bonds.words().size(), cpu_.fixed_mask().data(), T_ref);
+}
+
+void CudaPmbModel::force(std::span<const double> u, std::span<double> F) {
+  const std::size_t n = dofs();
+  PERITHERM_VERIFY(u.size() == n && F.size() == n, "pmb (cuda): vector sizes differ from 2N");
+  auto& I = *impl_;
+  PT_CUDA(cudaMemcpyAsync(I.du, u.data(), sizeof(double) * n, cudaMemcpyHostToDevice, I.stream));
+  I.launch_force(I.du, I.dF, nullptr, kNoDot, kStore);
+  PT_CUDA(cudaMemcpyAsync(F.data(), I.dF, sizeof(double) * n, cudaMemcpyDeviceToHost, I.stream));
+  PT_CUDA(cudaStreamSynchronize(I.stream));
+}
+
+double CudaPmbModel::force_dot(std::span<const double> u, std::span<const double> d, std::span<double> F) {
+  const std::size_t n = dofs();
+  PERITHERM_VERIFY(u.size() == n && F.size() == n && d.size() == n, "pmb (cuda): vector sizes differ from 2N");
+  auto& I = *impl_;
+  PT_CUDA(cudaMemcpyAsync(I.du, u.data(), sizeof(double) * n, cudaMemcpyHostToDevice, I.stream));
+  PT_CUDA(cudaMemcpyAsync(I.dd, d.data(), sizeof(double) * n, cudaMemcpyHostToDevice, I.stream));
+  I.launch_force(I.du, I.dF, I.dd, kDotD, kStore);
+  double dot[2] = {0, 0};
+  PT_CUDA(cudaMemcpyAsync(F.data(), I.dF, sizeof(double) * n, cudaMemcpyDeviceToHost, I.stream));
+  PT_CUDA(cudaMemcpyAsync(dot, I.out, sizeof(dot), cudaMemcpyDeviceToHost, I.stream));
+  PT_CUDA(cudaStreamSynchronize(I.stream));
+  return dot[0];
+}
+
+long CudaPmbModel::force_evaluations() const {
+  unsigned long long e = 0;
+  PT_CUDA(cudaStreamSynchronize(impl_->stream));
+  PT_CUDA(cudaMemcpy(&e, impl_->evals, sizeof(e), cudaMemcpyDeviceToHost));
+  return static_cast<long>(e);
+}
+
+}  // namespace peritherm::pmb::cuda

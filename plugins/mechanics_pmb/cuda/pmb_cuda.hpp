@@ -1,0 +1,98 @@
+#pragma once
+// CUDA backend of the mechanics `pmb` and the solver `ncg` (issue 7).
+// Host-only header: no CUDA types here, so register.cpp and the tests include
+// it from plain C++. The device side is in pmb_cuda_impl.cuh / *.cu.
+//
+// Same physics as the CPU reference (pmb_model.cpp, ncg_solver.cpp):
+//   F_i = sum_k c mu_k vf_k (s_ik - alpha (T_avg - T_ref)) (xi+eta)/|xi+eta| dV   (Eq. 12)
+// evaluated as a stencil kernel (offsets and reference geometry in __constant__
+// memory, one bit per bond, no per-bond index lists), and Algorithm 1 with the
+// same order of steps and the same stopping rules (Eqs. 13a, 13b, 14), with
+// every vector and scalar on the GPU. See docs/performance.md, "CUDA backend".
+#include <cstddef>
+#include <cstdint>
+#include <memory>
+#include <span>
+#include <string>
+
+#include "../ncg_solver.hpp"
+#include "../pmb_model.hpp"
+#include "run/plugin.hpp"
+
+namespace peritherm::pmb::cuda {
+
+// True when the CUDA runtime sees at least one device; otherwise `why` says why.
+bool device_available(std::string* why = nullptr);
+// "NVIDIA H100 80GB HBM3, 132 SMs, sm_90" (empty when no device).
+std::string device_name();
+
+// Arithmetic of the force kernel.
+//   Fp64     FP64, fused multiply-adds, 1/|xi+eta| from a refined hardware
+//            reciprocal square root (error ~1 ulp; default, fastest FP64)
+//   Fp64Ieee FP64, the CPU kernel's operations one by one (no contraction,
+//            IEEE sqrt and division): bit-identical per bond to pmb_model.cpp
+//   Fp32     FP32 with the stretch computed without cancellation,
+//            q = eta.(2 xi + eta), |xi+eta| - |xi| = q / (|xi+eta| + |xi|);
+//            eta itself is formed in FP64 (u stays FP64)
+enum class Arithmetic { Fp64 = 0, Fp64Ieee = 1, Fp32 = 2 };
+Arithmetic arithmetic_from(const std::string& precision, const std::string& fp64_variant);
+const char* arithmetic_name(Arithmetic a);
+
+struct CudaPmbImpl;  // device buffers and launches (pmb_cuda_impl.cuh)
+
+class CudaPmbModel final : public MechanicsModel {
+ public:
+  CudaPmbModel(const Params& p, const Setup& s);
+  CudaPmbModel(const Grid& g, const Stencil& st, const Material& mat, Arithmetic a = Arithmetic::Fp64);
+  ~CudaPmbModel() override;
+
+  void prepare(const RunState& state) override;
+  void prepare(std::span<const double> T, const BondState& bonds, std::span<const std::uint8_t> fixed, double T_ref);
+
+  std::size_t dofs() const override { return 2 * grid_.size(); }
+  // Host-vector entry points (copy in, one kernel, copy out): for tests and
+  // for solvers that are not CUDA-aware. The NCG below never uses them.
+  void force(std::span<const double> u, std::span<double> F) override;
+  double force_dot(std::span<const double> u, std::span<const double> d, std::span<double> F) override;
+  // Energy and the initial guess are not on the hot path: the CPU model computes them.
+  double energy(std::span<const double> u) override { return cpu_.energy(u); }
+  void thermal_expansion_guess(std::span<double> u) override { cpu_.thermal_expansion_guess(u); }
+
+  double spring_constant() const override { return cpu_.spring_constant(); }
+  double grid_spacing() const override { return cpu_.grid_spacing(); }
+  double critical_stretch_ref() const override { return cpu_.critical_stretch_ref(); }
+  double node_volume() const override { return cpu_.node_volume(); }
+  long force_evaluations() const override;
+
+  std::size_t free_dofs() const { return cpu_.free_dofs(); }
+  std::size_t active_bond_count() const { return cpu_.active_bond_count(); }
+  Arithmetic arithmetic() const { return arith_; }
+  const PmbModel& cpu() const { return cpu_; }
+  CudaPmbImpl& impl() { return *impl_; }
+
+ private:
+  const Grid& grid_;
+  PmbModel cpu_;  // energy, initial guess, counts; shares the CPU's Setup data
+  Arithmetic arith_;
+  std::unique_ptr<CudaPmbImpl> impl_;
+};
+
+// Algorithm 1 on the GPU. Needs a CudaPmbModel (throws RunError otherwise).
+class CudaNcgSolver final : public Solver {
+ public:
+  CudaNcgSolver(const Params& p, const Setup& s);
+  explicit CudaNcgSolver(NcgOptions o) : o_(o) {}
+  SolveReport solve(MechanicsModel& model, std::span<double> u, const RunState& state) override;
+  SolveReport solve(MechanicsModel& model, std::span<double> u, int step = 0, Log* log = nullptr);
+  bool stop_on_failure() const override { return o_.stop_on_failure; }
+  const NcgOptions& options() const { return o_; }
+  // Host synchronisations of the last solve (one per CG iteration, plus one
+  // per line search that needed more secant steps than speculated).
+  long host_syncs() const { return syncs_; }
+
+ private:
+  NcgOptions o_;
+  long syncs_ = 0;
+};
+
+}  // namespace peritherm::pmb::cuda

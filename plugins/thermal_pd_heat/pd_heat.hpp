@@ -1,0 +1,131 @@
+#pragma once
+// pd_heat: bond-based peridynamic transient heat conduction (Bobaru &
+// Duangpanya 2010, 2012) of the moving plate, integrated with SUNDIALS CVODE
+// (BDF). A ThermalField: the mechanics reads T one-way at each step's time.
+//
+// Model (docs/heat.md):
+//   rho c dT_i/dt = sum_k kappa (T_j - T_i) / |xi_k| vf_k dV          (PD conduction)
+//                 - (H_r / b) (T_i - T_env,r)                          (face exchange, convective regions)
+//                 + s(x_i, y_i, t)                                     (optional source, C++ API only)
+// with the constant kernel kappa = 6 k / (pi delta^3) (2D calibration,
+// "continuum"), or the discrete calibration that makes the stencil sum exact
+// for quadratic fields (default). Prescribed regions hold T fixed.
+// Plate frame: the regions (bath x < x_front, gap x_front <= x < x_front + h,
+// oven x >= x_front + h) move with the immersion speed; nodes stay fixed to
+// the material, so there is no advection term.
+#include <cstdint>
+#include <functional>
+#include <map>
+#include <memory>
+#include <span>
+#include <string>
+#include <vector>
+
+#include "core/schema.hpp"
+#include "run/plugin.hpp"
+
+namespace peritherm {
+class Registry;
+}
+
+namespace peritherm::plugins {
+
+Schema pd_heat_schema();
+
+class PdHeat : public ThermalField {
+ public:
+  enum class Mode { Prescribed, Convective, Adiabatic };
+  enum class Region { Bath = 0, Gap = 1, Oven = 2 };
+  // Heat source per unit volume (W/m^3) at (x, y, t); tests set it through the C++ API.
+  using Source = std::function<double(double x, double y, double t)>;
+
+  PdHeat(const Params& p, const Setup& s);
+  ~PdHeat() override;
+  PdHeat(const PdHeat&) = delete;
+  PdHeat& operator=(const PdHeat&) = delete;
+
+  // ThermalField
+  void evaluate(const StepInfo& step, std::span<double> T) override;
+  double default_reference_temperature() const override { return T_oven_; }
+  void save(CheckpointWriter& w) const override;
+  void load(CheckpointReader& r) override;
+  std::map<std::string, double> statistics() const override;
+
+  // --- C++ API (tests, tools) ---
+  void set_source(Source s) { source_ = std::move(s); }
+  // PD conduction term sum_k kappa (T_j - T_i)/|xi| vf dV (W/m^3) of a nodal
+  // field in node order (n = j nx + i); no exchange, no source, all nodes.
+  void apply_conduction(std::span<const double> T, std::span<double> out) const;
+  double micro_conductivity() const { return kappa_; }  // kappa (W/(m^4 K))
+  // sum_k vf dV xi_x^2 / (2 |xi|) times kappa: the conductivity the stencil
+  // reproduces for a quadratic field (equals k for the discrete calibration).
+  double discrete_conductivity() const { return kappa_ * moment_; }
+  // kappa_continuum * moment / k: how far the continuum calibration is off on this stencil.
+  double continuum_calibration_ratio() const;
+  double time() const { return t_; }
+  double front() const { return front_; }
+  const std::string& linear_solver() const { return solver_name_; }
+  Region region_of(double x, double front) const;
+  double heat_seconds() const { return seconds_; }
+
+ private:
+  struct Cv;  // SUNDIALS objects
+  friend struct PdHeatCallbacks;
+
+  void init_cvode(double t0);
+  void reinit(double t0);
+  void harvest();
+  void classify(double front, std::vector<std::uint8_t>& reg) const;
+  void apply_prescribed();
+  void rhs(double t, const double* y, double* ydot) const;
+  void rhs_linear(const double* v, double* out) const;  // J v (the T-linear part)
+  void rhs_impl(double t, const double* y, double* ydot, bool affine) const;
+  double jac_diag(long p, int i) const;
+  void jacobi_setup(double gamma);
+  void band_jacobian(void* A) const;
+  int to_state(int i, int j) const { return i * si_ + j * sj_; }
+
+  const Grid& grid_;
+  const Stencil& stencil_;
+  Log& log_;
+  double rho_c_ = 0, k_ = 0, kappa_ = 0, moment_ = 0, kappa_continuum_ = 0;
+  double T_bath_ = 0, T_oven_ = 0, T_air_ = 0, T_init_ = 0;
+  double gap_ = 0, thickness_ = 0, H_water_ = 0, H_air_ = 0, H_oven_ = 0;
+  double beta_[3] = {0, 0, 0}, Tenv_[3] = {0, 0, 0};  // per region: H/(b rho c) (1/s), T_env
+  Mode mode_[3] = {Mode::Convective, Mode::Convective, Mode::Prescribed};
+  double rtol_ = 0, atol_ = 0;
+  long max_steps_ = 0;
+  int krylov_dim_ = 0, band_width_ = 0;
+  bool restart_every_step_ = true;
+  std::string solver_name_;
+  std::string calibration_;
+  double speed_ = 0;
+  int threads_ = 0;  // execution.threads (0 = OpenMP default)
+
+  // State-vector layout: p = i * si_ + j * sj_ (the shorter grid direction is fastest).
+  int si_ = 1, sj_ = 1, reach_ = 0;
+  struct Bond {
+    int di, dj;
+    long doff;   // state-index offset
+    double w;    // kappa vf dV / (|xi| rho c)  (1/s)
+  };
+  std::vector<Bond> bonds_;
+  std::vector<double> wsum_;  // per state index: sum of w over in-grid neighbours
+  std::vector<double> xs_, ys_;  // node coordinates by grid index
+  std::vector<std::uint8_t> region_;  // per column i: Region
+  std::vector<double> jdiag_inv_;     // Jacobi preconditioner
+  Source source_;
+
+  double t_ = 0;        // current time of the state (s)
+  double front_ = 0;    // cold-front position at t_ (m)
+  bool need_init_ = true;
+  bool initialised_ = false;
+  std::unique_ptr<Cv> cv_;
+  std::map<std::string, double> totals_;  // counters accumulated over re-inits
+  long reinits_ = 0;
+  double seconds_ = 0;
+};
+
+void register_thermal_pd_heat(Registry& reg);
+
+}  // namespace peritherm::plugins

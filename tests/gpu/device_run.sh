@@ -1,0 +1,53 @@
+#!/usr/bin/env bash
+# On the GPU machine (no package registry): parity test, benchmark and an
+# optional full deck run, from binaries built elsewhere by
+# tests/gpu/prepare_device_build.sh and carried as build-cuda-carry/ (or a
+# full build-cuda/ with libs/). Run from the repository root:
+#   bash tests/gpu/device_run.sh                      # parity + benchmark
+#   bash tests/gpu/device_run.sh inputs/paper/fig5c.yaml   # + the deck on cuda
+# Results go to $OUT (default ./device-out). Prints a short table last.
+set -uo pipefail
+ROOT=$(pwd)
+BUILD=${BUILD:-}
+if [ -z "$BUILD" ]; then
+  if [ -d build-cuda-carry ]; then BUILD=build-cuda-carry; else BUILD=build-cuda; fi
+fi
+OUT=${OUT:-$ROOT/device-out}
+mkdir -p "$OUT"
+export LD_LIBRARY_PATH="$ROOT/$BUILD/libs${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH}"
+TEST="$BUILD/tests/test_cuda_parity"
+BENCH="$BUILD/bin/bench_cuda"
+APP="$BUILD/bin/peritherm"
+declare -a T_NAME T_RC T_SEC
+step() {  # name, command...
+  local name=$1; shift
+  echo "=== $name: $*"
+  local t0=$(date +%s.%N)
+  "$@" 2>&1 | tee "$OUT/$name.log"
+  local rc=${PIPESTATUS[0]}
+  T_NAME+=("$name"); T_RC+=("$rc"); T_SEC+=("$(awk -v a="$t0" -v b="$(date +%s.%N)" 'BEGIN{print b-a}')")
+}
+step gpu nvidia-smi -L
+step parity "$TEST" -s --durations yes
+step bench "$BENCH"
+if command -v cuobjdump >/dev/null 2>&1; then
+  # instruction mix of the force kernels (for the floor derivation in docs/performance.md)
+  cuobjdump -sass "$BENCH" > "$OUT/bench_cuda.sass" 2>/dev/null && \
+    for f in DADD DMUL DFMA MUFU.RSQ64H MUFU.RCP64H F2F.F32.F64 FFMA FADD FMUL MUFU.RSQ MUFU.RCP; do
+      printf '%s %s\n' "$f" "$(grep -c "\b$f\b" "$OUT/bench_cuda.sass")"; done > "$OUT/sass_counts.txt"
+fi
+if [ $# -ge 1 ]; then
+  deck=$1; shift
+  name=$(basename "$deck" .yaml)
+  step deck "$APP" run "$deck" --set execution.backend=cuda "$@" -o "$OUT/$name-cuda"
+fi
+echo
+echo "================ summary ($(nvidia-smi --query-gpu=name --format=csv,noheader 2>/dev/null | head -1))"
+printf '%-8s %6s %10s\n' step rc seconds
+for i in "${!T_NAME[@]}"; do printf '%-8s %6s %10.1f\n' "${T_NAME[$i]}" "${T_RC[$i]}" "${T_SEC[$i]}"; done
+echo "--- parity"
+grep -E "^(device|force|ncg|bonds)|test cases|assertions|skipped" "$OUT/parity.log" | head -20
+echo "--- bench"
+sed -n '/^what /,$p' "$OUT/bench.log"
+[ -f "$OUT/$name-cuda.summary.yaml" ] 2>/dev/null && cat "$OUT/$name-cuda.summary.yaml" | head -20
+exit 0

@@ -1,0 +1,286 @@
+// CPU / CUDA parity of the mechanics `pmb` and the solver `ncg` (issue 7) on a
+// small quench-like problem: a cold spot entering a hot plate at a 45-degree
+// notch, the right part inactive (fixed), m = 6 (108 force-carrying offsets,
+// the paper's stencil). Runs where a CUDA device exists; elsewhere (CI: no GPU,
+// or a build without nvcc) it says it skipped.
+#include <catch2/catch.hpp>
+
+#ifdef PERITHERM_CUDA_BUILD
+#include <yaml-cpp/yaml.h>
+
+#include <cmath>
+#include <cstdio>
+#include <limits>
+#include <memory>
+#include <vector>
+
+#include "core/error.hpp"
+#include "core/registry.hpp"
+#include "core/schema.hpp"
+#include "cuda/pmb_cuda.hpp"
+#include "ncg_solver.hpp"
+#include "pmb_model.hpp"
+#include "run/builtin.hpp"
+
+using namespace peritherm;
+
+namespace {
+
+bool have_device() {
+  std::string why;
+  if (pmb::cuda::device_available(&why)) return true;
+  WARN("no CUDA device: skipped (" << why << ")");
+  return false;
+}
+
+struct Quench {
+  Grid g;
+  Stencil st;
+  Material mat;
+  ColdFront front;
+  Log log{Log::Quiet};
+  BondState bonds;
+  Fields fields;
+  double T_ref = 573.15;  // oven
+  Quench() : g(Grid::rectangle(6e-3, 3e-3, 0.4e-3 / 6, 0.0, -1.5e-3)), st(Stencil::build(0.4e-3, 6)), bonds(g, st) {
+    fields.resize(g.size());
+    for (std::size_t n = 0; n < g.size(); ++n) fields.fixed[n] = g.xn(n) > 4.5e-3;
+    cut_bonds_crossing(g, st, bonds, 0.0, 0.0, 1.0e-3, 0.0);  // notch along the centre line
+    temperature(0);
+  }
+  // A cold front at x_f = 0.6 mm + 0.05 mm * step: T drops by dT over ~1 mm behind it.
+  void temperature(int step, double dT = 250.0) {
+    const double xf = 0.6e-3 + 0.05e-3 * step;
+    for (std::size_t n = 0; n < g.size(); ++n) {
+      const double x = g.xn(n), y = g.yn(n);
+      const double cold = 0.5 * (1 - std::tanh((x - xf) / 0.4e-3));
+      fields.T[n] = T_ref - dT * cold * (1 + 0.2 * y / 1.5e-3);
+    }
+  }
+  std::size_t N() const { return g.size(); }
+  Setup setup(const std::string& backend, const std::string& precision = "fp64") {
+    Setup s{g, st, mat, front, ".", log};
+    s.backend = backend;
+    s.precision = precision;
+    return s;
+  }
+  RunState state(int step) { return RunState{g, st, mat, bonds, fields, StepInfo{step, 3, 0.0, 0.0}, T_ref, log}; }
+};
+
+Registry& registry() {
+  static Registry reg = [] {
+    Registry r;
+    register_builtin_plugins(r);
+    return r;
+  }();
+  return reg;
+}
+Params params(PluginKind kind, const std::string& type, const std::string& yaml) {
+  const Registry::Entry* e = registry().find(kind, type);
+  REQUIRE(e != nullptr);
+  Diagnostics diag;
+  Params p = e->schema.validate(YAML::Load(yaml), "test", "test", diag, {"type"});
+  diag.raise_if_any();
+  return p;
+}
+
+double maxabs(const std::vector<double>& v) {
+  double m = 0;
+  for (double x : v) m = std::max(m, std::abs(x));
+  return m;
+}
+
+// A displacement away from equilibrium: the thermal-expansion guess plus a
+// smooth perturbation of 1e-3 of its size.
+std::vector<double> test_displacement(pmb::PmbModel& cpu, const Quench& q) {
+  std::vector<double> u(2 * q.N());
+  cpu.thermal_expansion_guess(u);
+  const double s = 1e-3 * maxabs(u);
+  for (std::size_t n = 0; n < q.N(); ++n) {
+    if (q.fields.fixed[n]) continue;
+    u[n] += s * std::sin(3.1e3 * q.g.xn(n) + 1.7e3 * q.g.yn(n));
+    u[n + q.N()] += s * std::cos(2.3e3 * q.g.xn(n) - 2.9e3 * q.g.yn(n));
+  }
+  return u;
+}
+
+// Per node: sum over intact force bonds of coef_k and of coef_k (|s_k| + |theta_k|)
+// (the scale of the rounding error of F_i; coef = c mu vf dV as in Eq. 12).
+void error_scales(const Quench& q, const std::vector<double>& u, std::vector<double>& sum_coef,
+                  std::vector<double>& sum_coef_e) {
+  const std::size_t N = q.N();
+  const double c = q.mat.micromodulus_c(q.st.horizon), dV = q.g.node_volume(), a = q.mat.thermal_expansion;
+  sum_coef.assign(N, 0.0), sum_coef_e.assign(N, 0.0);
+  for (std::size_t n = 0; n < N; ++n)
+    for (int k = 0; k < q.st.force_count; ++k) {
+      if (!q.bonds.intact(n, k)) continue;
+      const auto& o = q.st.offsets[k];
+      const std::size_t nb = q.bonds.neighbour(n, k);
+      const double coef = c * o.micromodulus * o.volume_factor * dV;
+      const double yx = o.xi_x + u[nb] - u[n], yy = o.xi_y + u[nb + N] - u[n + N];
+      const double s = std::hypot(yx, yy) / o.length - 1;
+      const double th = a * (0.5 * (q.fields.T[n] + q.fields.T[nb]) - q.T_ref);
+      sum_coef[n] += coef;
+      sum_coef_e[n] += coef * (std::abs(s) + std::abs(th));
+    }
+}
+
+}  // namespace
+
+TEST_CASE("cuda pmb force matches the CPU kernel", "[cuda][parity]") {
+  if (!have_device()) return;
+  std::printf("device: %s\n", pmb::cuda::device_name().c_str());
+  Quench q;
+  const std::size_t N = q.N();
+  pmb::PmbModel cpu(q.g, q.st, q.mat);
+  cpu.prepare(q.fields.T, q.bonds, q.fields.fixed, q.T_ref);
+  const auto u = test_displacement(cpu, q);
+  std::vector<double> Fc(2 * N), Fg(2 * N), d(2 * N);
+  for (std::size_t i = 0; i < 2 * N; ++i) d[i] = std::sin(0.37 * double(i));
+  const double dot_c = cpu.force_dot(u, d, Fc);
+  const double Fmax = maxabs(Fc);
+  std::vector<double> sc, sce;
+  error_scales(q, u, sc, sce);
+  constexpr double eps64 = std::numeric_limits<double>::epsilon();
+  constexpr double eps32 = std::numeric_limits<float>::epsilon();
+
+  using pmb::cuda::Arithmetic;
+  for (Arithmetic a : {Arithmetic::Fp64Ieee, Arithmetic::Fp64, Arithmetic::Fp32}) {
+    pmb::cuda::CudaPmbModel gpu(q.g, q.st, q.mat, a);
+    gpu.prepare(q.fields.T, q.bonds, q.fields.fixed, q.T_ref);
+    const double dot_g = gpu.force_dot(u, d, Fg);
+    double diff = 0, worst = 0;  // max |dF| / max |F|, and max |dF_i| / (its rounding scale)
+    for (std::size_t i = 0; i < 2 * N; ++i) {
+      const double e = std::abs(Fg[i] - Fc[i]);
+      diff = std::max(diff, e);
+      const std::size_t n = i % N;
+      const double scale = a == Arithmetic::Fp32 ? eps32 * sce[n] : eps64 * sc[n];
+      if (scale > 0) worst = std::max(worst, e / scale);
+      else CHECK(e == 0.0);  // fixed nodes and isolated nodes: exactly zero on both
+    }
+    std::printf("force %-9s: max|F_gpu - F_cpu| / max|F_cpu| = %.3e, worst |dF_i| / (eps sum_k coef_k%s) = %.2f, "
+                "dot rel diff %.2e\n",
+                pmb::cuda::arithmetic_name(a), diff / Fmax, a == Arithmetic::Fp32 ? " (|s|+|theta|)" : "", worst,
+                std::abs(dot_g - dot_c) / std::abs(dot_c));
+    if (a == Arithmetic::Fp64Ieee) {
+      // Same operations, same rounding (IEEE, no contraction, the CPU build has
+      // no FMA), same order of the per-node sum (offsets in increasing k):
+      // identical up to nothing; 1e-12 is the issue's bound.
+      CHECK(diff / Fmax < 1e-12);
+    } else if (a == Arithmetic::Fp64) {
+      // FMA contraction and the refined rsqrt change each bond's e = s - alpha dT by
+      // a few ulp of |y|/|xi| ~ 1: |dF_i| <= (few) eps sum_k coef_k. Allow 16.
+      CHECK(worst < 16.0);
+      CHECK(diff / Fmax < 1e-10);
+    } else {
+      // FP32: e has a relative error of a few eps32 in s and in theta (no
+      // cancellation in s thanks to q = eta.(2 xi + eta)); eta is formed in FP64.
+      // Componentwise |dF_i| <= (few) eps32 sum_k coef_k (|s_k| + |theta_k|): allow 32.
+      CHECK(worst < 32.0);
+      CHECK(diff / Fmax < 1e-4);
+    }
+    // the fused F.d: same vectors, summation order differs only
+    CHECK(std::abs(dot_g - dot_c) <= 1e-10 * std::abs(dot_c) + (a == Arithmetic::Fp32 ? 1e-4 * Fmax * maxabs(d) * 2 * N : 0.0));
+  }
+}
+
+TEST_CASE("cuda ncg matches the CPU ncg", "[cuda][parity]") {
+  if (!have_device()) return;
+  Quench q;
+  const std::size_t N = q.N();
+  pmb::PmbModel cpu(q.g, q.st, q.mat);
+  cpu.prepare(q.fields.T, q.bonds, q.fields.fixed, q.T_ref);
+  // the cuda model and solver built as a deck builds them (execution.backend: cuda)
+  auto setup = q.setup("cuda");
+  const auto* em = registry().find(PluginKind::Mechanics, "pmb");
+  const auto* es = registry().find(PluginKind::Solver, "ncg");
+  auto gm = em->mechanics(params(PluginKind::Mechanics, "pmb", "{}"), setup);
+  REQUIRE(dynamic_cast<pmb::cuda::CudaPmbModel*>(gm.get()) != nullptr);
+  gm->prepare(q.state(0));
+
+  for (double eps : {5e-5, 1e-8}) {
+    pmb::NcgOptions o;
+    o.eps_cg = eps;
+    o.eps_ls = std::min(1e-5, eps);
+    std::vector<double> uc(2 * N), ug(2 * N);
+    cpu.thermal_expansion_guess(uc);
+    gm->thermal_expansion_guess(ug);
+    REQUIRE(uc == ug);
+    pmb::NcgSolver sc(o);
+    pmb::cuda::CudaNcgSolver sg(o);
+    auto rc = sc.solve(cpu, uc);
+    auto rg = sg.solve(*gm, ug);
+    REQUIRE(rc.converged);
+    REQUIRE(rg.converged);
+    CHECK(rg.residual2 <= rg.tolerance2);
+    CHECK(rg.tolerance2 == Approx(rc.tolerance2).epsilon(1e-15));
+    std::vector<double> du(2 * N);
+    for (std::size_t i = 0; i < 2 * N; ++i) du[i] = ug[i] - uc[i];
+    const double rel = maxabs(du) / maxabs(uc);
+    std::printf("ncg eps_cg %.0e: cpu %ld it / %ld F, gpu %ld it / %ld F, %ld host syncs, max|du|/max|u| = %.3e, "
+                "gpu solve %.3f s\n",
+                eps, rc.iterations, rc.force_evaluations, rg.iterations, rg.force_evaluations, sg.host_syncs(), rel,
+                rg.seconds);
+    // Both stop inside the Eq. 13b ball of the same solution; their
+    // trajectories differ from the first dot product on (summation order), so
+    // iterates agree to the accuracy the stopping rule guarantees: the
+    // CPU-vs-direct test measures max|u - u*|/max|u| ~ 1e-4 at eps_cg = 5e-5 and
+    // ~1e-9 at 1e-8 (error ~ eps_cg * condition scale). Bounds: 20 eps_cg.
+    CHECK(rel < 20 * eps);
+    // Iteration counts: same algorithm, same stopping rule; the residual
+    // history is the same until rounding differences grow: within 10 % (+5).
+    CHECK(std::abs(rg.iterations - rc.iterations) <= 5 + rc.iterations / 10);
+    // Force evaluations per iteration: 4 (2 secant steps) on both.
+    CHECK(std::abs(double(rg.force_evaluations) / rg.iterations - double(rc.force_evaluations) / rc.iterations) < 0.2);
+  }
+}
+
+TEST_CASE("cuda and cpu break the same bonds over a few steps", "[cuda][parity]") {
+  if (!have_device()) return;
+  Quench qc, qg;  // independent states: CPU run and CUDA run
+  const std::size_t N = qc.N();
+  pmb::PmbModel cpu(qc.g, qc.st, qc.mat);
+  auto setup = qg.setup("cuda");
+  auto gm = registry().find(PluginKind::Mechanics, "pmb")->mechanics(params(PluginKind::Mechanics, "pmb", "{}"), setup);
+  auto gs = registry().find(PluginKind::Solver, "ncg")->solver(params(PluginKind::Solver, "ncg", "{}"), setup);
+  REQUIRE(dynamic_cast<pmb::cuda::CudaNcgSolver*>(gs.get()) != nullptr);
+  pmb::NcgSolver cs{pmb::NcgOptions{}};
+  auto cpu_setup = qc.setup("cpu");
+  auto fc = registry().find(PluginKind::Failure, "critical_stretch")->failure(params(PluginKind::Failure, "critical_stretch", "{}"), cpu_setup);
+  auto fg = registry().find(PluginKind::Failure, "critical_stretch")->failure(params(PluginKind::Failure, "critical_stretch", "{}"), setup);
+  std::vector<double> uc(2 * N), ug(2 * N);
+  std::size_t broken_c = 0, broken_g = 0;
+  for (int step = 0; step < 4; ++step) {
+    qc.temperature(step), qg.temperature(step);
+    auto stc = qc.state(step), stg = qg.state(step);
+    cpu.prepare(stc);
+    gm->prepare(stg);
+    if (step == 0) cpu.thermal_expansion_guess(uc), gm->thermal_expansion_guess(ug);
+    for (int pass = 0; pass < 3; ++pass) {  // re-solve until no bond breaks (at most 3 passes)
+      auto rc = cs.solve(cpu, uc, stc);
+      auto rg = gs->solve(*gm, ug, stg);
+      REQUIRE(rc.converged);
+      REQUIRE(rg.converged);
+      compute_damage(qc.g, qc.st, qc.bonds, qc.fields.damage);
+      compute_damage(qg.g, qg.st, qg.bonds, qg.fields.damage);
+      const std::size_t bc = fc->apply(stc), bg = fg->apply(stg);
+      broken_c += bc, broken_g += bg;
+      if (bc == 0 && bg == 0) break;
+      cpu.prepare(stc);
+      gm->prepare(stg);
+    }
+  }
+  std::size_t differ = 0;
+  const auto wc = qc.bonds.words(), wg = qg.bonds.words();
+  for (std::size_t i = 0; i < wc.size(); ++i) differ += std::size_t(__builtin_popcount(wc[i] ^ wg[i]));
+  std::printf("bonds broken over 4 steps: cpu %zu, gpu %zu, bond halves differing %zu\n", broken_c, broken_g, differ);
+  REQUIRE(broken_c > 0);  // the deck must exercise failure
+  // A bond breaks where s - alpha dT >= s0; the two solutions differ by ~1e-4
+  // of u (eps_cg = 5e-5), which moves a stretch by ~1e-4 of itself: only a bond
+  // within that band of s0 can differ. Allow 1 % of the broken bonds (halves: x2).
+  CHECK(differ <= 2 * (broken_c / 100));
+}
+
+#else
+TEST_CASE("cuda parity (no CUDA in this build)", "[cuda][parity]") { WARN("no CUDA device: skipped (this build has no CUDA backend)"); }
+#endif

@@ -1,0 +1,167 @@
+// The step driver end to end on tiny decks: kill-and-resume equals an
+// uninterrupted run; a NaN from a plugin stops the run cleanly with valid
+// files; solver statistics and the summary keys are written.
+#include <catch2/catch.hpp>
+
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include "core/error.hpp"
+#include "input/deck.hpp"
+#include "io/h5.hpp"
+#include "run/builtin.hpp"
+#include "run/simulation.hpp"
+#include "support/test_plugins.hpp"
+
+using namespace peritherm;
+namespace fs = std::filesystem;
+
+namespace {
+
+// A small quench: 12 x 4 mm plate, delta 0.8 mm, m 3 (45 x 15 nodes), the
+// analytical field sweeping past a 45-degree notch. Big steps so bonds break
+// within a few dozen steps.
+const char* kQuench = R"(domain: {length: 12 mm, width: 4 mm, horizon: 0.8 mm, m: 3}
+material: {thermal_expansion: 9e-6 1/K}
+precracks:
+  - {start: [0 mm, 0 mm], length: 1 mm, angle: 45}
+cold_front: {start: -3 mm, increment: 0.12 mm}
+active_region: {mode: front, inactive_beyond: 7 mm}
+thermal: {type: analytical, T0: 20 degC, T_gap: 300 degC, H: 4 mm, L_D: 1 mm}
+failure:
+  - type: critical_stretch
+  - type: bridging_bonds
+analysis:
+  - type: crack
+run: {steps: 16, output_every: 4, checkpoint_every: 0}
+)";
+
+fs::path fresh_dir(const std::string& name) {
+  fs::path d = fs::temp_directory_path() / ("peritherm_test_driver_" + name);
+  fs::remove_all(d);
+  fs::create_directories(d);
+  return d;
+}
+
+std::string read_text(const fs::path& p) {
+  std::ifstream in(p);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+std::string without_wall_time(const std::string& summary) {
+  std::stringstream in(summary), out;
+  for (std::string l; std::getline(in, l);)
+    if (l.rfind("run.wall_seconds", 0) != 0) out << l << "\n";
+  return out.str();
+}
+
+}  // namespace
+
+TEST_CASE("kill and resume gives the same result as an uninterrupted run", "[driver][resume]") {
+  Log quiet(Log::Quiet);
+  Registry reg;
+  register_builtin_plugins(reg);
+  const fs::path a = fresh_dir("full"), b = fresh_dir("resumed");
+
+  Simulation full(load_deck_string(kQuench, "q.yaml", ".", {}, reg), reg, quiet);
+  RunOptions oa;
+  oa.output_dir = a.string();
+  REQUIRE(full.run(oa) == 0);
+
+  {
+    Simulation first(load_deck_string(kQuench, "q.yaml", ".", {}, reg), reg, quiet);
+    RunOptions ob;
+    ob.output_dir = b.string();
+    ob.stop_after = 7;
+    REQUIRE(first.run(ob) == 3);  // stopped as if killed: checkpoint written, no final file
+    CHECK(fs::exists(b / "q.checkpoint.h5"));
+    CHECK_FALSE(fs::exists(b / "q.h5"));
+  }
+  Simulation second(load_deck_string(kQuench, "q.yaml", ".", {}, reg), reg, quiet);
+  RunOptions oc;
+  oc.output_dir = b.string();
+  oc.resume = true;
+  REQUIRE(second.run(oc) == 0);
+
+  // Bit-for-bit: same arithmetic in the same order for a fixed thread count.
+  CHECK(second.fields().u == full.fields().u);
+  CHECK(std::equal(second.bonds().words().begin(), second.bonds().words().end(), full.bonds().words().begin()));
+  CHECK(second.fields().damage == full.fields().damage);
+  REQUIRE(second.records().size() == full.records().size());
+  for (std::size_t i = 0; i < full.records().size(); ++i) {
+    CHECK(second.records()[i].iterations == full.records()[i].iterations);
+    CHECK(second.records()[i].bonds_broken == full.records()[i].bonds_broken);
+  }
+  CHECK(without_wall_time(read_text(b / "q.summary.yaml")) == without_wall_time(read_text(a / "q.summary.yaml")));
+  // The resumed output file holds every output step once.
+  H5File fa = H5File::open_read((a / "q.h5").string()), fb = H5File::open_read((b / "q.h5").string());
+  CHECK(fb.children("/steps") == fa.children("/steps"));
+  CHECK(fb.read_doubles("/steps/000016/displacement") == fa.read_doubles("/steps/000016/displacement"));
+}
+
+TEST_CASE("resume refuses a checkpoint written for another deck", "[driver][resume][errors]") {
+  Log quiet(Log::Quiet);
+  Registry reg;
+  register_builtin_plugins(reg);
+  const fs::path d = fresh_dir("otherdeck");
+  {
+    Simulation s(load_deck_string(kQuench, "q.yaml", ".", {}, reg), reg, quiet);
+    RunOptions o;
+    o.output_dir = d.string();
+    o.stop_after = 2;
+    REQUIRE(s.run(o) == 3);
+  }
+  Simulation s(load_deck_string(kQuench, "q.yaml", ".", {"thermal.T_gap=250"}, reg), reg, quiet);
+  RunOptions o;
+  o.output_dir = d.string();
+  o.resume = true;
+  CHECK_THROWS_WITH(s.run(o), Catch::Contains("written for a different deck"));
+}
+
+TEST_CASE("a NaN injected by a plugin stops the run cleanly with valid files", "[driver][errors]") {
+  Log quiet(Log::Quiet);
+  Registry reg;
+  register_builtin_plugins(reg);
+  testing::register_test_plugins(reg);
+  const fs::path d = fresh_dir("nan");
+  const std::string deck = R"(domain: {length: 4 mm, width: 2 mm, horizon: 0.4 mm, m: 3}
+thermal: {type: test_constant, value: 300 K, nan_at_step: 3}
+active_region: {mode: all}
+failure: [{type: critical_stretch}]
+run: {steps: 6, output_every: 1, checkpoint_every: 1}
+)";
+  Simulation s(load_deck_string(deck, "nan.yaml", ".", {}, reg), reg, quiet);
+  RunOptions o;
+  o.output_dir = d.string();
+  CHECK(s.run(o) == 1);
+  // The final file exists, is valid HDF5, holds the steps before the failure
+  // and says why it stopped; the summary says so too; the checkpoint is step 2's.
+  REQUIRE(fs::exists(d / "nan.h5"));
+  CHECK_FALSE(fs::exists(d / "nan.h5.partial"));
+  H5File f = H5File::open_read((d / "nan.h5").string());
+  CHECK(f.children("/steps") == std::vector<std::string>{"000000", "000001", "000002"});
+  CHECK_THAT(f.attr_string("/", "status"), Catch::Contains("step 3") && Catch::Contains("non-finite temperature"));
+  const std::string summary = read_text(d / "nan.summary.yaml");
+  CHECK_THAT(summary, Catch::Contains("run.status: \"failed: step 3"));
+  H5File ck = H5File::open_read((d / "nan.checkpoint.h5").string());
+  CHECK(ck.read_i64("/meta").at(0) == 2);
+}
+
+TEST_CASE("the summary has the documented keys", "[driver]") {
+  Log quiet(Log::Quiet);
+  Registry reg;
+  register_builtin_plugins(reg);
+  const fs::path d = fresh_dir("summary");
+  Simulation s(load_deck_string(kQuench, "q.yaml", ".", {"run.steps=4"}, reg), reg, quiet);
+  RunOptions o;
+  o.output_dir = d.string();
+  REQUIRE(s.run(o) == 0);
+  for (const char* key : {"crack.type", "crack.wavelength", "crack.amplitude", "crack.tip_x", "crack.branches",
+                          "solver.ncg_iterations", "solver.force_evaluations", "run.steps", "run.wall_seconds"})
+    CHECK(s.summary().has(key));
+  CHECK(s.summary().number("run.steps") == 4);
+  CHECK(s.summary().number("solver.force_evaluations") > 0);
+}

@@ -1,0 +1,238 @@
+// Crack analysis on synthetic damage fields (issue 6, Tests): the damage is
+// the real Eq. 11 damage of bonds cut along a prescribed curve on the paper's
+// grid ratio m = 6 (crack_test_util.hpp), so the thresholds are exercised on
+// the field shape a simulation produces.
+#include <catch2/catch.hpp>
+#include <cmath>
+#include <filesystem>
+#include <iomanip>
+
+#include "analysis_crack.hpp"
+#include "crack_analysis.hpp"
+#include "crack_test_util.hpp"
+#include "io/h5.hpp"
+#include "run/plugin.hpp"
+
+using namespace peritherm;
+using namespace peritherm::crack;
+using crack_test::Plate;
+
+namespace {
+constexpr double mm = 1e-3;
+constexpr double delta = 0.4 * mm;  // the paper's qualitative horizon (Sect. 4.1)
+
+void notch(Plate& p, double y) { crack_test::cut_segment(p, 0.0, y, 1 * mm, y); }
+}  // namespace
+
+TEST_CASE("measure_oscillation on a sampled sine with an offset mean", "[crack]") {
+  // 4.3 wavelengths: the sample mean is offset from the sine's midline, which
+  // the same-direction crossing spacing cancels.
+  std::vector<double> x, y;
+  const double lambda = 5 * mm, A = 1.2 * mm;
+  for (double xx = 0; xx <= 4.3 * lambda; xx += 0.02 * mm) {
+    x.push_back(xx);
+    y.push_back(0.3 * mm + A * std::sin(2 * M_PI * xx / lambda));
+  }
+  const Oscillation o = measure_oscillation(x, y, 0.4 * mm);
+  // sampling at lambda/250 with linear interpolation of crossings: error << 0.1 %
+  CHECK(o.wavelength == Approx(lambda).epsilon(1e-3));
+  // extrema are sampled within 0.02 mm / 2 of the peak: |error| <= A (1 - cos(pi/250)) ~ 1e-4 A; the
+  // mean offset (~A/(2 pi 4.3) (1 - cos 0.3*2pi)) shifts extrema by up to ~0.05 A, the median halves it
+  CHECK(o.amplitude == Approx(A).epsilon(0.05));
+  CHECK(o.half_waves >= 8);
+}
+
+TEST_CASE("crack analysis: only the notch -> none", "[crack]") {
+  Plate p;
+  p.init(20 * mm, 8 * mm, delta);
+  notch(p, 0.3 * p.g.dx);
+  p.update_damage();
+  const CrackPath c = analyse_damage(p.g, p.damage, CrackOptions::for_plate(p.g, delta, 1 * mm));
+  CHECK(c.type == "none");
+  CHECK(c.branches == 0);
+  // the tip reported is the notch tip: the last D >= 0.35 column lies within one horizon of it
+  CHECK(std::abs(c.tip_x - 1 * mm) < delta);
+  CHECK(std::isnan(measure_oscillation({}, {}, 1).wavelength));
+}
+
+TEST_CASE("crack analysis: a short advance (< 2 horizons) is still none", "[crack]") {
+  Plate p;
+  p.init(20 * mm, 8 * mm, delta);
+  crack_test::cut_segment(p, 0.0, 0.01 * mm, 1 * mm + 1.5 * delta, 0.01 * mm);
+  p.update_damage();
+  const CrackPath c = analyse_damage(p.g, p.damage, CrackOptions::for_plate(p.g, delta, 1 * mm));
+  CHECK(c.type == "none");
+}
+
+TEST_CASE("crack analysis: straight crack", "[crack]") {
+  Plate p;
+  p.init(24 * mm, 8 * mm, delta);
+  crack_test::cut_segment(p, 0.0, 0.01 * mm, 18 * mm, 0.01 * mm);
+  p.update_damage();
+  const CrackPath c = analyse_damage(p.g, p.damage, CrackOptions::for_plate(p.g, delta, 1 * mm));
+  CHECK(c.type == "straight");
+  CHECK(c.branches == 1);
+  // The D >= 0.35 region ends within a horizon of the geometric tip (a node ahead of the tip on the
+  // line has lost about a quarter of its bonds).
+  CHECK(std::abs(c.tip_x - 18 * mm) < delta);
+  // the damage-weighted centre of a straight crack sits within one grid cell of the line
+  CHECK(std::abs(c.mean_y - 0.01 * mm) < p.g.dx);
+  CHECK(c.deviation < p.g.dx);
+  CHECK(c.single_fraction == Approx(1.0));
+  REQUIRE(!c.main.x.empty());
+  CHECK(c.main.length() == Approx(18 * mm - (1 * mm + delta)).margin(2 * delta));
+}
+
+TEST_CASE("crack analysis: a straight crack tilted by 5 degrees is not oscillating", "[crack]") {
+  Plate p;
+  p.init(24 * mm, 8 * mm, delta);
+  notch(p, 0.3 * p.g.dx);
+  const double t = std::tan(5 * M_PI / 180);
+  crack_test::cut_segment(p, 1 * mm, 0.3 * p.g.dx, 15 * mm, 0.3 * p.g.dx + 14 * mm * t);
+  p.update_damage();
+  const CrackPath c = analyse_damage(p.g, p.damage, CrackOptions::for_plate(p.g, delta, 1 * mm));
+  // deviation ~ 0.6 mm > a_thr = 0.4 mm but only one "half-wave": irregular (a curved/tilted path)
+  CHECK(c.type != "oscillating");
+  CHECK(c.branches == 1);
+}
+
+TEST_CASE("crack analysis: sine paths of known wavelength and amplitude", "[crack]") {
+  struct Case {
+    double lambda, A, w, L;
+  };
+  for (const Case& k : {Case{5 * mm, 1.2 * mm, 12 * mm, 30 * mm}, Case{7 * mm, 2.0 * mm, 14 * mm, 32 * mm},
+                        Case{3.5 * mm, 0.8 * mm, 10 * mm, 24 * mm}}) {
+    Plate p;
+    p.init(k.L, k.w, delta);
+    notch(p, 0.0);
+    crack_test::cut_sine(p, 1 * mm, k.L - 4 * mm, k.A, k.lambda, 0.0, 0.05 * mm);
+    p.update_damage();
+    const CrackPath c = analyse_damage(p.g, p.damage, CrackOptions::for_plate(p.g, delta, 1 * mm));
+    INFO(std::setprecision(8) << "lambda " << k.lambda << " A " << k.A << ": type " << c.type << " wavelength " << c.wavelength
+                   << " amplitude " << c.amplitude << " half-waves " << c.half_waves << " single "
+                   << c.single_fraction << " branches " << c.branches);
+    CHECK(c.type == "oscillating");
+    CHECK(c.branches == 1);
+    // the issue's bound: wavelength within 2 %
+    CHECK(c.wavelength == Approx(k.lambda).epsilon(0.02));
+    // amplitude: the damage-weighted centre at an extremum is pulled towards the concave side
+    // (the damage band of a curved crack is asymmetric), and the column run at the steep flanks
+    // is long; 5 % of A (<= 0.1 mm = 1.5 dx) covers both
+    CHECK(c.amplitude == Approx(k.A).epsilon(0.05));
+    CHECK(c.tip_x == Approx(k.L - 4 * mm).margin(delta));
+  }
+}
+
+TEST_CASE("crack analysis: two branches", "[crack]") {
+  Plate p;
+  p.init(28 * mm, 12 * mm, delta);
+  notch(p, 0.0);
+  crack_test::cut_segment(p, 1 * mm, 0.0, 24 * mm, 0.0);
+  // side branch leaving the main crack at x = 10 mm (as in Fig. 11: "a secondary branch starts from
+  // a point along the main crack"), 3 mm above it from x = 14 mm on
+  crack_test::cut_polyline(p, {10 * mm, 14 * mm, 22 * mm}, {0.0, 3 * mm, 3 * mm});
+  p.update_damage();
+  const CrackPath c = analyse_damage(p.g, p.damage, CrackOptions::for_plate(p.g, delta, 1 * mm));
+  CHECK(c.type == "branched");
+  CHECK(c.branches == 2);
+  REQUIRE(c.chains.size() >= 2);
+  // main path = the longest chain (the straight one to 24 mm), the branch reaches 22 mm
+  CHECK(c.main.x.back() == Approx(24 * mm).margin(delta));
+  CHECK(c.chains[1].x.back() == Approx(22 * mm).margin(delta));
+  CHECK(c.chains[1].y.back() == Approx(3 * mm).margin(p.g.dx));
+}
+
+TEST_CASE("crack analysis: three parallel branches", "[crack]") {
+  Plate p;
+  p.init(28 * mm, 14 * mm, delta);
+  notch(p, 0.0);
+  crack_test::cut_segment(p, 1 * mm, 0.0, 24 * mm, 0.0);
+  crack_test::cut_polyline(p, {8 * mm, 12 * mm, 22 * mm}, {0.0, 3 * mm, 3 * mm});
+  crack_test::cut_polyline(p, {9 * mm, 13 * mm, 20 * mm}, {0.0, -3.5 * mm, -3.5 * mm});
+  p.update_damage();
+  const CrackPath c = analyse_damage(p.g, p.damage, CrackOptions::for_plate(p.g, delta, 1 * mm));
+  CHECK(c.type == "branched");
+  CHECK(c.branches == 3);
+}
+
+TEST_CASE("crack analysis: bad input is reported, not crashed on", "[crack]") {
+  Plate p;
+  p.init(10 * mm, 4 * mm, delta);
+  CrackOptions o = CrackOptions::for_plate(p.g, delta, 1 * mm);
+  std::vector<double> short_field(10, 0.0);
+  CHECK_THROWS_WITH(analyse_damage(p.g, short_field, o), Catch::Contains("damage field has 10 values"));
+  p.damage[5] = std::nan("");
+  CHECK_THROWS_WITH(analyse_damage(p.g, p.damage, o), Catch::Contains("non-finite damage at node 5"));
+  p.damage[5] = 0;
+  o.threshold = 1.5;
+  CHECK_THROWS_WITH(analyse_damage(p.g, p.damage, o), Catch::Contains("threshold"));
+}
+
+TEST_CASE("crack plugin: tip history, summary keys, checkpoint round trip, HDF5 output", "[crack]") {
+  Plate p;
+  p.init(20 * mm, 8 * mm, delta);
+  notch(p, 0.0);
+  Material mat;
+  Log log(Log::Quiet);
+  Fields f;
+  f.resize(p.g.size());
+  ColdFront front;
+  front.start = 2 * mm;
+  front.increment = 0.5 * mm;
+  CrackAnalysis a(CrackOptions::for_plate(p.g, delta, 1 * mm));
+  // grow a straight crack 1 mm per step for 10 steps
+  for (int k = 0; k <= 10; ++k) {
+    if (k > 0) crack_test::cut_segment(p, (k) * mm, 0.0, (k + 1) * mm, 0.0);
+    compute_damage(p.g, p.s, *p.b, f.damage);
+    RunState st{p.g, p.s, mat, *p.b, f, StepInfo{k, 10, front.at(k), 0}, 300, log};
+    a.on_step(st);
+  }
+  REQUIRE(a.history().size() == 11);
+  for (const TipRecord& r : a.history()) {
+    // tip = last D >= 0.35 column: within one horizon behind the cut's end
+    CHECK(r.tip_x == Approx((r.step + 1) * mm).margin(delta));
+    CHECK(r.tip_z == Approx(r.tip_x - front.at(static_cast<int>(r.step))).margin(1e-15));
+  }
+  RunState st{p.g, p.s, mat, *p.b, f, StepInfo{10, 10, front.at(10), 0}, 300, log};
+  Summary s;
+  a.finish(st, s);
+  CHECK(s.text("crack.type") == "\"straight\"");  // Summary::text is the YAML text
+  CHECK(s.number("crack.branches") == 1);
+  CHECK(s.number("crack.tip_x") == Approx(11 * mm).margin(delta));
+  CHECK(std::isnan(s.number("crack.wavelength")));  // not oscillating -> .nan
+  CHECK(s.yaml().find("crack.wavelength: .nan") != std::string::npos);
+
+  const std::string dir = PERITHERM_BINARY_DIR "/tests/tmp_crack";
+  std::filesystem::create_directories(dir);
+  {
+    H5File ck = H5File::create(dir + "/ck.h5");
+    CheckpointWriter w(ck, "/analysis0");
+    a.save(w);
+  }
+  CrackAnalysis b(CrackOptions::for_plate(p.g, delta, 1 * mm));
+  {
+    const H5File ck = H5File::open_read(dir + "/ck.h5");
+    CheckpointReader r(ck, "/analysis0");
+    b.load(r);
+  }
+  REQUIRE(b.history().size() == a.history().size());
+  for (std::size_t k = 0; k < a.history().size(); ++k) {
+    // bit-identical after the round trip (resume must reproduce the uninterrupted run)
+    CHECK(b.history()[k].tip_x == a.history()[k].tip_x);
+    CHECK(b.history()[k].tip_z == a.history()[k].tip_z);
+    CHECK(b.history()[k].damaged_nodes == a.history()[k].damaged_nodes);
+  }
+  CHECK(b.equilibrium_tip_z() == a.equilibrium_tip_z());
+  {
+    H5File out = H5File::create(dir + "/out.h5");
+    a.write(out);
+  }
+  const H5File in = H5File::open_read(dir + "/out.h5");
+  CHECK(in.read_doubles("/crack/tip_history/tip_x").size() == 11);
+  CHECK(in.read_i64("/crack/tip_history/step").back() == 10);
+  CHECK(in.attr_string("/crack", "type") == "straight");
+  const auto dims = in.dims("/crack/path/main");
+  REQUIRE(dims.size() == 2);
+  CHECK(dims[1] == 2);
+  CHECK(dims[0] == a.path()->main.x.size());
+}

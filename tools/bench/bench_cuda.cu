@@ -1,0 +1,167 @@
+// bench_cuda: the CUDA force pass and one NCG iteration on a paper-scale grid
+// (issue 7; docs/performance.md, "CUDA backend").
+//   bench_cuda [--nx 900 --ny 450] [--reps 200] [--iters 200]
+// Grid: delta = 0.2 mm, m = 6 (136 offsets, 108 force-carrying), dx = delta/6,
+// 30 mm x 15 mm = 900 x 450 = 405,000 nodes, intact plate with a notch, a
+// quench-like temperature field, nothing fixed (every node does its bonds).
+//
+// Compute floor: the FP64 bond body of the default kernel is 18 FP64
+// instructions (counted in the PTX of force_kernel<0,*>, one bond:
+// 2 sub (eta), 3 add (xi + eta, phi_i + phi_j), 6 mul, 7 fma; all issue on
+// the FP64 pipe, 64 lanes per SM per clock on H100) plus 1 MUFU.RSQ64H on the
+// 16-lane XU pipe (1/16 < 18/64: not the limit). Floor time =
+//   bonds * 18 / (SMs * 64 * clock).
+// H100 SXM: 132 SMs * 64 * 1.98 GHz = 16.7e12 FP64 instr/s -> 1.08 ns per
+// 1000 bonds; 43.7e6 bonds -> 47 us. The ieee variant adds IEEE sqrt and
+// division (about 7 + 9 FP64 instructions in their usual Newton sequences):
+// ~34 instructions per bond (estimate). FP32: 2 DADD (FP64 pipe), 2 F2F.F64
+// conversions and 2 MUFU (rsqrt, rcp) on the 16-lane pipes, ~16 FP32 ops on
+// 128 lanes: floor = bonds * max(2/64, (2+2)/16, 16/128) / (SMs * clock),
+// i.e. 4/16 = 0.25 clock per bond per SM (conversions/MUFU bound).
+#include <cuda_runtime.h>
+
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <string>
+#include <vector>
+
+#include "core/log.hpp"
+#include "cuda/pmb_cuda.hpp"
+#include "cuda/pmb_cuda_impl.cuh"
+#include "grid/grid.hpp"
+#include "ncg_solver.hpp"
+#include "pmb_model.hpp"
+
+using namespace peritherm;
+using pmb::cuda::Arithmetic;
+
+struct Row {
+  std::string what;
+  double us = 0, bonds_per_s = 0, floor_us = 0, ratio = 0;
+};
+
+int main(int argc, char** argv) {
+  int nx = 900, ny = 450, reps = 200, iters = 200;
+  for (int i = 1; i + 1 < argc; i += 2) {
+    if (!std::strcmp(argv[i], "--nx")) nx = std::atoi(argv[i + 1]);
+    if (!std::strcmp(argv[i], "--ny")) ny = std::atoi(argv[i + 1]);
+    if (!std::strcmp(argv[i], "--reps")) reps = std::atoi(argv[i + 1]);
+    if (!std::strcmp(argv[i], "--iters")) iters = std::atoi(argv[i + 1]);
+  }
+  std::string why;
+  if (!pmb::cuda::device_available(&why)) {
+    std::printf("bench_cuda: no CUDA device (%s)\n", why.c_str());
+    return 2;
+  }
+  int dev = 0, sms = 0, clock_khz = 0;
+  cudaGetDevice(&dev);
+  cudaDeviceGetAttribute(&sms, cudaDevAttrMultiProcessorCount, dev);
+  if (cudaDeviceGetAttribute(&clock_khz, cudaDevAttrClockRate, dev) != cudaSuccess || clock_khz <= 0) {
+    cudaGetLastError();
+    clock_khz = 1980000;  // H100 SXM boost
+  }
+  const double clock = clock_khz * 1e3;
+  std::printf("device: %s, clock %.0f MHz\n", pmb::cuda::device_name().c_str(), clock / 1e6);
+
+  const double delta = 0.2e-3;
+  const int m = 6;
+  const double dx = delta / m;
+  Grid g = Grid::rectangle(nx * dx, ny * dx, dx, 0.0, -0.5 * ny * dx);
+  Stencil st = Stencil::build(delta, m);
+  Material mat;
+  BondState bonds(g, st);
+  cut_bonds_crossing(g, st, bonds, 0.0, 0.0, 2e-3, 0.0);
+  const std::size_t N = g.size();
+  std::vector<double> T(N);
+  const double T_ref = 573.15;
+  for (std::size_t n = 0; n < N; ++n)
+    T[n] = T_ref - 250.0 * 0.5 * (1 - std::tanh((g.xn(n) - 5e-3) / 1e-3));
+  std::vector<std::uint8_t> fixed(N, 0);
+
+  pmb::PmbModel cpu(g, st, mat);
+  cpu.prepare(T, bonds, fixed, T_ref);
+  const double nbonds = double(cpu.active_bond_count());
+  std::printf("grid %d x %d = %zu nodes, %d offsets (%d force-carrying), %.4g intact force bonds\n", nx, ny, N,
+              st.size(), st.force_count, nbonds);
+  std::vector<double> u(2 * N), d(2 * N), F(2 * N);
+  cpu.thermal_expansion_guess(u);
+  for (std::size_t i = 0; i < 2 * N; ++i) d[i] = std::sin(0.37 * double(i));
+
+  std::vector<Row> rows;
+  // CPU reference on this host (all cores), for scale
+  {
+    cpu.force(u, F);
+    const int r = 5;
+    auto t0 = std::chrono::steady_clock::now();
+    for (int i = 0; i < r; ++i) cpu.force(u, F);
+    const double us = std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count() / r;
+    rows.push_back({"force pass, CPU OpenMP (host)", us, nbonds / (us * 1e-6), 0, 0});
+  }
+
+  const double fp64_lane_rate = double(sms) * 64 * clock;  // FP64 instr/s
+  for (Arithmetic a : {Arithmetic::Fp64, Arithmetic::Fp64Ieee, Arithmetic::Fp32}) {
+    pmb::cuda::CudaPmbModel gm(g, st, mat, a);
+    gm.prepare(T, bonds, fixed, T_ref);
+    auto& I = gm.impl();
+    double *du, *dd, *dF;
+    cudaMalloc(&du, 16 * N), cudaMalloc(&dd, 16 * N), cudaMalloc(&dF, 16 * N);
+    cudaMemcpy(du, u.data(), 16 * N, cudaMemcpyHostToDevice);
+    cudaMemcpy(dd, d.data(), 16 * N, cudaMemcpyHostToDevice);
+    double floor_s = 0;
+    if (a == Arithmetic::Fp64) floor_s = nbonds * 18 / fp64_lane_rate;
+    if (a == Arithmetic::Fp64Ieee) floor_s = nbonds * 34 / fp64_lane_rate;
+    if (a == Arithmetic::Fp32) floor_s = nbonds * (4.0 / 16.0) / (double(sms) * clock);
+    for (auto mode : {pmb::cuda::kNoDot, pmb::cuda::kDotD}) {
+      for (int i = 0; i < 10; ++i) I.launch_force(du, dF, dd, mode, pmb::cuda::kStore);
+      cudaEvent_t e0, e1;
+      cudaEventCreate(&e0), cudaEventCreate(&e1);
+      cudaEventRecord(e0, I.stream);
+      for (int i = 0; i < reps; ++i) I.launch_force(du, dF, dd, mode, pmb::cuda::kStore);
+      cudaEventRecord(e1, I.stream);
+      cudaEventSynchronize(e1);
+      float ms = 0;
+      cudaEventElapsedTime(&ms, e0, e1);
+      const double us = 1e3 * ms / reps;
+      rows.push_back({std::string("force pass ") + pmb::cuda::arithmetic_name(a) + (mode == pmb::cuda::kDotD ? " + F.d" : ""),
+                      us, nbonds / (us * 1e-6), floor_s * 1e6, us / (floor_s * 1e6)});
+      cudaEventDestroy(e0), cudaEventDestroy(e1);
+    }
+    cudaFree(du), cudaFree(dd), cudaFree(dF);
+
+    // one NCG iteration: a solve that cannot converge, capped at `iters` iterations
+    pmb::NcgOptions o;
+    o.eps_cg = 1e-30;
+    o.max_iterations = iters;
+    o.stop_on_failure = false;
+    pmb::cuda::CudaNcgSolver ncg(o);
+    std::vector<double> uu = u;
+    {
+      pmb::NcgOptions w = o;
+      w.max_iterations = 5;
+      pmb::cuda::CudaNcgSolver warm(w);
+      std::vector<double> tmp = u;
+      warm.solve(gm, tmp);
+    }
+    auto rep = ncg.solve(gm, uu);
+    const double it_us = 1e6 * rep.seconds / double(std::max(1L, rep.iterations));
+    const double per_it = double(rep.force_evaluations) / double(std::max(1L, rep.iterations));
+    const double force_us = rows.back().us;  // force + F.d of this arithmetic
+    Row r{std::string("NCG iteration ") + pmb::cuda::arithmetic_name(a), it_us, 0, 0, 0};
+    rows.push_back(r);
+    std::printf("NCG %s: %ld iterations, %.2f force passes/iteration, %ld host syncs, %.1f us/iteration, "
+                "outside the force passes: %.1f %% (status %s)\n",
+                pmb::cuda::arithmetic_name(a), rep.iterations, per_it, ncg.host_syncs(), it_us,
+                100.0 * (1.0 - per_it * force_us / it_us), rep.status.c_str());
+  }
+
+  std::printf("\n%-36s %12s %14s %12s %10s\n", "what", "time (us)", "bonds/s", "floor (us)", "ratio");
+  for (const auto& r : rows) {
+    if (r.bonds_per_s > 0)
+      std::printf("%-36s %12.1f %14.4g %12.1f %10.2f\n", r.what.c_str(), r.us, r.bonds_per_s, r.floor_us, r.ratio);
+    else
+      std::printf("%-36s %12.1f %14s %12s %10s\n", r.what.c_str(), r.us, "-", "-", "-");
+  }
+  return 0;
+}
