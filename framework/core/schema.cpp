@@ -501,6 +501,11 @@ void Params::set(const std::string& key, Value v, SourceMark m, bool given) {
   marks_[key] = std::move(m);
   given_[key] = given;
 }
+void Params::set_first(const std::string& key, Value v, SourceMark m, bool given) {
+  set(key, std::move(v), std::move(m), given);
+  order_.erase(std::find(order_.begin(), order_.end(), key));
+  order_.insert(order_.begin(), key);
+}
 void Params::set_section(const std::string& key, Params p, SourceMark m) {
   if (!values_.count(key) && !sections_.count(key) && !lists_.count(key)) order_.push_back(key);
   sections_[key] = std::move(p);

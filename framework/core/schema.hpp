@@ -138,6 +138,8 @@ class Params {
 
   // Builders (used by Schema::validate and by tests).
   void set(const std::string& key, Value v, SourceMark m = {}, bool given = true);
+  // As set(), and moves the key to the front of the emit order (plugin "type").
+  void set_first(const std::string& key, Value v, SourceMark m = {}, bool given = true);
   void set_section(const std::string& key, Params p, SourceMark m = {});
   void set_sections(const std::string& key, std::vector<Params> p, SourceMark m = {});
   void set_path(std::string p) { path_ = std::move(p); }

@@ -110,24 +110,30 @@ void compute_damage(const Grid& g, const Stencil& s, const BondState& b, std::sp
     }
 }
 
-// Proper segment intersection (touching counts as crossing so a bond lying
-// exactly on the crack line through a node is cut consistently on both sides).
+// Does bond p-q cross the pre-crack a-b? A node lying on the crack line (to
+// round-off) counts as being on the crack's left (positive) side: every bond
+// then has its two ends on definite sides, so a node on the line keeps the
+// bonds to its own side instead of being left with only bonds along the crack
+// (which would leave it a loose, singular mode). A crack end point counts when
+// it lies on the bond segment itself, not merely on the bond's extended line.
 static bool segments_cross(double px, double py, double qx, double qy, double ax, double ay, double bx,
                            double by) {
   auto orient = [](double ax, double ay, double bx, double by, double cx, double cy) {
     return (bx - ax) * (cy - ay) - (by - ay) * (cx - ax);
   };
+  const double lab = std::hypot(bx - ax, by - ay), lpq = std::hypot(qx - px, qy - py);
+  const double tol = 1e-9 * lab * lpq;
+  auto side = [&](double d) { return d >= -tol; };  // on the line -> positive side
   const double d1 = orient(ax, ay, bx, by, px, py), d2 = orient(ax, ay, bx, by, qx, qy);
   const double d3 = orient(px, py, qx, qy, ax, ay), d4 = orient(px, py, qx, qy, bx, by);
-  // An end point of the crack that is collinear with the bond counts only when
-  // it lies on the bond segment (not merely on the bond's extended line).
   auto within = [](double px, double py, double qx, double qy, double rx, double ry) {
     return std::min(px, qx) <= rx && rx <= std::max(px, qx) && std::min(py, qy) <= ry && ry <= std::max(py, qy);
   };
-  const bool ab_splits_pq = (d1 > 0) != (d2 > 0) || d1 == 0 || d2 == 0;
-  const bool pq_splits_ab = ((d3 > 0) != (d4 > 0) && d3 != 0 && d4 != 0) || (d3 == 0 && within(px, py, qx, qy, ax, ay)) ||
-                            (d4 == 0 && within(px, py, qx, qy, bx, by));
-  return ab_splits_pq && pq_splits_ab && !(d1 == 0 && d2 == 0);
+  const bool ab_splits_pq = side(d1) != side(d2);
+  const bool z3 = std::abs(d3) <= tol, z4 = std::abs(d4) <= tol;
+  const bool pq_splits_ab = (!z3 && !z4 && (d3 > 0) != (d4 > 0)) || (z3 && within(px, py, qx, qy, ax, ay)) ||
+                            (z4 && within(px, py, qx, qy, bx, by));
+  return ab_splits_pq && pq_splits_ab;
 }
 
 std::size_t cut_bonds_crossing(const Grid& g, const Stencil& s, BondState& b, double ax, double ay,

@@ -53,8 +53,6 @@ Schema run_schema() {
   s.add_int("max_rounds", 20, "cap on re-solve rounds per step").range(1, 100000);
   s.add_choice("warm_start", "previous", {"previous", "previous_plus_thermal"},
                "initial guess of each step: previous solution (paper), or plus the step's change of the thermal-expansion guess");
-  s.add_choice("on_solver_failure", "stop", {"stop", "continue"},
-               "when a solve fails (cap, NaN, diverging line search): stop the run, or report and continue");
   s.add_real("progress_seconds", 10.0, Dimension::None, "interval of progress lines when not on a terminal").positive();
   return s;
 }
@@ -204,7 +202,7 @@ static PluginSection plugin_section(PluginKind kind, const YAML::Node& node, con
     return ps;
   }
   ps.params = ps.entry->schema.validate(node, path, file, diag, {"type"});
-  ps.params.set("type", type, tnode.IsDefined() ? mark_of(tnode, file) : m, tnode.IsDefined());
+  ps.params.set_first("type", type, tnode.IsDefined() ? mark_of(tnode, file) : m, tnode.IsDefined());
   return ps;
 }
 

@@ -114,7 +114,8 @@ class MechanicsModel {
   virtual void force(std::span<const double> u, std::span<double> F) = 0;
   // F(u) and F(u) . d in one pass (the line search's dot product).
   virtual double force_dot(std::span<const double> u, std::span<const double> d, std::span<double> F);
-  // Total strain energy W(u) with F = -dW/du (per unit thickness).
+  // Total strain energy W(u) per unit thickness (J/m). F is a force density,
+  // so dW/du_i = -F_i dV (dV the node volume).
   virtual double energy(std::span<const double> u) = 0;
   // Unrestricted thermal expansion (the paper's initial guess).
   virtual void thermal_expansion_guess(std::span<double> u) = 0;

@@ -142,7 +142,7 @@ void Simulation::do_step(int k, RunState& state) {
   StepRecord rec;
   rec.step = k;
   rec.front = state.step.front;
-  const bool stop_on_fail = deck_.run.string("on_solver_failure") == "stop";
+  const bool stop_on_fail = solver_->stop_on_failure();  // the solver's on_failure option
   auto solve = [&]() {
     SolveReport r = solver_->solve(*model_, fields_.u, state);
     rec.iterations += r.iterations;
@@ -154,7 +154,7 @@ void Simulation::do_step(int k, RunState& state) {
                         r.status + ") after " + std::to_string(r.iterations) + " iterations, residual^2 " +
                         fmt(r.residual2) + " vs tolerance^2 " + fmt(r.tolerance2);
       if (r.status == "non_finite" || stop_on_fail) throw RunError(msg);
-      log_.warn(msg + "; continuing (run.on_solver_failure: continue)");
+      log_.warn(msg + "; continuing (solver.on_failure: continue)");
     }
   };
   solve();

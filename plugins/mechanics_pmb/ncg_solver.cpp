@@ -80,6 +80,7 @@ SolveReport NcgSolver::solve(MechanicsModel& model, std::span<double> u, int ste
   rep.tolerance2 = tol2;
 
   std::vector<double> r(n), d(n), sv(n), F(n), ut(n);
+  auto* pmb = dynamic_cast<PmbModel*>(&model);
   auto finish = [&](const std::string& status, double res2) {
     rep.status = status;
     rep.converged = status == "converged";
@@ -110,13 +111,15 @@ SolveReport NcgSolver::solve(MechanicsModel& model, std::span<double> u, int ste
     long i_ls = 0;                                             // line 10
     const double dd = det_dot(d, d);                           // line 11
     double alpha = -sigma0;                                    // line 12
+#pragma omp parallel for schedule(static)
     for (std::size_t i = 0; i < n; ++i) ut[i] = u[i] + sigma0 * d[i];  // line 13
     double eta_prev = model.force_dot(ut, d, F);               // line 14
     bool first = true;
     do {                                                       // line 15
       double eta;
       if (first && o_.reuse_first_eta)
-        eta = det_dot(r, d);  // r = F(u) at this very u (computed at line 22 or 4)
+        // r = F(u) at this very u (line 22 or 4); summed in force_dot's order
+        eta = pmb ? pmb->dot_like_force(r, d) : det_dot(r, d);
       else
         eta = model.force_dot(u, d, F);                        // line 16
       first = false;
@@ -136,13 +139,14 @@ SolveReport NcgSolver::solve(MechanicsModel& model, std::span<double> u, int ste
     sv = r;                                                    // line 26
     const double beta = (dnew - dmid) / dold;                  // line 27
     ++rep.iterations;
-    if (!std::isfinite(dnew)) return finish(all_finite(u) ? "non_finite" : "non_finite", dnew);
+    if (!std::isfinite(dnew)) return finish("non_finite", dnew);
     if (std::sqrt(dnew) > blowup) return finish("line_search_diverged", dnew);
     ++i_reset;                                                 // line 28
     if ((o_.n_reset > 0 && i_reset == o_.n_reset) || beta <= 0) {  // line 29
       d = r;                                                   // line 30
       i_reset = 0;                                             // line 31
     } else {
+#pragma omp parallel for schedule(static)
       for (std::size_t i = 0; i < n; ++i) d[i] = r[i] + beta * d[i];  // line 33
     }
   }

@@ -174,6 +174,26 @@ double PmbModel::kernel(std::span<const double> u, std::span<const double> d, st
   return s;
 }
 
+double PmbModel::dot_like_force(std::span<const double> a, std::span<const double> b) {
+  const std::size_t N = grid_.size();
+  PERITHERM_VERIFY(a.size() == 2 * N && b.size() == 2 * N, "pmb: vector sizes differ from 2N");
+  const int nx = grid_.nx, ny = grid_.ny;
+  double* part = row_partial_.data();
+#pragma omp parallel for schedule(static) num_threads(thread_count(threads_))
+  for (int j = 0; j < ny; ++j) {
+    double p = 0;
+    for (int i = 0; i < nx; ++i) {
+      const std::size_t n = static_cast<std::size_t>(j) * nx + i;
+      if (fixed_[n]) continue;
+      p += a[n] * b[n] + a[n + N] * b[n + N];
+    }
+    part[j] = p;
+  }
+  double s = 0;
+  for (int j = 0; j < ny; ++j) s += part[j];
+  return s;
+}
+
 void PmbModel::force(std::span<const double> u, std::span<double> F) { kernel(u, {}, F, false); }
 
 double PmbModel::force_dot(std::span<const double> u, std::span<const double> d, std::span<double> F) {

@@ -56,6 +56,9 @@ class PmbModel final : public MechanicsModel {
   std::size_t active_bond_count() const;
   std::size_t free_dofs() const;  // 2 * (number of non-fixed nodes)
   const std::vector<std::uint8_t>& fixed_mask() const { return fixed_; }
+  // a . b summed exactly as force_dot sums F . d (per node x then y, per row,
+  // rows in order), so a solver reusing F(u) for F(u) . d gets identical bits.
+  double dot_like_force(std::span<const double> a, std::span<const double> b);
 
  private:
   struct Off {

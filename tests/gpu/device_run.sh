@@ -49,5 +49,7 @@ echo "--- parity"
 grep -E "^(device|force|ncg|bonds)|test cases|assertions|skipped" "$OUT/parity.log" | head -20
 echo "--- bench"
 sed -n '/^what /,$p' "$OUT/bench.log"
-[ -f "$OUT/$name-cuda.summary.yaml" ] 2>/dev/null && cat "$OUT/$name-cuda.summary.yaml" | head -20
+if [ -n "${name:-}" ] && [ -d "$OUT/$name-cuda" ]; then
+  echo "--- deck $name (cuda): $(grep -h -E 'wall|crack' "$OUT/$name-cuda"/*summary*.yaml 2>/dev/null | head -8 | tr '\n' ' ')"
+fi
 exit 0

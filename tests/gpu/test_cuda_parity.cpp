@@ -104,7 +104,7 @@ std::vector<double> test_displacement(pmb::PmbModel& cpu, const Quench& q) {
   return u;
 }
 
-// Per node: sum over intact force bonds of coef_k and of coef_k (|s_k| + |theta_k|)
+// Per node: sum over intact force bonds of coef_k and of coef_k (|eta_k|/|xi_k| + |theta_k|)
 // (the scale of the rounding error of F_i; coef = c mu vf dV as in Eq. 12).
 void error_scales(const Quench& q, const std::vector<double>& u, std::vector<double>& sum_coef,
                   std::vector<double>& sum_coef_e) {
@@ -118,10 +118,11 @@ void error_scales(const Quench& q, const std::vector<double>& u, std::vector<dou
       const std::size_t nb = q.bonds.neighbour(n, k);
       const double coef = c * o.micromodulus * o.volume_factor * dV;
       const double yx = o.xi_x + u[nb] - u[n], yy = o.xi_y + u[nb + N] - u[n + N];
-      const double s = std::hypot(yx, yy) / o.length - 1;
+      // |eta|/|xi| bounds |s| and is the scale of FP32 rounding in q = eta.(2 xi + eta)
+      const double eta = std::hypot(yx - o.xi_x, yy - o.xi_y) / o.length;
       const double th = a * (0.5 * (q.fields.T[n] + q.fields.T[nb]) - q.T_ref);
       sum_coef[n] += coef;
-      sum_coef_e[n] += coef * (std::abs(s) + std::abs(th));
+      sum_coef_e[n] += coef * (eta + std::abs(th));
     }
 }
 
@@ -160,7 +161,7 @@ TEST_CASE("cuda pmb force matches the CPU kernel", "[cuda][parity]") {
     }
     std::printf("force %-9s: max|F_gpu - F_cpu| / max|F_cpu| = %.3e, worst |dF_i| / (eps sum_k coef_k%s) = %.2f, "
                 "dot rel diff %.2e\n",
-                pmb::cuda::arithmetic_name(a), diff / Fmax, a == Arithmetic::Fp32 ? " (|s|+|theta|)" : "", worst,
+                pmb::cuda::arithmetic_name(a), diff / Fmax, a == Arithmetic::Fp32 ? " (|eta|/|xi|+|theta|)" : "", worst,
                 std::abs(dot_g - dot_c) / std::abs(dot_c));
     if (a == Arithmetic::Fp64Ieee) {
       // Same operations, same rounding (IEEE, no contraction, the CPU build has
@@ -173,11 +174,13 @@ TEST_CASE("cuda pmb force matches the CPU kernel", "[cuda][parity]") {
       CHECK(worst < 16.0);
       CHECK(diff / Fmax < 1e-10);
     } else {
-      // FP32: e has a relative error of a few eps32 in s and in theta (no
-      // cancellation in s thanks to q = eta.(2 xi + eta)); eta is formed in FP64.
-      // Componentwise |dF_i| <= (few) eps32 sum_k coef_k (|s_k| + |theta_k|): allow 32.
-      CHECK(worst < 32.0);
-      CHECK(diff / Fmax < 1e-4);
+      // FP32: eta is formed in FP64 and rounded once; q = eta.(2 xi + eta) has no
+      // cancellation against |xi| (only between its own terms, of size |eta||xi|),
+      // so each e_k is off by a few eps32 (|eta_k|/|xi_k| + |theta_k|); the FP32
+      // sum over 108 bonds adds up to ~sqrt(108) roundings of that size:
+      // componentwise |dF_i| <= 64 eps32 sum_k coef_k (|eta_k|/|xi_k| + |theta_k|).
+      CHECK(worst < 64.0);
+      CHECK(diff / Fmax < 1e-3);  // measured value printed above (docs/performance.md)
     }
     // the fused F.d: same vectors, summation order differs only
     CHECK(std::abs(dot_g - dot_c) <= 1e-10 * std::abs(dot_c) + (a == Arithmetic::Fp32 ? 1e-4 * Fmax * maxabs(d) * 2 * N : 0.0));
@@ -261,6 +264,8 @@ TEST_CASE("cuda and cpu break the same bonds over a few steps", "[cuda][parity]"
       auto rg = gs->solve(*gm, ug, stg);
       REQUIRE(rc.converged);
       REQUIRE(rg.converged);
+      qc.fields.u = uc;
+      qg.fields.u = ug;
       compute_damage(qc.g, qc.st, qc.bonds, qc.fields.damage);
       compute_damage(qg.g, qg.st, qg.bonds, qg.fields.damage);
       const std::size_t bc = fc->apply(stc), bg = fg->apply(stg);

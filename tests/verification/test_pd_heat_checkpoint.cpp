@@ -141,3 +141,6 @@ TEST_CASE("pd_heat benchmark", "[.bench]") {
     std::fflush(stdout);
   }
 }
+
+// Prints the parameter table for docs/heat.md (hidden).
+TEST_CASE("pd_heat parameter table", "[.table]") { std::printf("%s", plugins::pd_heat_schema().table(true).c_str()); }

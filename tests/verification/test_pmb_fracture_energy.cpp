@@ -60,9 +60,14 @@ TEST_CASE("pmb energy to break bonds across a line vs G0 (Eq. 10), converging in
     const double s0 = mat.critical_stretch(mat.fracture_energy.reference(), delta);
     const double ratio = 9 * mat.youngs_modulus * delta * s0 * s0 / (5 * M_PI) / mat.fracture_energy.reference();
     std::printf("continuum G / G0 with the kernel's Eq. 10 (k = %.4g E): %.6f\n",
-                mat.bulk_modulus() / mat.youngs_modulus, ratio);
-    // Eq. 10 reproduces G0 with k = E; with k = 3E/4 the ratio is 4/3 (exact).
-    CHECK(ratio == Approx(mat.youngs_modulus / mat.bulk_modulus()).epsilon(1e-12));
+                mat.eq10_modulus() / mat.youngs_modulus, ratio);
+    // Eq. 10 reproduces G0 with k = E (the default); with k = 3E/4 the ratio is 4/3 (exact).
+    CHECK(ratio == Approx(mat.youngs_modulus / mat.eq10_modulus()).epsilon(1e-12));
+    CHECK(ratio == Approx(1.0).epsilon(1e-12));  // default reading of Eq. 10 keeps G0 exact
+    Material m2;
+    m2.eq10_bulk_2d = true;
+    const double s2 = m2.critical_stretch(m2.fracture_energy.reference(), delta);
+    CHECK(9 * m2.youngs_modulus * delta * s2 * s2 / (5 * M_PI) / m2.fracture_energy.reference() == Approx(4.0 / 3.0).epsilon(1e-12));
   }
   // Trend, not monotone decrease (the HHB quadrature error oscillates in m):
   CHECK(err.back() < err[1]);

@@ -15,7 +15,10 @@ static void setup(Plate& p) {
     p.T[n] = p.T_ref - 100.0 * std::exp(-std::pow((x - 1.0e-3) / 1.2e-3, 2)) * (1 + 0.3 * y / 1.5e-3);
     p.fixed[n] = x > 5e-3;
   }
-  cut_bonds_crossing(p.g, p.st, p.bonds, 0.0, 0.0, 0.8e-3, 0.8e-3);  // 45 degree notch
+  // 45 degree notch, shifted off the node lattice: a notch through nodes would
+  // leave those nodes with only bonds along the notch (a transverse mechanism,
+  // and non-unique solutions)
+  cut_bonds_crossing(p.g, p.st, p.bonds, 0.0, 0.01e-3, 0.8e-3, 0.81e-3);
   p.prepare();
 }
 
@@ -60,7 +63,7 @@ TEST_CASE("pmb NCG agrees with a sparse direct solve", "[pmb][verification]") {
     std::printf("ncg (eps_cg 5e-5): %ld iterations, %ld F evals, max|u-u_direct|/max|u| = %.3e\n", rep.iterations,
                 rep.force_evaluations, maxabs(diff) / uref);
     CHECK(std::sqrt(num / den) < 0.05);
-    CHECK(maxabs(diff) / uref < 1e-2);  // measured ~1e-4 at eps_cg = 5e-5
+    CHECK(maxabs(diff) / uref < 1e-2);  // measured 7.8e-4 at eps_cg = 5e-5
   }
 
   SECTION("tight tolerance: NCG converges to the direct solution") {
@@ -76,7 +79,7 @@ TEST_CASE("pmb NCG agrees with a sparse direct solve", "[pmb][verification]") {
     for (std::size_t d = 0; d < 2 * N; ++d) diff[d] = ud[d] - u[d];
     std::printf("ncg (eps_cg 1e-10): %ld iterations, max|u-u_direct|/max|u| = %.3e\n", rep.iterations,
                 maxabs(diff) / uref);
-    CHECK(maxabs(diff) / uref < 1e-6);  // ~ eps_cg * condition-number scale; measured much smaller
+    CHECK(maxabs(diff) / uref < 1e-6);  // measured 1.5e-9 at eps_cg = 1e-10
   }
 
   SECTION("reuse_first_eta gives the same iterates with 3 evaluations per iteration") {

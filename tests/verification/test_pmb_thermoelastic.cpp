@@ -14,7 +14,7 @@
 
 using namespace pmbtest;
 
-TEST_CASE("pmb converges to Goodier's thermoelastic solution as delta -> 0 (m = 3)", "[pmb][verification]") {
+TEST_CASE("pmb vs Goodier thermoelastic solution as delta -> 0 at m = 3 (fixed-m floor)", "[pmb][verification]") {
   const double L = 1e-3, k = M_PI / L;
   const int m = std::getenv("PMB_M") ? std::atoi(std::getenv("PMB_M")) : 3;
   const double strain = 1e-6;  // max |grad grad phi|: keeps geometric nonlinearity at ~1e-6
