@@ -351,6 +351,62 @@ static Deck load_tree(YAML::Node root, const std::string& file, const std::strin
   if (d.cold_front.real("increment") > dx)
     d.warnings.push_back("cold_front.increment exceeds the grid spacing dx = " + std::to_string(dx) +
                          " m: the paper keeps the advance well below dx (0.015 mm vs 0.067 mm)");
+
+  // "Model only what the scene needs" (issue 9; docs/hard_cases.md, docs/performance.md):
+  // resolution or physics that the scene can be judged to need more or less of.
+  auto mm = [](double v) {
+    std::ostringstream os;
+    os.precision(3);
+    os << v * 1e3 << " mm";
+    return os.str();
+  };
+  const double width = d.domain.real("width");
+  // Paper Sect. 4.3: delta = 0.2 mm is chosen so that w/delta >= 20 for every plate.
+  if (width / h < 20.0)
+    d.warnings.push_back("domain: w/delta = " + std::to_string(width / h).substr(0, 5) +
+                         " is below 20 (paper Sect. 4.3 chooses delta so that w/delta >= 20; Appendix A3 shows "
+                         "that a coarser horizon changes the crack type near a transition)");
+  // Paper Sect. 4.3 (m-ratio): m = 4 was used for fatigue, m = 6 here because a larger m
+  // gives less grid dependence of the crack path; the cost grows as m^2.
+  if (m < 4)
+    d.warnings.push_back("domain.m = " + std::to_string(m) +
+                         " is below 4: the crack path depends on the grid (paper Sect. 4.3 uses m = 6; m = 4 "
+                         "is the smallest it cites)");
+  else if (m > 8)
+    d.warnings.push_back("domain.m = " + std::to_string(m) +
+                         " is more than the scene needs: the paper uses m = 6 and the cost grows as m^2 "
+                         "(bonds per node) times the node count");
+  // Sect. 4.3 reason (b), Appendix A3: the horizon must be small relative to the width over
+  // which the temperature changes; for Eq. A1 that width is L_D. The paper's Fig. 5 decks
+  // use delta = 0.4 mm with L_D = 1 mm (delta = 0.4 L_D) and still see the horizon change
+  // the answer near a transition (Appendix A3), so delta > L_D / 2 is flagged.
+  if (d.thermal.type == "analytical" && d.thermal.params.has("L_D")) {
+    const double LD = d.thermal.params.real("L_D");
+    if (h > 0.5 * LD)
+      d.warnings.push_back("domain.horizon " + mm(h) + " is larger than L_D/2 = " + mm(0.5 * LD) +
+                           " of the analytical field: the horizon smears the temperature gradient over which "
+                           "the crack is driven (paper Sect. 4.3 (b), Appendix A3); use delta <= L_D/2");
+    else if (h < 0.1 * LD)
+      d.warnings.push_back("domain.horizon " + mm(h) + " is below L_D/10 = " + mm(0.1 * LD) +
+                           ": finer than the scene needs (the delta-convergence of Appendix A3 stops changing "
+                           "at delta = 0.2 mm for a thermal length of about 1 mm and goes no finer than 0.1 mm); "
+                           "the cost grows as 1/delta^4 (nodes x iterations)");
+    // Eq. A1 varies over x_front +- H; nodes fixed inside that band cannot take their
+    // thermal strain (paper: H = 2h = 10 mm, inactive beyond h + 5 mm = 10 mm = H).
+    if (d.active_region.string("mode") == "front" && d.thermal.params.has("H") &&
+        d.active_region.real("inactive_beyond") < d.thermal.params.real("H"))
+      d.warnings.push_back("active_region.inactive_beyond " + mm(d.active_region.real("inactive_beyond")) +
+                           " is shorter than the analytical field's transition H = " +
+                           mm(d.thermal.params.real("H")) +
+                           ": nodes whose temperature still changes are held at u = 0 (paper: H = 10 mm, "
+                           "inactive beyond 10 mm)");
+  }
+  // An active region that includes the whole plate solves for nodes deep in the oven where
+  // nothing changes, and leaves no node fixed (rigid-body modes).
+  if (d.active_region.string("mode") == "all" && d.cold_front.real("increment") > 0)
+    d.warnings.push_back("active_region.mode: all solves for the whole plate, also where nothing changes (paper: "
+                         "inactive beyond 5 mm into the oven), and fixes no node: the plate has rigid-body "
+                         "modes; measured effect in docs/performance.md");
   return d;
 }
 

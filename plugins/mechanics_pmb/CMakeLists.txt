@@ -15,7 +15,7 @@ if(PERITHERM_HAVE_CUDA)
   target_compile_options(peritherm_plugin_mechanics_pmb PRIVATE $<$<COMPILE_LANGUAGE:CUDA>:-lineinfo --expt-relaxed-constexpr>)
   # Benchmark of the CUDA force pass and NCG iteration (issue 7; docs/performance.md).
   if(PERITHERM_BUILD_BENCHMARKS)
-    add_executable(bench_cuda ${PROJECT_SOURCE_DIR}/tools/bench/bench_cuda.cu)
+    add_executable(bench_cuda ${PROJECT_SOURCE_DIR}/tests/bench/bench_cuda.cu)
     target_link_libraries(bench_cuda PRIVATE peritherm_plugin_mechanics_pmb CUDA::cudart)
     target_include_directories(bench_cuda PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
     set_target_properties(bench_cuda PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)

@@ -6,7 +6,7 @@
 //   uniform     T constant
 //   ramp        T = T_a + gradient * (coordinate - origin), in x or y
 // plus the 1D moving-fin model that generates the shipped profiles
-// (tools/profiles/make_profiles).
+// (data/thermal/generator/make_profiles).
 //
 // The 1D building blocks (analytical_profile, local_cubic, eq15_blend,
 // read_profile_file, solve_moving_fin) are public so tests, tools and other
@@ -72,7 +72,7 @@ std::string resolve_data_file(const std::string& name, const std::string& deck_d
                               std::vector<std::string>* tried);
 std::string default_data_dir();
 
-// --- 1D moving-fin model (tools/profiles/make_profiles) ---------------------------
+// --- 1D moving-fin model (data/thermal/generator/make_profiles) ---------------------------
 // Steady profile in the front frame (plate moving towards -x at speed v):
 //   D T'' + v T' - beta(x) (T - T_env(x)) = 0,
 // beta = 2 h_c / (rho c_p e) (both faces exchange with the surroundings).

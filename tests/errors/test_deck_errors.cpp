@@ -129,7 +129,7 @@ TEST_CASE("YAML syntax errors and duplicate keys carry their position", "[deck][
   CHECK(has(d, "deck.yaml:6:3: domain.m: duplicate key (first given at line 5)"));
 }
 
-TEST_CASE("--set overrides are applied before validation", "[deck]") {
+TEST_CASE("command-line overrides (--set) are applied before validation", "[deck]") {
   Registry reg = make_registry();
   Deck d = load_deck_string(kGood, "deck.yaml", ".", {"domain.m=4", "thermal.value=400", "run.resolve=true"}, reg);
   CHECK(d.domain.integer("m") == 4);

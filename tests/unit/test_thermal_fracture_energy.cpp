@@ -59,6 +59,11 @@ TEST_CASE("s0(T) by Eq. 10 follows G0(T)", "[thermal][A2]") {
   const double s_hot = m.critical_stretch(m.fracture_energy.at(1303.15), delta);
   // s0 ~ sqrt(G0): the ratio of the limits is sqrt(3.8 / 1.6)
   CHECK(s_cold / s_hot == Approx(std::sqrt(3.8 / 1.6)).epsilon(1e-12));
-  // Eq. 10 with k = 3E/4 = 54 GPa: s0 = sqrt(5 pi 3.8 / (9 * 54e9 * 0.4e-3))
-  CHECK(s_cold == Approx(std::sqrt(5 * M_PI * 3.8 / (9 * 54e9 * 0.4e-3))).epsilon(1e-12));
+  // Eq. 10 with the default k = E = 72 GPa (material.eq10_modulus: youngs, which
+  // makes the fracture energy exactly G0 with Eq. 8; docs/theory.md)
+  CHECK(s_cold == Approx(std::sqrt(5 * M_PI * 3.8 / (9 * 72e9 * 0.4e-3))).epsilon(1e-12));
+  // and with k = 3E/4 = 54 GPa (eq10_modulus: bulk_2d, the paper's "bulk modulus")
+  Material b = material("{eq10_modulus: bulk_2d, fracture_energy: {model: temperature_dependent}}");
+  CHECK(b.critical_stretch(b.fracture_energy.at(303.15), delta) ==
+        Approx(std::sqrt(5 * M_PI * 3.8 / (9 * 54e9 * 0.4e-3))).epsilon(1e-12));
 }

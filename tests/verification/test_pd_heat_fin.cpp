@@ -116,7 +116,7 @@ TEST_CASE("pd_heat moving plate settles to the 1D moving-fin profile", "[pd_heat
 }
 
 // The same comparison against the tabulated moving-fin profile shipped in
-// data/thermal/ (tools/profiles/make_profiles), with its parameters: per-face
+// data/thermal/ (data/thermal/generator/make_profiles), with its parameters: per-face
 // coefficients h_c (beta = 2 h_c / (rho c e)), so pd_heat's per-plate-area
 // coefficient is 2 h_c; rho c = k / D = 2e6 J/(m^3 K); convective oven.
 TEST_CASE("pd_heat moving plate matches the shipped fin profile (v = 0.5 mm/s)", "[pd_heat][verification][fin]") {

@@ -9,7 +9,7 @@
 //   make_profiles --csv FILE [--data DIR]
 //       samples the analytical field (T0 = 20 degC, T_gap = 135 K) and the tabulated
 //       field at 0.05, 0.1, 0.2, 0.3, 0.4, 0.5 mm/s through the registry's
-//       ThermalField interface along x (for tools/plots/plot_profiles.py)
+//       ThermalField interface along x (for docs/scripts/plot_profiles.py)
 //   make_profiles --schema
 //       prints the Markdown parameter tables of the thermal field types
 #include <cmath>
@@ -77,7 +77,7 @@ int write_profiles(const std::string& out_dir, const std::vector<double>& speeds
       return 1;
     }
     const double Tair = p.T_env(0.5 * p.gap);
-    f << "# source: computed by tools/profiles/make_profiles (Peritherm), 1D moving-fin model; NOT measured data\n"
+    f << "# source: computed by data/thermal/generator/make_profiles (Peritherm), 1D moving-fin model; NOT measured data\n"
       << "# kind: computed\n"
       << "# speed: " << g(vmm) << " mm/s\n"
       << "# x_unit: mm\n"

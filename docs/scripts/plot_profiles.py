@@ -3,7 +3,7 @@
 
 Usage:
     build/bin/make_profiles --csv /tmp/thermal_profiles.csv
-    /usr/bin/python3 tools/plots/plot_profiles.py /tmp/thermal_profiles.csv docs/img/thermal_profiles.png
+    /usr/bin/python3 docs/scripts/plot_profiles.py /tmp/thermal_profiles.csv docs/img/thermal_profiles.png
 
 The CSV comes from `make_profiles --csv`, which samples the fields through the
 ThermalField interface (registry -> factory -> evaluate) along x = X - x_front.

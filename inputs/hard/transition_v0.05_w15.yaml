@@ -1,0 +1,37 @@
+# transition_v0.05_w15 — (header filled in below)
+domain:
+  length: 30 mm
+  width: 15 mm
+  horizon: 0.75 mm
+  m: 3
+material:
+  youngs_modulus: 72 GPa          # Table 1
+  density: 2440 kg/m^3            # Table 1
+  thermal_expansion: 9e-6 1/K     # soda-lime glass (not in Table 1)
+  fracture_energy:
+    model: temperature_dependent  # Eq. A2
+precracks:
+  - start: [0 mm, 0 mm]           # left edge, centre line
+    length: 1 mm
+    angle: 45
+cold_front:
+  start: -4.5 mm
+  increment: 0.06 mm
+  speed: 0.05 mm/s                # Appendix A3 / Fig. 6 red circle
+active_region:
+  mode: front
+  inactive_beyond: 10 mm
+thermal:
+  type: tabulated                 # shipped profiles (computed, docs/thermal.md)
+solver:
+  type: ncg                       # Algorithm 1, paper tolerances
+failure:
+  - type: critical_stretch        # Eq. 9-10
+  - type: bridging_bonds          # Eq. 16
+    d_min: 0.3
+    theta_min: 120
+analysis:
+  - type: crack
+run:
+  steps: 400
+  output_every: 20

@@ -1,0 +1,538 @@
+#include "linear_pcg.hpp"
+
+#include <omp.h>
+
+#include <Eigen/IterativeLinearSolvers>
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <sstream>
+
+#include "core/error.hpp"
+#include "core/schema.hpp"
+
+namespace peritherm::linear {
+
+namespace {
+using Clock = std::chrono::steady_clock;
+double since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
+
+Precond parse_precond(const std::string& s) {
+  if (s == "none") return Precond::None;
+  if (s == "jacobi") return Precond::Jacobi;
+  if (s == "block_jacobi") return Precond::BlockJacobi;
+  return Precond::IncompleteCholesky;
+}
+const char* precond_name(Precond p) {
+  switch (p) {
+    case Precond::None: return "none";
+    case Precond::Jacobi: return "jacobi";
+    case Precond::BlockJacobi: return "block_jacobi";
+    default: return "ic";
+  }
+}
+
+// Deterministic dot product: fixed blocks summed in order (independent of the
+// thread count), as pmb::det_dot.
+double ddot(const Eigen::VectorXd& a, const Eigen::VectorXd& b) {
+  constexpr Eigen::Index B = 4096;
+  const Eigen::Index n = a.size(), nb = (n + B - 1) / B;
+  std::vector<double> part(static_cast<std::size_t>(nb), 0.0);
+#pragma omp parallel for schedule(static) if (nb > 4)
+  for (Eigen::Index q = 0; q < nb; ++q) {
+    const Eigen::Index s = q * B, e = std::min(n, s + B);
+    part[static_cast<std::size_t>(q)] = a.segment(s, e - s).dot(b.segment(s, e - s));
+  }
+  double s = 0;
+  for (double p : part) s += p;
+  return s;
+}
+double ddot(std::span<const double> a) {
+  double s = 0;
+  for (double v : a) s += v * v;
+  return s;
+}
+bool all_finite(std::span<const double> v) {
+  for (double x : v)
+    if (!std::isfinite(x)) return false;
+  return true;
+}
+}  // namespace
+
+struct LinearPcgSolver::Impl {
+  Eigen::IncompleteCholesky<double, Eigen::Lower, Eigen::NaturalOrdering<int>> ic;
+  Eigen::SparseMatrix<double, Eigen::ColMajor> Kc;  // IC works on column-major storage
+};
+
+Schema linear_pcg_schema() {
+  Schema s("linear_pcg",
+           "fast solver for pmb: bond force linearised about the reference configuration, K u = b "
+           "(K from the intact bonds, b the thermal load) by preconditioned CG; modified-Newton "
+           "polish with the true PMB force until Eq. 13b holds (same stopping rule as ncg)");
+  s.add_real("eps_cg", 5e-5, Dimension::None,
+             "tolerance eps_CG of Eq. 13b, checked with the true nonlinear PMB force: |F(u)|^2 <= N_DOF "
+             "eps_CG^2 F_bmax^2, F_bmax = c s0 dV (Eq. 14); as ncg")
+      .positive();
+  s.add_real("linear_rtol", 0.5, Dimension::None,
+             "each PCG solve stops when its linear residual |rhs - K x| is below linear_rtol x the "
+             "Eq. 13b threshold sqrt(N_DOF) eps_CG F_bmax (so the linear error leaves room for the "
+             "linearisation error)")
+      .range(0, 1, true, false);
+  s.add_choice("preconditioner", "ic", {"ic", "block_jacobi", "jacobi", "none"},
+               "PCG preconditioner: ic = incomplete Cholesky of K (Eigen::IncompleteCholesky, natural "
+               "interleaved node order; the measured fastest), block_jacobi = inverse 2x2 diagonal block "
+               "per node, jacobi = inverse diagonal, none = plain CG. docs/performance.md compares them");
+  s.add_choice("operator", "assembled", {"assembled", "matrix_free"},
+               "how K is applied: assembled = Eigen sparse matrix (CSR) built from the stencil and the "
+               "bond bits; matrix_free = stencil loop over the bond bits (no matrix; not with "
+               "preconditioner ic)");
+  s.add_int("max_linear_iterations", 20000, "cap on PCG iterations per linear solve").range(1, std::nullopt);
+  s.add_bool("polish", true,
+             "true: modified-Newton corrections u += K^{-1} F(u) with the true PMB force F, re-using K and "
+             "the preconditioner, until Eq. 13b holds (at most max_corrections); false: solve the "
+             "linearised system K u = b only, then evaluate F(u) once and report it (the solve counts as "
+             "not converged when Eq. 13b fails: combine with on_failure: continue for a purely linear run)");
+  s.add_int("max_corrections", 10,
+            "cap on modified-Newton steps per solve with polish (each: one PCG solve and one force "
+            "evaluation); measured: 1-3 are needed")
+      .range(1, std::nullopt);
+  s.add_real("ic_shift", 1e-3, Dimension::None,
+             "initial diagonal shift of the incomplete Cholesky factorisation (Eigen setInitialShift; "
+             "raised automatically on breakdown)")
+      .positive();
+  s.add_bool("reuse", true,
+             "reuse K and the preconditioner between solves while the bond bits and the fixed mask are "
+             "unchanged (only the thermal load changes); false rebuilds every solve (same results)");
+  s.add_choice("on_failure", "stop", {"stop", "continue"},
+               "what the run does when a solve does not reach Eq. 13b (correction cap, NaN/Inf, divergence); "
+               "as ncg");
+  return s;
+}
+
+LinearPcgSolver::LinearPcgSolver(const Params& p, const Setup& s) {
+  o_.eps_cg = p.real("eps_cg");
+  o_.linear_rtol = p.real("linear_rtol");
+  o_.preconditioner = parse_precond(p.string("preconditioner"));
+  o_.op = p.string("operator") == "matrix_free" ? Operator::MatrixFree : Operator::Assembled;
+  o_.max_linear_iterations = p.integer("max_linear_iterations");
+  o_.polish = p.boolean("polish");
+  o_.max_corrections = p.integer("max_corrections");
+  o_.ic_shift = p.real("ic_shift");
+  o_.reuse = p.boolean("reuse");
+  o_.stop_on_failure = p.string("on_failure") == "stop";
+  if (o_.op == Operator::MatrixFree && o_.preconditioner == Precond::IncompleteCholesky)
+    p.error("preconditioner",
+            "preconditioner ic needs the assembled matrix; use operator: assembled, or preconditioner "
+            "block_jacobi / jacobi / none with operator: matrix_free");
+  if (s.backend != "cpu")
+    s.log.warn("solver.linear_pcg: backend '" + s.backend +
+               "': the linear solve runs on the CPU; force evaluations use the mechanics model's backend");
+}
+
+LinearPcgSolver::LinearPcgSolver(LinearPcgOptions o) : o_(o) {
+  PERITHERM_VERIFY(!(o_.op == Operator::MatrixFree && o_.preconditioner == Precond::IncompleteCholesky),
+                   "linear_pcg: preconditioner ic needs operator assembled");
+}
+
+LinearPcgSolver::~LinearPcgSolver() = default;
+
+void LinearPcgSolver::thermal_load(const LinearProblem& pb, double c, std::span<double> b) {
+  const Grid& g = pb.grid;
+  const Stencil& st = pb.stencil;
+  const std::size_t N = g.size();
+  PERITHERM_VERIFY(b.size() == 2 * N && pb.T.size() == N, "linear_pcg: vector sizes differ from the grid");
+  const double alpha = pb.material.thermal_expansion, dV = g.node_volume();
+  std::fill(b.begin(), b.end(), 0.0);
+#pragma omp parallel for schedule(static)
+  for (std::size_t n = 0; n < N; ++n) {
+    if (!pb.fixed.empty() && pb.fixed[n]) continue;
+    double bx = 0, by = 0;
+    for (int k = 0; k < st.force_count; ++k) {
+      if (!pb.bonds.intact(n, k)) continue;
+      const auto& o = st.offsets[k];
+      const std::size_t nb = static_cast<std::size_t>(static_cast<long long>(n) + o.dj * g.nx + o.di);
+      const double coef = c * o.micromodulus * o.volume_factor * dV;
+      // as the pmb kernel: alpha (T_avg - T_ref) written as 0.5 alpha (T_i + T_j) - alpha T_ref
+      const double th = 0.5 * alpha * (pb.T[n] + pb.T[nb]) - alpha * pb.T_ref;
+      const double f = -coef * th / o.length;  // -c mu vf dV alpha dT e, e = xi/|xi|
+      bx += f * o.xi_x;
+      by += f * o.xi_y;
+    }
+    b[n] = bx;
+    b[n + N] = by;
+  }
+}
+
+bool LinearPcgSolver::setup(const LinearProblem& pb) {
+  const Grid& g = pb.grid;
+  const Stencil& st = pb.stencil;
+  const std::size_t N = g.size();
+  PERITHERM_VERIFY(pb.fixed.empty() || pb.fixed.size() == N, "linear_pcg: fixed mask has the wrong size");
+  PERITHERM_VERIFY(pb.bonds.words().size() == N * static_cast<std::size_t>(pb.bonds.words_per_node()),
+                   "linear_pcg: bond state does not match the grid");
+  mf_bonds_ = &pb.bonds;
+  auto is_fixed = [&](std::size_t n) { return !pb.fixed.empty() && pb.fixed[n]; };
+  if (o_.reuse && have_setup_ && key_stencil_ == &st && N == N_ &&
+      std::equal(key_bonds_.begin(), key_bonds_.end(), pb.bonds.words().begin(), pb.bonds.words().end())) {
+    bool same = true;
+    for (std::size_t n = 0; n < N && same; ++n) same = (key_fixed_[n] != 0) == is_fixed(n);
+    if (same) {
+      ++st_.reuses;
+      return true;
+    }
+  }
+  const auto t0 = Clock::now();
+  ++st_.setups;
+  N_ = N;
+  c_ = pb.material.micromodulus_c(st.horizon);  // Eq. 8, as the pmb model
+  key_stencil_ = &st;
+  key_bonds_.assign(pb.bonds.words().begin(), pb.bonds.words().end());
+  key_fixed_.resize(N);
+  for (std::size_t n = 0; n < N; ++n) key_fixed_[n] = is_fixed(n) ? 1 : 0;
+
+  const double dV = g.node_volume();
+  const int nk = st.force_count;
+  // Per force offset: A e e^T with A = c mu vf dV / |xi| (the bond's axial stiffness).
+  mf_xx_.resize(nk), mf_xy_.resize(nk), mf_yy_.resize(nk), mf_shift_.resize(nk);
+  for (int k = 0; k < nk; ++k) {
+    const auto& o = st.offsets[k];
+    const double A = c_ * o.micromodulus * o.volume_factor * dV / o.length;
+    const double ex = o.xi_x / o.length, ey = o.xi_y / o.length;
+    mf_xx_[k] = A * ex * ex, mf_xy_[k] = A * ex * ey, mf_yy_[k] = A * ey * ey;
+    mf_shift_[k] = static_cast<long long>(o.dj) * g.nx + o.di;
+  }
+  mf_words_ = (nk + 31) / 32;
+  const int rem = nk - 32 * (mf_words_ - 1);
+  mf_lastmask_ = rem >= 32 ? 0xffffffffu : ((1u << rem) - 1u);
+
+  // Unknown nodes: not fixed and with at least one intact force-carrying bond.
+  // A free node without bonds has F = 0 for every u: it is left where it is.
+  node_unknown_.assign(N, -1);
+  row_node_.clear();
+  for (std::size_t n = 0; n < N; ++n) {
+    if (is_fixed(n)) continue;
+    bool any = false;
+    for (int k = 0; k < nk && !any; ++k) any = pb.bonds.intact(n, k);
+    if (!any) continue;
+    node_unknown_[n] = static_cast<long>(row_node_.size());
+    row_node_.push_back(static_cast<long>(n));
+  }
+  const long R = static_cast<long>(row_node_.size());
+  dof_row_.assign(2 * N, -1);
+  for (long r = 0; r < R; ++r) {
+    dof_row_[static_cast<std::size_t>(row_node_[r])] = 2 * r;
+    dof_row_[static_cast<std::size_t>(row_node_[r]) + N] = 2 * r + 1;
+  }
+  // Diagonal 2x2 blocks (needed by every preconditioner and for the pinned rows).
+  std::vector<double> dg(3 * static_cast<std::size_t>(R), 0.0);
+#pragma omp parallel for schedule(static)
+  for (long r = 0; r < R; ++r) {
+    const std::size_t n = static_cast<std::size_t>(row_node_[r]);
+    double a = 0, b = 0, d = 0;
+    for (int k = 0; k < nk; ++k)
+      if (pb.bonds.intact(n, k)) a += mf_xx_[k], b += mf_xy_[k], d += mf_yy_[k];
+    dg[3 * r] = a, dg[3 * r + 1] = b, dg[3 * r + 2] = d;
+  }
+  double dmax = 0;
+  for (long r = 0; r < R; ++r) dmax = std::max({dmax, dg[3 * r], dg[3 * r + 2]});
+  // A row whose diagonal vanishes has no stiffness in that direction (all its
+  // bonds perpendicular to it: the whole row and column of K are zero). It is
+  // pinned in the linear solve (K_rr = 1, rhs 0): the linearisation gives it no
+  // equation. Its nonlinear (geometric) force still enters Eq. 13b.
+  row_active_.assign(2 * static_cast<std::size_t>(R), 1);
+  for (long r = 0; r < R; ++r) {
+    if (dg[3 * r] <= 1e-14 * dmax) row_active_[2 * r] = 0;
+    if (dg[3 * r + 2] <= 1e-14 * dmax) row_active_[2 * r + 1] = 0;
+  }
+
+  if (o_.op == Operator::Assembled) {
+    // CSR rows built directly (node order, interleaved x/y): row 2r holds
+    // -A e e^T blocks of each intact bond to an unknown neighbour and the sum
+    // of A e e^T on the diagonal. Symmetric because bond bits are (Eq. 12 pairs).
+    std::vector<Eigen::Triplet<double>> t;
+    t.reserve(static_cast<std::size_t>(R) * 4 * (static_cast<std::size_t>(nk) + 1));
+    for (long r = 0; r < R; ++r) {
+      const std::size_t n = static_cast<std::size_t>(row_node_[r]);
+      const long rx = 2 * r, ry = 2 * r + 1;
+      const bool ax = row_active_[rx], ay = row_active_[ry];
+      t.emplace_back(rx, rx, ax ? dg[3 * r] : 1.0);
+      t.emplace_back(ry, ry, ay ? dg[3 * r + 2] : 1.0);
+      if (ax && ay) t.emplace_back(rx, ry, dg[3 * r + 1]), t.emplace_back(ry, rx, dg[3 * r + 1]);
+      for (int k = 0; k < nk; ++k) {
+        if (!pb.bonds.intact(n, k)) continue;
+        const long q = node_unknown_[static_cast<std::size_t>(static_cast<long long>(n) + mf_shift_[k])];
+        if (q < 0) continue;  // fixed neighbour: u_j = 0 (or no equation)
+        const long qx = 2 * q, qy = 2 * q + 1;
+        const bool bx = row_active_[qx], by = row_active_[qy];
+        if (ax && bx) t.emplace_back(rx, qx, -mf_xx_[k]);
+        if (ax && by) t.emplace_back(rx, qy, -mf_xy_[k]);
+        if (ay && bx) t.emplace_back(ry, qx, -mf_xy_[k]);
+        if (ay && by) t.emplace_back(ry, qy, -mf_yy_[k]);
+      }
+    }
+    K_.resize(2 * R, 2 * R);
+    K_.setFromTriplets(t.begin(), t.end());
+    K_.makeCompressed();
+  } else {
+    K_.resize(0, 0);
+    K_.data().squeeze();
+  }
+
+  // Preconditioner.
+  inv_diag_.resize(2 * R);
+  for (long r = 0; r < R; ++r) {
+    inv_diag_[2 * r] = row_active_[2 * r] ? 1.0 / dg[3 * r] : 1.0;
+    inv_diag_[2 * r + 1] = row_active_[2 * r + 1] ? 1.0 / dg[3 * r + 2] : 1.0;
+  }
+  if (o_.preconditioner == Precond::BlockJacobi) {
+    blk_.assign(3 * static_cast<std::size_t>(R), 0.0);
+    for (long r = 0; r < R; ++r) {
+      const double a = dg[3 * r], b = dg[3 * r + 1], d = dg[3 * r + 2];
+      const double det = a * d - b * b;
+      if (row_active_[2 * r] && row_active_[2 * r + 1] && det > 1e-10 * a * d) {
+        blk_[3 * r] = d / det, blk_[3 * r + 1] = -b / det, blk_[3 * r + 2] = a / det;
+      } else {  // (near-)singular block (all bonds parallel): Jacobi on this node
+        blk_[3 * r] = inv_diag_[2 * r], blk_[3 * r + 1] = 0, blk_[3 * r + 2] = inv_diag_[2 * r + 1];
+      }
+    }
+  }
+  if (o_.preconditioner == Precond::IncompleteCholesky) {
+    if (!impl_) impl_ = std::make_unique<Impl>();
+    impl_->Kc = K_;
+    impl_->ic.setInitialShift(o_.ic_shift);
+    impl_->ic.compute(impl_->Kc);
+    PERITHERM_VERIFY(impl_->ic.info() == Eigen::Success,
+                     "linear_pcg: incomplete Cholesky factorisation failed (try preconditioner block_jacobi)");
+  }
+  have_setup_ = true;
+  st_.setup_seconds += since(t0);
+  return false;
+}
+
+void LinearPcgSolver::apply_rows(const Eigen::VectorXd& x, Eigen::VectorXd& y) const {
+  const long R = static_cast<long>(row_node_.size());
+  y.resize(2 * R);
+  if (o_.op == Operator::Assembled) {
+    // Row-major sparse times dense: Eigen runs it with OpenMP threads.
+    y.noalias() = K_ * x;
+    return;
+  }
+  const std::uint32_t* words = mf_bonds_->words().data();
+  const int W = mf_bonds_->words_per_node();
+  const int nw = mf_words_;
+  const std::uint32_t lastmask = mf_lastmask_;
+  const long* nu = node_unknown_.data();
+  const std::uint8_t* act = row_active_.data();
+#pragma omp parallel for schedule(static)
+  for (long r = 0; r < R; ++r) {
+    const std::size_t n = static_cast<std::size_t>(row_node_[r]);
+    const double xr = x[2 * r], yr = x[2 * r + 1];
+    double fx = 0, fy = 0;
+    for (int q = 0; q < nw; ++q) {
+      std::uint32_t w = words[n * W + q];
+      if (q == nw - 1) w &= lastmask;
+      while (w) {
+        const int k = 32 * q + __builtin_ctz(w);
+        w &= w - 1;
+        const long j = nu[static_cast<long long>(n) + mf_shift_[k]];
+        double dxv = xr, dyv = yr;  // u_i - u_j, u_j = 0 when fixed / not an unknown
+        if (j >= 0) {
+          dxv -= act[2 * j] ? x[2 * j] : 0.0;
+          dyv -= act[2 * j + 1] ? x[2 * j + 1] : 0.0;
+        }
+        fx += mf_xx_[k] * dxv + mf_xy_[k] * dyv;
+        fy += mf_xy_[k] * dxv + mf_yy_[k] * dyv;
+      }
+    }
+    y[2 * r] = act[2 * r] ? fx : xr;
+    y[2 * r + 1] = act[2 * r + 1] ? fy : yr;
+  }
+}
+
+void LinearPcgSolver::precondition(const Eigen::VectorXd& r, Eigen::VectorXd& z) const {
+  const long R = static_cast<long>(row_node_.size());
+  switch (o_.preconditioner) {
+    case Precond::None: z = r; break;
+    case Precond::Jacobi: z = r.cwiseProduct(inv_diag_); break;
+    case Precond::BlockJacobi:
+      z.resize(2 * R);
+      for (long q = 0; q < R; ++q) {
+        const double a = blk_[3 * q], b = blk_[3 * q + 1], d = blk_[3 * q + 2];
+        z[2 * q] = a * r[2 * q] + b * r[2 * q + 1];
+        z[2 * q + 1] = b * r[2 * q] + d * r[2 * q + 1];
+      }
+      break;
+    case Precond::IncompleteCholesky: z = impl_->ic.solve(r); break;
+  }
+}
+
+long LinearPcgSolver::pcg(const Eigen::VectorXd& rhs, Eigen::VectorXd& x, double target2, bool& ok) {
+  const auto t0 = Clock::now();
+  const Eigen::Index n = rhs.size();
+  x.setZero(n);
+  Eigen::VectorXd r = rhs, z(n), p(n), q(n);
+  double rr = ddot(r, r);
+  long it = 0;
+  ok = rr <= target2;
+  if (!ok) {
+    precondition(r, z);
+    p = z;
+    double rz = ddot(r, z);
+    while (it < o_.max_linear_iterations) {
+      apply_rows(p, q);
+      const double pq = ddot(p, q);
+      if (!(pq > 0) || !std::isfinite(pq)) break;  // K not positive on p (singular part) or NaN
+      const double a = rz / pq;
+      x += a * p;
+      r -= a * q;
+      ++it;
+      rr = ddot(r, r);
+      if (rr <= target2) {
+        ok = true;
+        break;
+      }
+      precondition(r, z);
+      const double rz_new = ddot(r, z);
+      p = z + (rz_new / rz) * p;
+      rz = rz_new;
+    }
+  }
+  ++st_.pcg_solves;
+  st_.pcg_iterations += it;
+  st_.pcg_seconds += since(t0);
+  return it;
+}
+
+void LinearPcgSolver::apply(std::span<const double> u, std::span<double> Ku) const {
+  PERITHERM_VERIFY(have_setup_ && u.size() == 2 * N_ && Ku.size() == 2 * N_, "linear_pcg: apply before setup");
+  const long R = static_cast<long>(row_node_.size());
+  // K acting on the unknowns only (fixed neighbours enter with u = 0 in the
+  // operator; their actual u is the caller's business: the driver holds them at 0).
+  Eigen::VectorXd x(2 * R), y;
+  for (long r = 0; r < R; ++r) {
+    const std::size_t n = static_cast<std::size_t>(row_node_[r]);
+    x[2 * r] = row_active_[2 * r] ? u[n] : 0.0;
+    x[2 * r + 1] = row_active_[2 * r + 1] ? u[n + N_] : 0.0;
+  }
+  apply_rows(x, y);
+  std::fill(Ku.begin(), Ku.end(), 0.0);
+  for (long r = 0; r < R; ++r) {
+    const std::size_t n = static_cast<std::size_t>(row_node_[r]);
+    Ku[n] = row_active_[2 * r] ? y[2 * r] : 0.0;
+    Ku[n + N_] = row_active_[2 * r + 1] ? y[2 * r + 1] : 0.0;
+  }
+}
+
+SolveReport LinearPcgSolver::solve(MechanicsModel& model, std::span<double> u, const RunState& state) {
+  LinearProblem pb{state.grid,    state.stencil,         state.material, state.bonds, state.fields.T,
+                   state.fields.fixed, state.reference_temperature};
+  return solve(model, u, pb, state.step.step, &state.log);
+}
+
+SolveReport LinearPcgSolver::solve(MechanicsModel& model, std::span<double> u, const LinearProblem& pb, int step,
+                                   Log* log) {
+  const auto t0 = Clock::now();
+  const std::size_t N = pb.grid.size();
+  PERITHERM_VERIFY(u.size() == 2 * N && model.dofs() == 2 * N, "linear_pcg: u / model size differs from 2N");
+  SolveReport rep;
+  const long ev0 = model.force_evaluations();
+  const long it0 = st_.pcg_iterations;
+  const long co0 = st_.corrections;
+
+  // Eq. 13b / 14 exactly as ncg: N_DOF = 2 x non-fixed nodes, F_bmax = c s0 dV.
+  const double c = model.spring_constant(), s0 = model.critical_stretch_ref();
+  const double Fbmax = c * s0 * model.node_volume();
+  std::size_t nfree = 0;
+  for (std::size_t n = 0; n < N; ++n) nfree += (!pb.fixed.empty() && pb.fixed[n]) ? 0 : 1;
+  const double tol2 = 2.0 * static_cast<double>(nfree) * o_.eps_cg * o_.eps_cg * Fbmax * Fbmax;
+  const double lin2 = o_.linear_rtol * o_.linear_rtol * tol2;
+  rep.tolerance2 = tol2;
+  const double cm = pb.material.micromodulus_c(pb.stencil.horizon);
+  PERITHERM_VERIFY(std::abs(cm - c) <= 1e-9 * std::abs(c),
+                   "linear_pcg linearises the pmb bond force: the mechanics model's spring constant differs "
+                   "from c = 36E/(pi delta^3) of the material (is mechanics.type pmb?)");
+
+  auto finish = [&](const std::string& status, double res2) {
+    rep.status = status;
+    rep.converged = status == "converged";
+    rep.residual2 = res2;
+    rep.iterations = st_.pcg_iterations - it0;
+    rep.force_evaluations = model.force_evaluations() - ev0;
+    rep.seconds = since(t0);
+    st_.last_pcg_iterations = rep.iterations;
+    st_.last_corrections = st_.corrections - co0;
+    if (log) {
+      std::ostringstream os;
+      os << "linear_pcg: step " << step << ": " << status << ", " << rep.iterations << " PCG iterations ("
+         << precond_name(o_.preconditioner) << "), " << st_.last_corrections << " corrections, "
+         << rep.force_evaluations << " force evaluations, |F|^2 = " << res2 << " (tolerance " << tol2 << ")";
+      if (rep.converged)
+        log->debug(os.str());
+      else
+        log->warn(os.str());
+    }
+    return rep;
+  };
+
+  if (!all_finite(u)) return finish("non_finite", NAN);
+  setup(pb);
+  const long R = static_cast<long>(row_node_.size());
+  std::vector<double> F(2 * N);
+  Eigen::VectorXd rhs(2 * R), du(2 * R);
+  auto gather = [&](const std::vector<double>& v) {
+    for (long r = 0; r < R; ++r) {
+      const std::size_t n = static_cast<std::size_t>(row_node_[r]);
+      rhs[2 * r] = row_active_[2 * r] ? v[n] : 0.0;
+      rhs[2 * r + 1] = row_active_[2 * r + 1] ? v[n + N] : 0.0;
+    }
+  };
+  auto update = [&]() {
+    for (long r = 0; r < R; ++r) {
+      const std::size_t n = static_cast<std::size_t>(row_node_[r]);
+      u[n] += du[2 * r];
+      u[n + N] += du[2 * r + 1];
+    }
+  };
+  bool lin_ok = true;
+
+  if (!o_.polish) {
+    // Linearised problem only: K u = b from the warm start, r_lin = b - K u.
+    std::vector<double> b(2 * N), Ku(2 * N);
+    thermal_load(pb, c_, b);
+    apply(u, Ku);
+    for (std::size_t i = 0; i < 2 * N; ++i) b[i] -= Ku[i];
+    gather(b);
+    bool ok = false;
+    pcg(rhs, du, lin2, ok);
+    lin_ok = ok;
+    update();
+    model.force(u, F);
+    const double res2 = ddot(F);
+    if (!std::isfinite(res2)) return finish("non_finite", res2);
+    if (res2 <= tol2) return finish("converged", res2);
+    return finish(lin_ok ? "linearisation_error" : "max_iterations", res2);
+  }
+
+  // Modified Newton with the reference stiffness K: F(u + du) ~ F(u) - K du.
+  model.force(u, F);
+  double res2 = ddot(F);
+  if (!std::isfinite(res2)) return finish("non_finite", res2);
+  const double blowup2 = o_.divergence_factor * o_.divergence_factor * std::max(res2, tol2);
+  long k = 0;
+  while (res2 > tol2 && k < o_.max_corrections) {
+    gather(F);
+    bool ok = false;
+    pcg(rhs, du, lin2, ok);
+    lin_ok = lin_ok && ok;
+    update();
+    ++k;
+    ++st_.corrections;
+    model.force(u, F);
+    res2 = ddot(F);
+    if (!std::isfinite(res2)) return finish("non_finite", res2);
+    if (res2 > blowup2) return finish("diverged", res2);
+  }
+  return finish(res2 <= tol2 ? "converged" : "max_iterations", res2);
+}
+
+}  // namespace peritherm::linear

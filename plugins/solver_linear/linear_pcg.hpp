@@ -1,0 +1,143 @@
+#pragma once
+// `linear_pcg`: a fast solver for the PMB model (issue 9, item 2). The PMB
+// bond force (Eq. 12) is linearised about the reference configuration
+// (small displacements, eta << xi):
+//
+//   f_ij ~ c mu vf dV ( e.eta/|xi| - alpha_T (T_avg - T_ref) ) e,   e = xi/|xi|
+//
+// so that F(u) ~ b - K u with a symmetric positive (semi-)definite stiffness
+// K (only bonds change it) and the thermal load b (changes every step). K is
+// assembled (Eigen SparseMatrix, from the stencil and the bond bits) or
+// applied matrix-free, and solved with a preconditioned conjugate gradient
+// (none | jacobi | block_jacobi 2x2 | ic = Eigen::IncompleteCholesky). The
+// preconditioner (and matrix) are reused between solves while the bond bits
+// and the fixed mask have not changed.
+//
+// Stopping rule: Eq. 13b of the paper with the TRUE nonlinear PMB force
+// (model.force), so ncg and linear_pcg stop on the same criterion. With
+// polish (default) the solver runs modified-Newton corrections
+//   u <- u + K^{-1} F(u)
+// (same K, same preconditioner) until Eq. 13b holds or max_corrections is
+// reached. Never changes bond state. See docs/theory.md, "Linearised solver".
+#include <Eigen/Sparse>
+#include <cstdint>
+#include <memory>
+#include <span>
+#include <string>
+#include <vector>
+
+#include "run/plugin.hpp"
+
+namespace peritherm {
+class Schema;
+}
+
+namespace peritherm::linear {
+
+Schema linear_pcg_schema();
+
+enum class Precond { None, Jacobi, BlockJacobi, IncompleteCholesky };
+enum class Operator { Assembled, MatrixFree };
+
+struct LinearPcgOptions {
+  double eps_cg = 5e-5;               // Eq. 13b, as ncg
+  double linear_rtol = 0.5;           // PCG stops at |r_lin| <= linear_rtol sqrt(N_DOF) eps_CG F_bmax
+  Precond preconditioner = Precond::IncompleteCholesky;
+  Operator op = Operator::Assembled;
+  long max_linear_iterations = 20000;  // per PCG solve
+  bool polish = true;
+  long max_corrections = 10;           // modified-Newton steps per solve (polish)
+  double ic_shift = 1e-3;              // Eigen IncompleteCholesky initial shift
+  bool reuse = true;                   // reuse K / preconditioner while bonds and fixed mask are unchanged
+  bool stop_on_failure = true;
+  double divergence_factor = 1e6;      // |F| > factor max(|F_0|, tol): diverged
+};
+
+// What a solve works on, without a RunState (tests, benchmarks).
+struct LinearProblem {
+  const Grid& grid;
+  const Stencil& stencil;
+  const Material& material;
+  const BondState& bonds;
+  std::span<const double> T;               // N, K
+  std::span<const std::uint8_t> fixed;     // N (empty: nothing fixed)
+  double T_ref = 0;
+};
+
+// Counters over the solver's life (summed over solves).
+struct LinearPcgStats {
+  long setups = 0;              // assemblies + preconditioner builds
+  long reuses = 0;              // solves that reused the previous K / preconditioner
+  long pcg_solves = 0;
+  long pcg_iterations = 0;
+  long corrections = 0;         // modified-Newton steps (polish)
+  double setup_seconds = 0;     // assembly + factorisation
+  double pcg_seconds = 0;       // PCG iterations
+  long last_pcg_iterations = 0; // of the last solve()
+  long last_corrections = 0;
+};
+
+class LinearPcgSolver final : public Solver {
+ public:
+  LinearPcgSolver(const Params& p, const Setup& s);
+  explicit LinearPcgSolver(LinearPcgOptions o);
+  ~LinearPcgSolver() override;
+
+  SolveReport solve(MechanicsModel& model, std::span<double> u, const RunState& state) override;
+  SolveReport solve(MechanicsModel& model, std::span<double> u, const LinearProblem& pb, int step = 0,
+                    Log* log = nullptr);
+  bool stop_on_failure() const override { return o_.stop_on_failure; }
+  const LinearPcgOptions& options() const { return o_; }
+  const LinearPcgStats& stats() const { return st_; }
+
+  // --- the linear operator (tests) ---
+  // Build (or reuse) K and the preconditioner for this bond state / fixed mask.
+  // Returns true if the previous one was reused.
+  bool setup(const LinearProblem& pb);
+  // K restricted to the linear unknowns, rows interleaved (2 r, 2 r + 1) =
+  // (x, y) of the r-th unknown node; only when operator = assembled.
+  const Eigen::SparseMatrix<double, Eigen::RowMajor>& matrix() const { return K_; }
+  // Row of a dof in SoA numbering (n for x, n + N for y), or -1 (fixed node,
+  // node without a stiff direction).
+  const std::vector<long>& dof_row() const { return dof_row_; }
+  // K u for a full SoA vector u (2N; fixed dofs read as given), result on the
+  // linear unknowns scattered to SoA (0 elsewhere). Uses the configured operator.
+  void apply(std::span<const double> u, std::span<double> Ku) const;
+  // Thermal load b (SoA, 2N): F(u) = b - K u to first order in u (F(0) = b exactly).
+  static void thermal_load(const LinearProblem& pb, double c, std::span<double> b);
+
+ private:
+  struct Impl;
+  // PCG on the linear unknowns: K x = rhs to |rhs - K x|^2 <= target2, x0 = 0.
+  long pcg(const Eigen::VectorXd& rhs, Eigen::VectorXd& x, double target2, bool& ok);
+  void apply_rows(const Eigen::VectorXd& x, Eigen::VectorXd& y) const;
+  void precondition(const Eigen::VectorXd& r, Eigen::VectorXd& z) const;
+
+  LinearPcgOptions o_;
+  LinearPcgStats st_;
+  // cache key
+  std::vector<std::uint32_t> key_bonds_;
+  std::vector<std::uint8_t> key_fixed_;
+  const Stencil* key_stencil_ = nullptr;
+  bool have_setup_ = false;
+  // operator
+  std::size_t N_ = 0;
+  double c_ = 0;
+  std::vector<long> dof_row_;
+  std::vector<long> row_node_;     // unknown node r -> grid node n
+  std::vector<long> node_unknown_; // grid node -> unknown node r (or -1 when not an unknown)
+  std::vector<std::uint8_t> row_active_;  // per row: 1 if it has stiffness (else pinned)
+  Eigen::SparseMatrix<double, Eigen::RowMajor> K_;
+  // matrix-free: per force offset A e e^T (xx, xy, yy)
+  std::vector<double> mf_xx_, mf_xy_, mf_yy_;
+  std::vector<long long> mf_shift_;
+  const BondState* mf_bonds_ = nullptr;
+  int mf_words_ = 0;
+  std::uint32_t mf_lastmask_ = 0;
+  // preconditioners
+  Eigen::VectorXd inv_diag_;             // jacobi
+  std::vector<double> blk_;              // block jacobi: per unknown node the inverse 2x2 (a, b, d)
+  std::unique_ptr<Impl> impl_;           // incomplete Cholesky
+};
+
+}  // namespace peritherm::linear

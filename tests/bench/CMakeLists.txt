@@ -1,0 +1,8 @@
+# Benchmark programs (not tests). Output in ${CMAKE_BINARY_DIR}/bin.
+add_executable(bench_mechanics bench_mechanics.cpp)
+target_link_libraries(bench_mechanics PRIVATE peritherm peritherm_builtin)
+set_target_properties(bench_mechanics PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
+# Work-precision study (docs/performance.md): compares a results file with a reference run.
+add_executable(compare_results compare_results.cpp)
+target_link_libraries(compare_results PRIVATE peritherm)
+set_target_properties(compare_results PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)

@@ -1,4 +1,0 @@
-# Benchmark programs (not tests). Output in ${CMAKE_BINARY_DIR}/bin.
-add_executable(bench_mechanics bench_mechanics.cpp)
-target_link_libraries(bench_mechanics PRIVATE peritherm peritherm_builtin)
-set_target_properties(bench_mechanics PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
