@@ -30,23 +30,31 @@ CASES = [
     ("eps_2e-4", "eps", "2e-4/4e-5", ["solver.eps_cg=2e-4", "solver.eps_ls=4e-5"], 1.0),
     ("eps_1e-5", "eps", "1e-5/2e-6", ["solver.eps_cg=1e-5", "solver.eps_ls=2e-6"], 1.0),
     ("eps_1e-6", "eps", "1e-6/2e-7", ["solver.eps_cg=1e-6", "solver.eps_ls=2e-7"], 1.0),
-    ("eps_ls_1e-4", "eps_ls", "5e-5/1e-4", ["solver.eps_ls=1e-4"], 1.0),
     ("reuse", "reuse_first_eta", "true", ["solver.reuse_first_eta=true"], 1.0),
     ("reset_0", "n_reset", "0", ["solver.n_reset=0"], 1.0),
     ("reset_200", "n_reset", "200", ["solver.n_reset=200"], 1.0),
     ("warm_pt", "warm_start", "previous_plus_thermal", ["run.warm_start=previous_plus_thermal"], 1.0),
     ("resolve", "resolve", "true", ["run.resolve=true"], 1.0),
-    ("inc_0.12", "increment", "0.12 mm", ["cold_front.increment=0.12e-3", "run.steps=200", "run.output_every=10"], 0.5),
-    ("inc_0.03", "increment", "0.03 mm", ["cold_front.increment=0.03e-3", "run.steps=800", "run.output_every=40"], 2.0),
+    ("inc_0.12", "increment", "0.12 mm", ["cold_front.increment=0.12e-3", "run.steps=30", "run.output_every=5"], 0.5),
+    ("inc_0.03", "increment", "0.03 mm", ["cold_front.increment=0.03e-3", "run.steps=120", "run.output_every=20"], 2.0),
     ("all", "active_region", "all", ["active_region.mode=all"], 1.0),
     ("m2", "m", "2", ["domain.m=2"], 1.0),
     ("m4", "m", "4", ["domain.m=4"], 1.0),
     ("fast", "combined", "reuse+n_reset 0+warm pt", ["solver.reuse_first_eta=true", "solver.n_reset=0",
                                                     "run.warm_start=previous_plus_thermal"], 1.0),
     ("m6", "m", "6", ["domain.m=6"], 1.0),
+    # the reference again on one thread: its seconds are comparable with the rows above
+    ("ref_t1", "reference", "eps 1e-7", ["solver.eps_cg=1e-7", "solver.eps_ls=1e-7"], 1.0),
 ]
 
-REF_STEPS = list(range(0, 401, 20))
+# The study deck is quench_quick shortened: the front starts 0.5 mm left of the notch
+# (the crack leaves the notch after about 10 steps instead of 76) and runs 60 steps
+# (3.6 mm of front travel); fields every 10 steps; one OpenMP thread (on the shared
+# 2-core machine two spinning threads cost more wall time than one). The full 400-step deck at the
+# reference tolerance did not fit the shared 2-core machine (> 40 min).
+SHORT = ["cold_front.start=-0.5e-3", "run.steps=60", "run.output_every=10", "execution.threads=1"]
+REF_STEPS = list(range(0, 61, 10))
+EARLY = 30
 
 
 def summary(name):
@@ -79,7 +87,7 @@ def run(only):
             print("skip", name, "(done)", flush=True)
             continue
         cmd = [EXE, "run", DECK, "-o", os.path.join(OUT, name)]
-        for s in sets:
+        for s in SHORT + sets:  # later --set wins
             cmd += ["--set", s]
         print(" ".join(cmd), flush=True)
         with open(os.path.join(OUT, name + ".log"), "w") as log:
@@ -115,13 +123,13 @@ def table():
         if s is None:
             continue
         c = compare(name, scale)
-        early = compare(name, scale, [100])
+        early = compare(name, scale, [EARLY])
         row = {
             "case": name, "knob": knob, "value": label, "status": s.get("run.status", "?"),
             "force_evals": s.get("solver.force_evaluations"), "ncg_iters": s.get("solver.ncg_iterations"),
             "seconds": s.get("run.wall_seconds"),
-            "disp_rel_100": early.get("disp_rel"), "disp_rel_max": c.get("disp_rel"),
-            "disp_rel_400": c.get("disp_rel_last"),
+            "disp_rel_mid": early.get("disp_rel"), "disp_rel_max": c.get("disp_rel"),
+            "disp_rel_last": c.get("disp_rel_last"),
             "path_dist_mm": fnum(c.get("path_dist")) * 1e3, "path_dist_max_mm": fnum(c.get("path_dist_max")) * 1e3,
             "type": s.get("crack.type"), "wavelength_mm": fnum(s.get("crack.wavelength")) * 1e3,
             "amplitude_mm": fnum(s.get("crack.amplitude")) * 1e3, "tip_x_mm": fnum(s.get("crack.tip_x")) * 1e3,
@@ -143,13 +151,13 @@ def table():
         except (TypeError, ValueError):
             return str(v)
 
-    print("| case | knob = value | F evals | s | ||du||/||u|| step 100 | max over steps | path dist (mm) | "
+    print("| case | knob = value | F evals | s | ||du||/||u|| step 30 | max over steps | path dist (mm) | "
           "max (mm) | type | wavelength (mm) | tip x (mm) | branches |")
     print("|---|---|---:|---:|---:|---:|---:|---:|---|---:|---:|---:|")
     for r in rows:
         print("| %s | %s = %s | %s | %s | %s | %s | %s | %s | %s | %s | %s | %s |" % (
             r["case"], r["knob"], r["value"], r["force_evals"], g(r["seconds"], "%.0f"),
-            g(r["disp_rel_100"], "%.2e"), g(r["disp_rel_max"], "%.2e"), g(r["path_dist_mm"], "%.3f"),
+            g(r["disp_rel_mid"], "%.2e"), g(r["disp_rel_max"], "%.2e"), g(r["path_dist_mm"], "%.3f"),
             g(r["path_dist_max_mm"], "%.3f"), r["type"], g(r["wavelength_mm"], "%.2f"), g(r["tip_x_mm"], "%.2f"),
             r["branches"]))
 
@@ -162,16 +170,16 @@ def plot():
     base = next((r for r in rows if r["case"] == "base"), None)
     curves = {}
     for r in rows:
-        if r["case"] == "ref":
+        if r["knob"] == "reference":
             continue
         curves.setdefault(r["knob"], []).append(r)
     for metric, ylabel, fname, floor in [
-        ("disp_rel_100", "relative displacement error at step 100", "work_precision_disp.png", 1e-9),
+        ("disp_rel_mid", "relative displacement error at step 30", "work_precision_disp.png", 1e-9),
         ("path_dist_mm", "mean crack-path distance to reference (mm)", "work_precision_path.png", 1e-3),
     ]:
         fig, axes = plt.subplots(1, 2, figsize=(12, 5))
         for ax, xkey, xlabel in [(axes[0], "force_evals", "force evaluations (whole run)"),
-                                 (axes[1], "seconds", "wall seconds (2 shared cores)")]:
+                                 (axes[1], "seconds", "wall seconds (1 thread, shared 2-core VM)")]:
             for knob, rs in sorted(curves.items()):
                 pts = []
                 if base is not None and knob not in ("default", "combined"):

@@ -1,4 +1,13 @@
-# detached_fragment — (header filled in below)
+# detached_fragment — hard case: a fragment with no path to the fixed region.
+# Tests: pre-cracks A (y = 2.5 mm, x 0..3 mm) and B (x = 3 mm, y 2.5..5 mm) cut the
+#   corner [0, 3] x [2.5, 5] mm loose from step 0: a free body whose rigid-body modes
+#   make the stiffness singular. The solver must neither hang nor give NaN.
+# Small version: as tgap381_multibranch (test_hard_cases.cpp).
+# Recorded outcome (docs/hard_cases.md): runs to the end, every solve converged.
+#   Full deck (400 steps, 1 thread, shared machine): completed, 109910 NCG iterations,
+#   440217 force evaluations, 520 s; crack branched (2 branches), tip at x = 20.4 mm.
+#   Why right: the fragment's forces are orthogonal to its rigid motions, so NCG never
+#   moves it rigidly; it keeps the rigid part of its initial guess (docs/hard_cases.md).
 domain:
   length: 30 mm
   width: 10 mm

@@ -1,4 +1,10 @@
-# isolated_node — (header filled in below)
+# isolated_node — hard case: a node with every bond broken from the start.
+# Tests: four short cuts box the node (i, j) = (37, 9) at x = 10.0 mm, y = -2.4667 mm
+#   (dx = 0.267 mm): it has no bond (damage 1), zero force, and no stiffness.
+# Small version: as tgap381_multibranch (test_hard_cases.cpp).
+# Recorded outcome (docs/hard_cases.md): completes, no NaN, damage 1 at the node; its
+#   displacement never changes from the initial guess (asserted bit for bit): NCG's
+#   residual and search direction are zero there. Full deck: not run to the end here.
 domain:
   length: 30 mm
   width: 10 mm

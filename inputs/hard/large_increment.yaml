@@ -1,4 +1,8 @@
-# large_increment — (header filled in below)
+# large_increment — hard case: a cold-front increment (0.4 mm) larger than dx (0.267 mm).
+# Tests: the loader's warning, and a run where many bonds qualify per step.
+# Small version: test_hard_cases.cpp with run.steps=6.
+# Recorded outcome (docs/hard_cases.md): warning "cold_front.increment exceeds the grid
+#   spacing dx = 0.000267 m: ..."; the run completes, converged, no NaN.
 domain:
   length: 30 mm
   width: 10 mm

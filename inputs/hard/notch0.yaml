@@ -1,4 +1,9 @@
-# notch0 — (header filled in below)
+# notch0 — hard case: the 0-degree notch (Fig. 5g) on the centre line y = 0.
+# Tests: a symmetric notch: a symmetric start whose symmetry only round-off breaks;
+#   y = 0 lies between two node rows (38 rows), so the cut is unambiguous.
+# Small version: as tgap381_multibranch (test_hard_cases.cpp).
+# Recorded outcome (docs/hard_cases.md): completes, converged, no NaN; 16964 force
+#   evaluations; straight crack, tip at 2.8 mm after 40 steps. Full deck: not run here.
 domain:
   length: 30 mm
   width: 10 mm

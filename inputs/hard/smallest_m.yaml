@@ -1,4 +1,8 @@
-# smallest_m — (header filled in below)
+# smallest_m — hard case: the smallest allowed m = 2 (schema range [2, 24]).
+# Tests: the coarsest stencil (dx = delta / 2 = 0.4 mm, 1875 nodes); m = 1 is rejected.
+# Small version: as tgap381_multibranch (test_hard_cases.cpp).
+# Recorded outcome (docs/hard_cases.md): completes with the warning "domain.m = 2 is
+#   below 4"; --set domain.m=1 is an input error (exit 2) naming domain.m.
 domain:
   length: 30 mm
   width: 10 mm

@@ -1,4 +1,13 @@
-# tgap381_multibranch — (header filled in below)
+# tgap381_multibranch — hard case: T_gap = 381 degC, the paper's multiple branching (Fig. 5f).
+# Tests: many bonds breaking per step, several crack fronts at once, the solver's
+#   iteration count when the crack branches (the most expensive regime).
+# Scale: quench_quick's coarse grid (delta 0.8 mm, m 3, 4256 nodes), 400 steps of
+#   0.06 mm; the paper's resolution is inputs/paper/fig5f_tgap381.yaml.
+# Small version (tests/regression/test_hard_cases.cpp): --set domain.length=15e-3
+#   cold_front.start=0 run.steps=40 run.output_every=40 execution.threads=1.
+# Recorded outcome (docs/hard_cases.md): small version completes, every solve converged,
+#   no NaN; 29709 force evaluations; crack straight over its first 3 mm (too short to branch).
+#   Full deck: not run to the end in this session (machine time); must end "completed".
 domain:
   length: 30 mm
   width: 10 mm

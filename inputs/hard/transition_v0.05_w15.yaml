@@ -1,4 +1,11 @@
-# transition_v0.05_w15 — (header filled in below)
+# transition_v0.05_w15 — hard case: near the straight/oscillating transition
+#   (Appendix A3, Fig. 6 red circle: v = 0.05 mm/s, w = 15 mm, tabulated field, G0(T)).
+# Tests: a delicate regime where small numerical differences change the crack type.
+# Scale: delta 0.75 mm, m 3 (w/delta = 20), 7200 nodes; the paper's run is
+#   inputs/paper/fig13_delta0.2.yaml. The shipped profiles are computed (docs/thermal.md).
+# Small version: as tgap381_multibranch (test_hard_cases.cpp).
+# Recorded outcome (docs/hard_cases.md): small version completes, converged, no NaN;
+#   37133 force evaluations; crack "irregular", tip at 10.1 mm. Full deck: not run here.
 domain:
   length: 30 mm
   width: 15 mm

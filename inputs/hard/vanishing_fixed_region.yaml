@@ -1,4 +1,11 @@
-# vanishing_fixed_region — (header filled in below)
+# vanishing_fixed_region — hard case: a run whose fixed region would vanish.
+# Tests: the front starts at 0 and travels 24 mm; 24 + 10 mm (inactive_beyond) passes
+#   the plate end at 30 mm, so no node would stay fixed (rigid-body modes of the whole plate).
+# Recorded outcome (docs/hard_cases.md): rejected by the loader before anything runs (exit 2):
+#   "inputs/hard/vanishing_fixed_region.yaml:26:10: cold_front.start: the inactive region
+#   would vanish before the last step: front end 0.024000 m + inactive_beyond 0.010000 m
+#   reaches the plate end at 0.030000 m, leaving no fixed node (rigid-body modes); start
+#   the front further left, shorten the run or set active_region.mode: all with a constraint".
 domain:
   length: 30 mm
   width: 10 mm

@@ -1,4 +1,10 @@
-# w18_branching — (header filled in below)
+# w18_branching — hard case: a wide plate, w = 18 mm, where Fig. 6 shows branching.
+# Tests: a large free region (slow NCG convergence) and branching cracks.
+# Scale: delta 0.9 mm, m 3 (w/delta = 20, the paper's minimum), analytical field
+#   T_gap 181 degC; the paper's branching case uses tabulated fields at delta 0.2 mm.
+# Small version: as tgap381_multibranch (test_hard_cases.cpp).
+# Recorded outcome (docs/hard_cases.md): small version completes, converged, no NaN;
+#   21963 force evaluations; crack straight over 3 mm. Full deck: not run to the end here.
 domain:
   length: 30 mm
   width: 18 mm

@@ -10,6 +10,7 @@
 
 #include "core/error.hpp"
 #include "core/schema.hpp"
+#include "ncg_solver.hpp"
 
 namespace peritherm::linear {
 
@@ -86,7 +87,7 @@ Schema linear_pcg_schema() {
                "how K is applied: assembled = Eigen sparse matrix (CSR) built from the stencil and the "
                "bond bits; matrix_free = stencil loop over the bond bits (no matrix; not with "
                "preconditioner ic)");
-  s.add_int("max_linear_iterations", 20000, "cap on PCG iterations per linear solve").range(1, std::nullopt);
+  s.add_int("max_linear_iterations", 2000, "cap on PCG iterations per linear solve").range(1, std::nullopt);
   s.add_bool("polish", true,
              "true: modified-Newton corrections u += K^{-1} F(u) with the true PMB force F, re-using K and "
              "the preconditioner, until Eq. 13b holds (at most max_corrections); false: solve the "
@@ -94,8 +95,13 @@ Schema linear_pcg_schema() {
              "not converged when Eq. 13b fails: combine with on_failure: continue for a purely linear run)");
   s.add_int("max_corrections", 10,
             "cap on modified-Newton steps per solve with polish (each: one PCG solve and one force "
-            "evaluation); measured: 1-3 are needed")
+            "evaluation); measured: 1-2 on the quench deck")
       .range(1, std::nullopt);
+  s.add_choice("fallback", "ncg", {"ncg", "none"},
+               "when a polish correction fails (PCG cap or K not positive on a direction: a mechanism at "
+               "the crack; or |F| not reduced; or max_corrections reached): ncg = undo it and finish the "
+               "solve with ncg (Algorithm 1, same eps_cg, paper eps_ls) from the best iterate; none = "
+               "report the failure (status diverged / max_iterations)");
   s.add_real("ic_shift", 1e-3, Dimension::None,
              "initial diagonal shift of the incomplete Cholesky factorisation (Eigen setInitialShift; "
              "raised automatically on breakdown)")
@@ -119,6 +125,7 @@ LinearPcgSolver::LinearPcgSolver(const Params& p, const Setup& s) {
   o_.max_corrections = p.integer("max_corrections");
   o_.ic_shift = p.real("ic_shift");
   o_.reuse = p.boolean("reuse");
+  o_.fallback_ncg = p.string("fallback") == "ncg";
   o_.stop_on_failure = p.string("on_failure") == "stop";
   if (o_.op == Operator::MatrixFree && o_.preconditioner == Precond::IncompleteCholesky)
     p.error("preconditioner",
@@ -514,25 +521,51 @@ SolveReport LinearPcgSolver::solve(MechanicsModel& model, std::span<double> u, c
   }
 
   // Modified Newton with the reference stiffness K: F(u + du) ~ F(u) - K du.
+  // Safeguard: a correction whose PCG fails (cap, K not positive on the search
+  // direction: a mechanism near the crack) or that does not reduce |F| is
+  // undone; the solve then ends with ncg (fallback: ncg) from the best u.
   model.force(u, F);
   double res2 = ddot(F);
   if (!std::isfinite(res2)) return finish("non_finite", res2);
-  const double blowup2 = o_.divergence_factor * o_.divergence_factor * std::max(res2, tol2);
+  std::vector<double> u_keep(u.begin(), u.end());
   long k = 0;
+  std::string why;
   while (res2 > tol2 && k < o_.max_corrections) {
     gather(F);
     bool ok = false;
     pcg(rhs, du, lin2, ok);
-    lin_ok = lin_ok && ok;
+    if (!ok) {
+      why = "PCG did not converge";
+      break;
+    }
+    std::copy(u.begin(), u.end(), u_keep.begin());
     update();
     ++k;
     ++st_.corrections;
     model.force(u, F);
-    res2 = ddot(F);
-    if (!std::isfinite(res2)) return finish("non_finite", res2);
-    if (res2 > blowup2) return finish("diverged", res2);
+    const double r2 = ddot(F);
+    if (!std::isfinite(r2) || r2 >= res2) {
+      std::copy(u_keep.begin(), u_keep.end(), u.begin());
+      model.force(u, F);
+      why = std::isfinite(r2) ? "a correction did not reduce |F|" : "a correction gave a non-finite force";
+      break;
+    }
+    res2 = r2;
   }
-  return finish(res2 <= tol2 ? "converged" : "max_iterations", res2);
+  if (res2 <= tol2) return finish("converged", res2);
+  if (why.empty()) why = "max_corrections reached";
+  if (!o_.fallback_ncg) return finish(why == "max_corrections reached" ? "max_iterations" : "diverged", res2);
+  // Fallback: the faithful solver from the best iterate, same Eq. 13b.
+  ++st_.fallbacks;
+  if (log)
+    log->info("linear_pcg: step " + std::to_string(step) + ": " + why + "; finishing this solve with ncg");
+  pmb::NcgOptions no;
+  no.eps_cg = o_.eps_cg;
+  no.stop_on_failure = o_.stop_on_failure;
+  pmb::NcgSolver ncg{no};
+  const SolveReport nr = ncg.solve(model, u, step, log);
+  st_.pcg_iterations += nr.iterations;  // reported iterations include ncg's
+  return finish(nr.converged ? "converged" : nr.status, nr.residual2);
 }
 
 }  // namespace peritherm::linear

@@ -44,10 +44,11 @@ struct LinearPcgOptions {
   double linear_rtol = 0.5;           // PCG stops at |r_lin| <= linear_rtol sqrt(N_DOF) eps_CG F_bmax
   Precond preconditioner = Precond::IncompleteCholesky;
   Operator op = Operator::Assembled;
-  long max_linear_iterations = 20000;  // per PCG solve
+  long max_linear_iterations = 2000;  // per PCG solve
   bool polish = true;
   long max_corrections = 10;           // modified-Newton steps per solve (polish)
   double ic_shift = 1e-3;              // Eigen IncompleteCholesky initial shift
+  bool fallback_ncg = true;            // finish a failed polish with ncg
   bool reuse = true;                   // reuse K / preconditioner while bonds and fixed mask are unchanged
   bool stop_on_failure = true;
   double divergence_factor = 1e6;      // |F| > factor max(|F_0|, tol): diverged
@@ -71,6 +72,7 @@ struct LinearPcgStats {
   long pcg_solves = 0;
   long pcg_iterations = 0;
   long corrections = 0;         // modified-Newton steps (polish)
+  long fallbacks = 0;           // solves finished by ncg
   double setup_seconds = 0;     // assembly + factorisation
   double pcg_seconds = 0;       // PCG iterations
   long last_pcg_iterations = 0; // of the last solve()

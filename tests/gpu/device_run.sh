@@ -39,7 +39,18 @@ fi
 if [ $# -ge 1 ]; then
   deck=$1; shift
   name=$(basename "$deck" .yaml)
-  step deck "$APP" run "$deck" --set execution.backend=cuda "$@" -o "$OUT/$name-cuda"
+  # The run writes where there is room (its HDF5 can exceed what comes back
+  # from $OUT); the summary, resolved deck, log and pictures are copied back.
+  RUN_DIR=${RUN_DIR:-/tmp/peritherm-run}/$name-cuda
+  rm -rf "$RUN_DIR"; mkdir -p "$RUN_DIR"
+  step deck "$APP" run "$deck" --set execution.backend=cuda "$@" -o "$RUN_DIR"
+  step plot "$APP" plot "$RUN_DIR/$name.h5" -o "$RUN_DIR"
+  mkdir -p "$OUT/$name-cuda"
+  cp "$RUN_DIR"/*.summary.yaml "$RUN_DIR"/*.resolved.yaml "$RUN_DIR"/*.png "$OUT/$name-cuda/" 2>/dev/null
+  # the HDF5 comes back only when small enough (16 MiB per file)
+  for f in "$RUN_DIR/$name.h5"; do
+    [ -f "$f" ] && [ "$(stat -c %s "$f")" -lt 15000000 ] && cp "$f" "$OUT/$name-cuda/"
+  done
 fi
 echo
 echo "================ summary ($(nvidia-smi --query-gpu=name --format=csv,noheader 2>/dev/null | head -1))"
@@ -50,6 +61,7 @@ grep -E "^(device|force|ncg|bonds)|test cases|assertions|skipped" "$OUT/parity.l
 echo "--- bench"
 sed -n '/^what /,$p' "$OUT/bench.log"
 if [ -n "${name:-}" ] && [ -d "$OUT/$name-cuda" ]; then
-  echo "--- deck $name (cuda): $(grep -h -E 'wall|crack' "$OUT/$name-cuda"/*summary*.yaml 2>/dev/null | head -8 | tr '\n' ' ')"
+  echo "--- deck $name (cuda):"
+  grep -h -E '^(crack|run|solver)\.' "$OUT/$name-cuda"/*summary*.yaml 2>/dev/null
 fi
 exit 0

@@ -6,7 +6,8 @@
 //
 // Small version = the deck with --set overrides: a plate of 15 mm instead of 30 mm,
 // the cold front starting at the notch (x = 0) so the crack starts at once, and
-// 40 steps (2.4 mm of front travel), 2 threads. Each takes a few seconds.
+// 40 steps (2.4 mm of front travel), one thread (OpenMP threads spinning on a shared
+// 2-core machine cost 10-30x in wall time). Each takes a few seconds.
 #include <catch2/catch.hpp>
 
 #include <cmath>
@@ -35,7 +36,7 @@ struct Result {
 std::string q(const std::string& s) { return "'" + s + "'"; }
 
 const std::vector<std::string> kSmall = {"domain.length=15e-3", "cold_front.start=0", "run.steps=40",
-                                         "run.output_every=40", "execution.threads=2"};
+                                         "run.output_every=40", "execution.threads=1"};
 
 Result run_deck(const std::string& name, std::vector<std::string> sets) {
   const std::string deck = std::string(PERITHERM_SOURCE_DIR) + "/inputs/hard/" + name + ".yaml";

@@ -43,23 +43,26 @@ static double maxdiff(const std::vector<double>& a, const std::vector<double>& b
 }
 
 TEST_CASE("linear_pcg agrees with ncg and the direct solve", "[linear_pcg][verification]") {
-  Plate p(6e-3, 3e-3, 0.5e-3, 4, 0.0, -1.5e-3);
-  setup(p);
+  // Catch runs this body once per SECTION: the references are computed once.
+  static Plate p(6e-3, 3e-3, 0.5e-3, 4, 0.0, -1.5e-3);
+  static std::vector<double> ud, un;
   const std::size_t N = p.N();
-  std::vector<double> ud(2 * N, 0.0);
-  p.model->thermal_expansion_guess(ud);
-  REQUIRE(newton_direct(p, ud) > 0);
+  if (ud.empty()) {
+    setup(p);
+    ud.assign(2 * N, 0.0);
+    p.model->thermal_expansion_guess(ud);
+    REQUIRE(newton_direct(p, ud) > 0);
+    // ncg at a tight tolerance: the faithful reference of the same problem
+    un.assign(2 * N, 0.0);
+    p.model->thermal_expansion_guess(un);
+    pmb::NcgOptions no;
+    no.eps_cg = 1e-10;
+    no.eps_ls = 1e-9;
+    pmb::NcgSolver ncg{no};
+    auto rn = ncg.solve(*p.model, un);
+    REQUIRE(rn.converged);
+  }
   const double uref = maxabs(ud);
-
-  // ncg at a tight tolerance: the faithful reference of the same problem
-  std::vector<double> un(2 * N);
-  p.model->thermal_expansion_guess(un);
-  pmb::NcgOptions no;
-  no.eps_cg = 1e-10;
-  no.eps_ls = 1e-9;
-  pmb::NcgSolver ncg{no};
-  auto rn = ncg.solve(*p.model, un);
-  REQUIRE(rn.converged);
 
   struct Case {
     const char* name;
@@ -173,7 +176,8 @@ TEST_CASE("linear_pcg: K is the PMB linearisation", "[linear_pcg][verification]"
   s.apply(d, Kd);
   std::vector<double> zero(2 * N, 0.0);
   p.model->force(zero, F0);
-  CHECK(maxabs(F0) == 0.0);  // stress free
+  // stress free up to the rounding of s = |y|/|xi| - 1 (1e-16 of a bond force c mu vf dV |xi|)
+  CHECK(maxabs(F0) <= 1e-12 * p.model->spring_constant() * p.g.node_volume() * p.st.horizon);
   double err[2], lin = 0;
   const double eps[2] = {1e-3, 0.5e-3};  // strains ~ 1e-3: the size of the quench's
   for (int q = 0; q < 2; ++q) {
@@ -237,7 +241,7 @@ TEST_CASE("linear_pcg: preconditioner reuse gives identical results", "[linear_p
     CHECK(a2.iterations == b2.iterations);
     CHECK(u1 == u2);  // bit-identical
     // step 3: a bond breaks: the reusing solver must rebuild
-    p.bonds.break_bond(p.g.index(20, 12), 0);
+    REQUIRE(p.bonds.break_bond(p.g.index(20, 12), pc == Precond::BlockJacobi ? 1 : 0));
     auto a3 = reused.solve(*p.model, u1, problem(p));
     auto b3 = fresh.solve(*p.model, u2, problem(p));
     REQUIRE(a3.converged);
@@ -271,5 +275,137 @@ TEST_CASE("linear_pcg: isolated nodes and collinear bonds do not break the solve
     CHECK(rep.converged);
     CHECK(u[A] == uA);  // no bonds: F = 0 for every u, left where it was
     for (double v : u) REQUIRE(std::isfinite(v));
+  }
+}
+
+// Not run by ctest (hidden tag): the preconditioner / operator comparison of
+// docs/performance.md ("Fast solver: linear_pcg"). Run with
+//   OMP_NUM_THREADS=2 build-pcg/tests/test_linear_pcg "[.bench]"
+// Env LINEAR_PCG_BENCH_M (default 6), LINEAR_PCG_BENCH_L (plate length, mm, default 12).
+TEST_CASE("linear_pcg: preconditioner benchmark", "[.bench]") {
+  const int m = std::getenv("LINEAR_PCG_BENCH_M") ? std::atoi(std::getenv("LINEAR_PCG_BENCH_M")) : 6;
+  const double L = (std::getenv("LINEAR_PCG_BENCH_L") ? std::atof(std::getenv("LINEAR_PCG_BENCH_L")) : 12.0) * 1e-3;
+  const double W = L / 2, delta = 0.4e-3;
+  Plate p(L, W, delta, m, 0.0, -W / 2);
+  // a quench-like field: cold left third, fixed right sixth, 45 degree notch
+  for (std::size_t n = 0; n < p.N(); ++n) {
+    const double x = p.g.xn(n);
+    p.T[n] = p.T_ref - 160.0 / (1 + std::exp((x - L / 3) / 0.5e-3));
+    p.fixed[n] = x > L * 5 / 6;
+  }
+  cut_bonds_crossing(p.g, p.st, p.bonds, 0.0, 0.01e-3, 1.0e-3, 1.01e-3);
+  p.prepare();
+  const std::size_t N = p.N();
+  std::printf("bench plate %.0f x %.0f mm, delta 0.4 mm, m %d: %zu nodes, %d force offsets\n", L * 1e3, W * 1e3, m, N,
+              p.st.force_count);
+  std::vector<double> u0(2 * N);
+  p.model->thermal_expansion_guess(u0);
+  struct Case {
+    const char* name;
+    Precond pc;
+    Operator op;
+  };
+  const Case cases[] = {{"ic assembled", Precond::IncompleteCholesky, Operator::Assembled},
+                        {"block_jacobi assembled", Precond::BlockJacobi, Operator::Assembled},
+                        {"block_jacobi matrix_free", Precond::BlockJacobi, Operator::MatrixFree},
+                        {"jacobi assembled", Precond::Jacobi, Operator::Assembled},
+                        {"jacobi matrix_free", Precond::Jacobi, Operator::MatrixFree},
+                        {"none matrix_free", Precond::None, Operator::MatrixFree}};
+  for (const auto& cs : cases) {
+    LinearPcgOptions o;
+    o.preconditioner = cs.pc;
+    o.op = cs.op;
+    LinearPcgSolver s{o};
+    std::vector<double> u = u0;
+    auto r1 = s.solve(*p.model, u, problem(p));
+    const double setup1 = s.stats().setup_seconds, pcg1 = s.stats().pcg_seconds;
+    // the next step: front moved a little (T shifted by 0.06 mm), same bonds: reuse
+    for (std::size_t n = 0; n < N; ++n) {
+      const double x = p.g.xn(n) - 0.06e-3;
+      p.T[n] = p.T_ref - 160.0 / (1 + std::exp((x - L / 3) / 0.5e-3));
+    }
+    p.prepare();
+    auto r2 = s.solve(*p.model, u, problem(p));
+    std::printf("%-26s solve 1: %5ld PCG it, %ld F, setup %.3f s, PCG %.3f s, total %.3f s | step 2 (reuse): %5ld PCG it, "
+                "%ld F, %.3f s | %s %s\n",
+                cs.name, r1.iterations, r1.force_evaluations, setup1, pcg1, r1.seconds, r2.iterations,
+                r2.force_evaluations, r2.seconds, r1.status.c_str(), r2.status.c_str());
+    for (std::size_t n = 0; n < N; ++n) {
+      const double x = p.g.xn(n);
+      p.T[n] = p.T_ref - 160.0 / (1 + std::exp((x - L / 3) / 0.5e-3));
+    }
+    p.prepare();
+  }
+  {
+    pmb::NcgSolver ncg{pmb::NcgOptions{}};
+    std::vector<double> u = u0;
+    auto r = ncg.solve(*p.model, u);
+    std::printf("%-26s solve 1: %5ld it, %ld F, %.3f s, %s\n", "ncg (Algorithm 1)", r.iterations, r.force_evaluations,
+                r.seconds, r.status.c_str());
+  }
+}
+
+// Not run by ctest (hidden tag): compares two result files of the same deck
+// (docs/performance.md, "Fast solver: linear_pcg"):
+//   LINEAR_PCG_A=a.h5 LINEAR_PCG_B=b.h5 build-pcg/tests/test_linear_pcg "[.compare]"
+// Prints, at the last output step common to both: the fraction of nodes whose
+// damage differs by more than 0.1 (of all nodes, and of the nodes damaged
+// > 0.1 in either run), max |u_a - u_b| / max |u_a|, and the mean and largest
+// distance between the two /crack/path/main polylines (symmetric: each point
+// of one path to the other polyline, both ways).
+#include "io/h5.hpp"
+static double point_polyline(double px, double py, const std::vector<double>& P) {
+  const std::size_t n = P.size() / 2;
+  double best = 1e300;
+  for (std::size_t i = 0; i + 1 < n || (n == 1 && i == 0); ++i) {
+    const double ax = P[2 * i], ay = P[2 * i + 1];
+    const double bx = n == 1 ? ax : P[2 * i + 2], by = n == 1 ? ay : P[2 * i + 3];
+    const double vx = bx - ax, vy = by - ay, l2 = vx * vx + vy * vy;
+    double t = l2 > 0 ? ((px - ax) * vx + (py - ay) * vy) / l2 : 0.0;
+    t = std::clamp(t, 0.0, 1.0);
+    best = std::min(best, std::hypot(px - ax - t * vx, py - ay - t * vy));
+    if (n == 1) break;
+  }
+  return best;
+}
+TEST_CASE("linear_pcg: compare two result files", "[.compare]") {
+  const char* pa = std::getenv("LINEAR_PCG_A");
+  const char* pb = std::getenv("LINEAR_PCG_B");
+  REQUIRE(pa);
+  REQUIRE(pb);
+  auto A = peritherm::H5File::open_read(pa), B = peritherm::H5File::open_read(pb);
+  const auto sa = A.children("/steps"), sb = B.children("/steps");
+  std::string last;
+  for (const auto& s : sa)
+    if (std::find(sb.begin(), sb.end(), s) != sb.end()) last = s;
+  REQUIRE(!last.empty());
+  const auto Da = A.read_doubles("/steps/" + last + "/damage"), Db = B.read_doubles("/steps/" + last + "/damage");
+  REQUIRE(Da.size() == Db.size());
+  std::size_t diff = 0, damaged = 0;
+  for (std::size_t n = 0; n < Da.size(); ++n) {
+    diff += std::abs(Da[n] - Db[n]) > 0.1;
+    damaged += (Da[n] > 0.1 || Db[n] > 0.1);
+  }
+  const auto ua = A.read_doubles("/steps/" + last + "/displacement"), ub = B.read_doubles("/steps/" + last + "/displacement");
+  std::printf("step %s: damage |D_a - D_b| > 0.1 at %zu of %zu nodes (%.4f of all, %.4f of the %zu damaged > 0.1); "
+              "max|u_a-u_b|/max|u_a| = %.3e\n",
+              last.c_str(), diff, Da.size(), double(diff) / Da.size(), damaged ? double(diff) / damaged : 0.0, damaged,
+              maxdiff(ua, ub) / maxabs(ua));
+  if (A.exists("/crack/path/main") && B.exists("/crack/path/main")) {
+    const auto Pa = A.read_doubles("/crack/path/main"), Pb = B.read_doubles("/crack/path/main");
+    double sum = 0, mx = 0;
+    std::size_t cnt = 0;
+    for (std::size_t i = 0; i < Pa.size() / 2; ++i, ++cnt) {
+      const double d = point_polyline(Pa[2 * i], Pa[2 * i + 1], Pb);
+      sum += d, mx = std::max(mx, d);
+    }
+    for (std::size_t i = 0; i < Pb.size() / 2; ++i, ++cnt) {
+      const double d = point_polyline(Pb[2 * i], Pb[2 * i + 1], Pa);
+      sum += d, mx = std::max(mx, d);
+    }
+    std::printf("main crack path: %zu / %zu points; mean distance %.4e m, max %.4e m; end a (%.4e, %.4e) b (%.4e, %.4e)\n",
+                Pa.size() / 2, Pb.size() / 2, sum / cnt, mx, Pa[Pa.size() - 2], Pa.back(), Pb[Pb.size() - 2], Pb.back());
+  } else {
+    std::printf("no /crack/path/main in %s\n", A.exists("/crack/path/main") ? pb : pa);
   }
 }
