@@ -21,7 +21,10 @@ BUILD = os.environ.get("PERITHERM_BUILD", os.path.join(ROOT, "build-wp"))
 EXE = os.path.join(BUILD, "bin", "peritherm")
 CMP = os.path.join(BUILD, "bin", "compare_results")
 DECK = os.path.join(ROOT, "inputs", "quick", "quench_quick.yaml")
-OUT = os.path.join(ROOT, "out", "wp")
+OUT = os.environ.get("WP_OUT", os.path.join(ROOT, "out", "wp"))
+# a second timing pass (same cases, run again later: WP_OUT=out/wp_t2 ... run) gives the
+# "s (2nd)" column; seconds on the shared machine vary with the other jobs' load
+OUT2 = os.path.join(ROOT, "out", "wp_t2")
 
 # name, knob (curve), knob value (label), overrides, step scale (run step = scale * reference step)
 CASES = [
@@ -57,8 +60,8 @@ REF_STEPS = list(range(0, 61, 10))
 EARLY = 30
 
 
-def summary(name):
-    p = os.path.join(OUT, name, "quench_quick.summary.yaml")
+def summary(name, out=None):
+    p = os.path.join(out or OUT, name, "quench_quick.summary.yaml")
     d = {}
     if not os.path.exists(p):
         return None
@@ -128,6 +131,7 @@ def table():
             "case": name, "knob": knob, "value": label, "status": s.get("run.status", "?"),
             "force_evals": s.get("solver.force_evaluations"), "ncg_iters": s.get("solver.ncg_iterations"),
             "seconds": s.get("run.wall_seconds"),
+            "seconds2": (summary(name, OUT2) or {}).get("run.wall_seconds"),
             "disp_rel_mid": early.get("disp_rel"), "disp_rel_max": c.get("disp_rel"),
             "disp_rel_last": c.get("disp_rel_last"),
             "path_dist_mm": fnum(c.get("path_dist")) * 1e3, "path_dist_max_mm": fnum(c.get("path_dist_max")) * 1e3,
@@ -146,17 +150,19 @@ def table():
             w.writerow(r)
 
     def g(v, fmt):
+        if v is None:
+            return "-"
         try:
             return fmt % float(v)
         except (TypeError, ValueError):
             return str(v)
 
-    print("| case | knob = value | F evals | s | ||du||/||u|| step 30 | max over steps | path dist (mm) | "
+    print("| case | knob = value | F evals | s | s (2nd) | ||du||/||u|| step 30 | max over steps | path dist (mm) | "
           "max (mm) | type | wavelength (mm) | tip x (mm) | branches |")
-    print("|---|---|---:|---:|---:|---:|---:|---:|---|---:|---:|---:|")
+    print("|---|---|---:|---:|---:|---:|---:|---:|---:|---|---:|---:|---:|")
     for r in rows:
-        print("| %s | %s = %s | %s | %s | %s | %s | %s | %s | %s | %s | %s | %s |" % (
-            r["case"], r["knob"], r["value"], r["force_evals"], g(r["seconds"], "%.0f"),
+        print("| %s | %s = %s | %s | %s | %s | %s | %s | %s | %s | %s | %s | %s | %s |" % (
+            r["case"], r["knob"], r["value"], r["force_evals"], g(r["seconds"], "%.1f"), g(r["seconds2"], "%.1f"),
             g(r["disp_rel_mid"], "%.2e"), g(r["disp_rel_max"], "%.2e"), g(r["path_dist_mm"], "%.3f"),
             g(r["path_dist_max_mm"], "%.3f"), r["type"], g(r["wavelength_mm"], "%.2f"), g(r["tip_x_mm"], "%.2f"),
             r["branches"]))

@@ -4,7 +4,8 @@
 # Small version: as tgap381_multibranch (test_hard_cases.cpp).
 # Recorded outcome (docs/hard_cases.md): completes, no NaN, damage 1 at the node; its
 #   displacement never changes from the initial guess (asserted bit for bit): NCG's
-#   residual and search direction are zero there. Full deck: not run to the end here.
+#   residual and search direction are zero there. Full deck (400 steps, 1 thread):
+#   completed, 0 unconverged, 476525 force evaluations, 112 s; branched (2), tip 20.1 mm.
 domain:
   length: 30 mm
   width: 10 mm

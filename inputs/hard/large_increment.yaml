@@ -3,6 +3,8 @@
 # Small version: test_hard_cases.cpp with run.steps=6.
 # Recorded outcome (docs/hard_cases.md): warning "cold_front.increment exceeds the grid
 #   spacing dx = 0.000267 m: ..."; the run completes, converged, no NaN.
+#   Full deck (60 steps = 24 mm, 1 thread): completed, 0 unconverged, 75312 force
+#   evaluations, 38 s; straight, tip 20.9 mm.
 domain:
   length: 30 mm
   width: 10 mm

@@ -3,7 +3,8 @@
 #   y = 0 lies between two node rows (38 rows), so the cut is unambiguous.
 # Small version: as tgap381_multibranch (test_hard_cases.cpp).
 # Recorded outcome (docs/hard_cases.md): completes, converged, no NaN; 16964 force
-#   evaluations; straight crack, tip at 2.8 mm after 40 steps. Full deck: not run here.
+#   evaluations; straight crack, tip at 2.8 mm after 40 steps. Full deck (400 steps, 1 thread):
+#   completed, 0 unconverged, 447408 force evaluations, 154 s; branched (2), tip 20.1 mm.
 domain:
   length: 30 mm
   width: 10 mm

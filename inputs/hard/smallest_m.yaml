@@ -3,6 +3,8 @@
 # Small version: as tgap381_multibranch (test_hard_cases.cpp).
 # Recorded outcome (docs/hard_cases.md): completes with the warning "domain.m = 2 is
 #   below 4"; --set domain.m=1 is an input error (exit 2) naming domain.m.
+#   Full deck (400 steps, 1 thread): completed, 0 unconverged, 522641 force evaluations,
+#   59 s; straight, tip 20.2 mm.
 domain:
   length: 30 mm
   width: 10 mm

@@ -7,7 +7,9 @@
 #   cold_front.start=0 run.steps=40 run.output_every=40 execution.threads=1.
 # Recorded outcome (docs/hard_cases.md): small version completes, every solve converged,
 #   no NaN; 29709 force evaluations; crack straight over its first 3 mm (too short to branch).
-#   Full deck: not run to the end in this session (machine time); must end "completed".
+#   Full deck (400 steps, 1 thread): completed, 0 unconverged, 156788 NCG iterations,
+#   628177 force evaluations, 141 s; three parallel cracks from the cold edge (analysis:
+#   branched, 3 branches), tip x = 20.9 mm.
 domain:
   length: 30 mm
   width: 10 mm

@@ -5,7 +5,9 @@
 #   inputs/paper/fig13_delta0.2.yaml. The shipped profiles are computed (docs/thermal.md).
 # Small version: as tgap381_multibranch (test_hard_cases.cpp).
 # Recorded outcome (docs/hard_cases.md): small version completes, converged, no NaN;
-#   37133 force evaluations; crack "irregular", tip at 10.1 mm. Full deck: not run here.
+#   37133 force evaluations; crack "irregular", tip at 10.1 mm. Full deck (400 steps, 1 thread):
+#   completed, 0 unconverged, 97650 NCG iterations, 391011 force evaluations, 343 s;
+#   straight, tip 27.1 mm (the paper, delta 0.2 mm and measured profiles: oscillating).
 domain:
   length: 30 mm
   width: 15 mm

@@ -4,7 +4,9 @@
 #   T_gap 181 degC; the paper's branching case uses tabulated fields at delta 0.2 mm.
 # Small version: as tgap381_multibranch (test_hard_cases.cpp).
 # Recorded outcome (docs/hard_cases.md): small version completes, converged, no NaN;
-#   21963 force evaluations; crack straight over 3 mm. Full deck: not run to the end here.
+#   21963 force evaluations; crack straight over 3 mm. Full deck (400 steps, 1 thread):
+#   completed, 0 unconverged, 145999 NCG iterations, 584677 force evaluations, 313 s;
+#   branched (4 branches), tip 21.2 mm.
 domain:
   length: 30 mm
   width: 18 mm

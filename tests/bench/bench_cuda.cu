@@ -1,6 +1,11 @@
 // bench_cuda: the CUDA force pass and one NCG iteration on a paper-scale grid
 // (issue 7; docs/performance.md, "CUDA backend").
-//   bench_cuda [--nx 900 --ny 450] [--reps 200] [--iters 200]
+//   bench_cuda [--nx 900 --ny 450] [--reps 200] [--iters 200] [--threads T] [--no-cpu]
+// Environment: BENCH_NO_CPU=1 skips the CPU reference pass (as --no-cpu);
+// BENCH_THREADS=T limits its OpenMP threads (as --threads; 0 = OpenMP default,
+// i.e. every core the process sees, which may exceed a container's CPU quota).
+// Each phase is printed (and flushed) before it starts, with the elapsed time,
+// and the NCG solves log their progress every 10 s: a slow phase shows where.
 // Grid: delta = 0.2 mm, m = 6 (136 offsets, 108 force-carrying), dx = delta/6,
 // 30 mm x 15 mm = 900 x 450 = 405,000 nodes, intact plate with a notch, a
 // quench-like temperature field, nothing fixed (every node does its bonds).
@@ -23,7 +28,9 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
+#include <exception>
 #include <string>
 #include <vector>
 
@@ -42,14 +49,57 @@ struct Row {
   double us = 0, bonds_per_s = 0, floor_us = 0, ratio = 0;
 };
 
+namespace {
+const auto g_start = std::chrono::steady_clock::now();
+// "[  12.3 s] what ..." before a phase starts, flushed at once.
+void phase(const std::string& what) {
+  const double t = std::chrono::duration<double>(std::chrono::steady_clock::now() - g_start).count();
+  std::printf("[%7.1f s] %s ...\n", t, what.c_str());
+  std::fflush(stdout);
+}
+bool env_on(const char* name) {
+  const char* v = std::getenv(name);
+  return v && *v && std::strcmp(v, "0") != 0;
+}
+}  // namespace
+
+int run(int argc, char** argv);
+
 int main(int argc, char** argv) {
-  int nx = 900, ny = 450, reps = 200, iters = 200;
-  for (int i = 1; i + 1 < argc; i += 2) {
-    if (!std::strcmp(argv[i], "--nx")) nx = std::atoi(argv[i + 1]);
-    if (!std::strcmp(argv[i], "--ny")) ny = std::atoi(argv[i + 1]);
-    if (!std::strcmp(argv[i], "--reps")) reps = std::atoi(argv[i + 1]);
-    if (!std::strcmp(argv[i], "--iters")) iters = std::atoi(argv[i + 1]);
+  std::setvbuf(stdout, nullptr, _IOLBF, 0);  // line-buffered even into a pipe (tee)
+  try {
+    return run(argc, argv);
+  } catch (const std::exception& e) {
+    std::printf("bench_cuda: error: %s\n", e.what());
+    std::fflush(stdout);
+    return 1;
   }
+}
+
+int run(int argc, char** argv) {
+  int nx = 900, ny = 450, reps = 200, iters = 200;
+  int threads = 0;
+  bool no_cpu = env_on("BENCH_NO_CPU");
+  if (const char* t = std::getenv("BENCH_THREADS")) threads = std::atoi(t);
+  for (int i = 1; i < argc; ++i) {
+    const bool has_value = i + 1 < argc;
+    if (!std::strcmp(argv[i], "--no-cpu")) no_cpu = true;
+    else if (has_value && !std::strcmp(argv[i], "--nx")) nx = std::atoi(argv[++i]);
+    else if (has_value && !std::strcmp(argv[i], "--ny")) ny = std::atoi(argv[++i]);
+    else if (has_value && !std::strcmp(argv[i], "--reps")) reps = std::atoi(argv[++i]);
+    else if (has_value && !std::strcmp(argv[i], "--iters")) iters = std::atoi(argv[++i]);
+    else if (has_value && !std::strcmp(argv[i], "--threads")) threads = std::atoi(argv[++i]);
+    else {
+      std::printf("bench_cuda: unknown or incomplete argument '%s'\n", argv[i]);
+      return 2;
+    }
+  }
+  if (nx < 16 || ny < 16 || reps < 1 || iters < 1) {
+    std::printf("bench_cuda: need --nx, --ny >= 16 and --reps, --iters >= 1\n");
+    return 2;
+  }
+  Log log(Log::Verbose, stdout);  // NCG warnings and its 10 s progress lines
+  phase("looking for a CUDA device");
   std::string why;
   if (!pmb::cuda::device_available(&why)) {
     std::printf("bench_cuda: no CUDA device (%s)\n", why.c_str());
@@ -65,6 +115,7 @@ int main(int argc, char** argv) {
   const double clock = clock_khz * 1e3;
   std::printf("device: %s, clock %.0f MHz\n", pmb::cuda::device_name().c_str(), clock / 1e6);
 
+  phase("building the grid, stencil and bonds");
   const double delta = 0.2e-3;
   const int m = 6;
   const double dx = delta / m;
@@ -80,7 +131,7 @@ int main(int argc, char** argv) {
     T[n] = T_ref - 250.0 * 0.5 * (1 - std::tanh((g.xn(n) - 5e-3) / 1e-3));
   std::vector<std::uint8_t> fixed(N, 0);
 
-  pmb::PmbModel cpu(g, st, mat);
+  pmb::PmbModel cpu(g, st, mat, threads);
   cpu.prepare(T, bonds, fixed, T_ref);
   const double nbonds = double(cpu.active_bond_count());
   std::printf("grid %d x %d = %zu nodes, %d offsets (%d force-carrying), %.4g intact force bonds\n", nx, ny, N,
@@ -90,8 +141,12 @@ int main(int argc, char** argv) {
   for (std::size_t i = 0; i < 2 * N; ++i) d[i] = std::sin(0.37 * double(i));
 
   std::vector<Row> rows;
-  // CPU reference on this host (all cores), for scale
-  {
+  // CPU reference on this host, for scale
+  if (no_cpu) {
+    phase("CPU reference pass skipped (BENCH_NO_CPU / --no-cpu)");
+  } else {
+    phase("CPU reference: 6 force passes, OpenMP, " +
+          (threads > 0 ? std::to_string(threads) + " threads" : std::string("OpenMP default threads")));
     cpu.force(u, F);
     const int r = 5;
     auto t0 = std::chrono::steady_clock::now();
@@ -102,27 +157,34 @@ int main(int argc, char** argv) {
 
   const double fp64_lane_rate = double(sms) * 64 * clock;  // FP64 instr/s
   for (Arithmetic a : {Arithmetic::Fp64, Arithmetic::Fp64Ieee, Arithmetic::Fp32}) {
+    const std::string an = pmb::cuda::arithmetic_name(a);
+    phase(an + ": model set-up and upload");
     pmb::cuda::CudaPmbModel gm(g, st, mat, a);
     gm.prepare(T, bonds, fixed, T_ref);
     auto& I = gm.impl();
-    double *du, *dd, *dF;
-    cudaMalloc(&du, 16 * N), cudaMalloc(&dd, 16 * N), cudaMalloc(&dF, 16 * N);
-    cudaMemcpy(du, u.data(), 16 * N, cudaMemcpyHostToDevice);
-    cudaMemcpy(dd, d.data(), 16 * N, cudaMemcpyHostToDevice);
+    double *du = nullptr, *dd = nullptr, *dF = nullptr;
+    const std::size_t bytes = sizeof(double) * 2 * N;
+    PT_CUDA(cudaMalloc(&du, bytes));
+    PT_CUDA(cudaMalloc(&dd, bytes));
+    PT_CUDA(cudaMalloc(&dF, bytes));
+    PT_CUDA(cudaMemcpy(du, u.data(), bytes, cudaMemcpyHostToDevice));
+    PT_CUDA(cudaMemcpy(dd, d.data(), bytes, cudaMemcpyHostToDevice));
     double floor_s = 0;
     if (a == Arithmetic::Fp64) floor_s = nbonds * 18 / fp64_lane_rate;
     if (a == Arithmetic::Fp64Ieee) floor_s = nbonds * 34 / fp64_lane_rate;
     if (a == Arithmetic::Fp32) floor_s = nbonds * (4.0 / 16.0) / (double(sms) * clock);
     for (auto mode : {pmb::cuda::kNoDot, pmb::cuda::kDotD}) {
+      phase(an + ": " + std::to_string(reps) + " force passes" + (mode == pmb::cuda::kDotD ? " + F.d" : ""));
       for (int i = 0; i < 10; ++i) I.launch_force(du, dF, dd, mode, pmb::cuda::kStore);
       cudaEvent_t e0, e1;
-      cudaEventCreate(&e0), cudaEventCreate(&e1);
-      cudaEventRecord(e0, I.stream);
+      PT_CUDA(cudaEventCreate(&e0));
+      PT_CUDA(cudaEventCreate(&e1));
+      PT_CUDA(cudaEventRecord(e0, I.stream));
       for (int i = 0; i < reps; ++i) I.launch_force(du, dF, dd, mode, pmb::cuda::kStore);
-      cudaEventRecord(e1, I.stream);
-      cudaEventSynchronize(e1);
+      PT_CUDA(cudaEventRecord(e1, I.stream));
+      PT_CUDA(cudaEventSynchronize(e1));
       float ms = 0;
-      cudaEventElapsedTime(&ms, e0, e1);
+      PT_CUDA(cudaEventElapsedTime(&ms, e0, e1));
       const double us = 1e3 * ms / reps;
       rows.push_back({std::string("force pass ") + pmb::cuda::arithmetic_name(a) + (mode == pmb::cuda::kDotD ? " + F.d" : ""),
                       us, nbonds / (us * 1e-6), floor_s * 1e6, us / (floor_s * 1e6)});
@@ -138,13 +200,15 @@ int main(int argc, char** argv) {
     pmb::cuda::CudaNcgSolver ncg(o);
     std::vector<double> uu = u;
     {
+      phase(an + ": NCG warm-up (5 iterations)");
       pmb::NcgOptions w = o;
       w.max_iterations = 5;
       pmb::cuda::CudaNcgSolver warm(w);
       std::vector<double> tmp = u;
-      warm.solve(gm, tmp);
+      warm.solve(gm, tmp, 0, &log);
     }
-    auto rep = ncg.solve(gm, uu);
+    phase(an + ": NCG, " + std::to_string(iters) + " iterations");
+    auto rep = ncg.solve(gm, uu, 0, &log);
     const double it_us = 1e6 * rep.seconds / double(std::max(1L, rep.iterations));
     const double per_it = double(rep.force_evaluations) / double(std::max(1L, rep.iterations));
     const double force_us = rows.back().us;  // force + F.d of this arithmetic
@@ -156,6 +220,7 @@ int main(int argc, char** argv) {
                 100.0 * (1.0 - per_it * force_us / it_us), rep.status.c_str());
   }
 
+  phase("done");
   std::printf("\n%-36s %12s %14s %12s %10s\n", "what", "time (us)", "bonds/s", "floor (us)", "ratio");
   for (const auto& r : rows) {
     if (r.bonds_per_s > 0)

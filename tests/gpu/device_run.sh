@@ -6,6 +6,10 @@
 #   bash tests/gpu/device_run.sh                      # parity + benchmark
 #   bash tests/gpu/device_run.sh inputs/paper/fig5c.yaml   # + the deck on cuda
 # Results go to $OUT (default ./device-out). Prints a short table last.
+# Every step runs under `timeout` (STEP_TIMEOUT seconds, default 240; the deck
+# DECK_TIMEOUT, default 420) with line-buffered stdout, so a stuck step ends
+# with rc 124 and its log so far instead of eating the device budget.
+# BENCH_NO_CPU=1 / BENCH_THREADS=T pass through to bench_cuda.
 set -uo pipefail
 ROOT=$(pwd)
 BUILD=${BUILD:-}
@@ -19,11 +23,20 @@ TEST="$BUILD/tests/test_cuda_parity"
 BENCH="$BUILD/bin/bench_cuda"
 APP="$BUILD/bin/peritherm"
 declare -a T_NAME T_RC T_SEC
-step() {  # name, command...
+STEP_TIMEOUT=${STEP_TIMEOUT:-240}
+DECK_TIMEOUT=${DECK_TIMEOUT:-420}
+WRAP=()
+command -v stdbuf >/dev/null 2>&1 && WRAP=(stdbuf -oL -eL)
+step() {  # name, command...   (TMO: this step's time limit, default STEP_TIMEOUT)
   local name=$1; shift
-  echo "=== $name: $*"
+  local tmo=${TMO:-$STEP_TIMEOUT}
+  echo "=== $name (limit ${tmo}s): $*"
   local t0=$(date +%s.%N)
-  "$@" 2>&1 | tee "$OUT/$name.log"
+  if command -v timeout >/dev/null 2>&1; then
+    timeout -k 10 "$tmo" ${WRAP[@]+"${WRAP[@]}"} "$@" 2>&1 | tee "$OUT/$name.log"
+  else
+    ${WRAP[@]+"${WRAP[@]}"} "$@" 2>&1 | tee "$OUT/$name.log"
+  fi
   local rc=${PIPESTATUS[0]}
   T_NAME+=("$name"); T_RC+=("$rc"); T_SEC+=("$(awk -v a="$t0" -v b="$(date +%s.%N)" 'BEGIN{print b-a}')")
 }
@@ -43,7 +56,7 @@ if [ $# -ge 1 ]; then
   # from $OUT); the summary, resolved deck, log and pictures are copied back.
   RUN_DIR=${RUN_DIR:-/tmp/peritherm-run}/$name-cuda
   rm -rf "$RUN_DIR"; mkdir -p "$RUN_DIR"
-  step deck "$APP" run "$deck" --set execution.backend=cuda "$@" -o "$RUN_DIR"
+  TMO=$DECK_TIMEOUT step deck "$APP" run "$deck" --set execution.backend=cuda "$@" -o "$RUN_DIR"
   step plot "$APP" plot "$RUN_DIR/$name.h5" -o "$RUN_DIR"
   mkdir -p "$OUT/$name-cuda"
   cp "$RUN_DIR"/*.summary.yaml "$RUN_DIR"/*.resolved.yaml "$RUN_DIR"/*.png "$OUT/$name-cuda/" 2>/dev/null

@@ -286,6 +286,56 @@ TEST_CASE("cuda and cpu break the same bonds over a few steps", "[cuda][parity]"
   CHECK(differ <= 2 * (broken_c / 100));
 }
 
+// Regression test for the hang of 2026 (docs/performance.md, "Diagnosis"): the
+// d update runs over the 2N dofs with twice the blocks of the force pass and
+// wrote its block partials past the buffer sized for the force pass. On the
+// 90 x 45 grid above the overrun (256 bytes) fell into the allocation's
+// padding; here (240 x 120 nodes: 113 force blocks, 225 d-update blocks) it
+// would overwrite the reduction ticket and the NCG state. The solve must
+// converge, and the CPU kernel must confirm the residual at the GPU's answer.
+TEST_CASE("cuda ncg converges on a grid where the vector kernels have more blocks than the force pass",
+          "[cuda][parity]") {
+  if (!have_device()) return;
+  const double delta = 0.4e-3, dx = delta / 6;
+  Grid g = Grid::rectangle(240 * dx, 120 * dx, dx, 0.0, -60 * dx);
+  Stencil st = Stencil::build(delta, 6);
+  Material mat;
+  BondState bonds(g, st);
+  cut_bonds_crossing(g, st, bonds, 0.0, 0.0, 2.0e-3, 0.0);
+  const std::size_t N = g.size();
+  REQUIRE(N == 240u * 120u);
+  const double T_ref = 573.15;
+  std::vector<double> T(N);
+  std::vector<std::uint8_t> fixed(N);
+  for (std::size_t n = 0; n < N; ++n) {
+    fixed[n] = g.xn(n) > 12e-3;
+    T[n] = T_ref - 250.0 * 0.5 * (1 - std::tanh((g.xn(n) - 2e-3) / 0.5e-3));
+  }
+  pmb::PmbModel cpu(g, st, mat);
+  cpu.prepare(T, bonds, fixed, T_ref);
+  pmb::cuda::CudaPmbModel gm(g, st, mat, pmb::cuda::Arithmetic::Fp64);
+  gm.prepare(T, bonds, fixed, T_ref);
+  std::vector<double> u(2 * N), F(2 * N);
+  cpu.thermal_expansion_guess(u);
+  pmb::NcgOptions o;  // paper tolerances
+  pmb::cuda::CudaNcgSolver sg(o);
+  Log log{Log::Quiet};
+  const auto rg = sg.solve(gm, u, 0, &log);
+  std::printf("ncg %zu nodes: %s, %ld it / %ld F, %ld host syncs, %.3f s\n", N, rg.status.c_str(), rg.iterations,
+              rg.force_evaluations, sg.host_syncs(), rg.seconds);
+  REQUIRE(rg.converged);
+  CHECK(rg.residual2 <= rg.tolerance2);
+  // Each iteration costs 1 (line 14) + i_LS (<= max_line_search) + 1 (line 22) force passes.
+  CHECK(rg.force_evaluations <= 1 + rg.iterations * (o.max_line_search + 2));
+  // The CPU residual at the GPU's solution: the fast FP64 kernel differs from
+  // the CPU's per node by a few ulp of sum_k coef_k (test case 1), ~1e-7 of the
+  // per-dof tolerance eps_cg c s0 dV, so |F_cpu|^2 exceeds |F_gpu|^2 <= tol^2 by
+  // far less than 0.1 %.
+  cpu.force(u, F);
+  const double r2 = pmb::det_dot(F, F);
+  CHECK(r2 <= 1.001 * rg.tolerance2);
+}
+
 #else
 TEST_CASE("cuda parity (no CUDA in this build)", "[cuda][parity]") { WARN("no CUDA device: skipped (this build has no CUDA backend)"); }
 #endif

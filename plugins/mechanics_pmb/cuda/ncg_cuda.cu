@@ -21,6 +21,12 @@
 // paper's problem takes 2), the pipeline stalls and the host runs the extra
 // steps one by one, then resumes. Dot products are deterministic (fixed-order
 // block sums), so a solve is reproducible run to run.
+//
+// The host loop checks every state it reads (reductions complete, one more
+// iteration per graph, one more i_LS per host-run secant step) and bounds the
+// device rounds per solve; at -v it logs progress every 10 s. A broken
+// invariant is a RunError, never a silent spin (docs/performance.md,
+// "Diagnosis").
 #include <cuda_runtime.h>
 
 #include <chrono>
@@ -29,6 +35,7 @@
 #include <vector>
 
 #include "core/error.hpp"
+#include "core/log.hpp"
 #include "core/schema.hpp"
 #include "pmb_cuda_impl.cuh"
 
@@ -88,8 +95,11 @@ __global__ void k_axpy_ut(double* __restrict__ ut, const double* __restrict__ u,
 }
 
 // u += alpha d (line 18) when the preceding secant step produced alpha.
+// do_axpy is set by the secant step just before and cleared by a skipped one
+// (force_kernel's guard path, k_ls_round_reuse), so a stale flag of an earlier
+// step never re-applies its alpha (e.g. after the line search or the solve ended).
 __global__ void k_axpy_u(double* __restrict__ u, const double* __restrict__ d, int n, const NcgState* st) {
-  if (!st->do_axpy || st->stalled) return;
+  if (!st->do_axpy || !st->active || st->stalled) return;
   const double a = st->alpha;
   for (int i = blockIdx.x * blockDim.x + threadIdx.x; i < n; i += gridDim.x * blockDim.x)
     u[i] = __dadd_rn(u[i], __dmul_rn(a, d[i]));
@@ -239,7 +249,11 @@ SolveReport CudaNcgSolver::solve(MechanicsModel& model, std::span<double> u_host
   DevVec u(n), ut(n), F(n), d(n), rA(n), rB(n);
   double* r[2] = {rA.p, rB.p};
   const int N = static_cast<int>(n);
-  const int vb = 256, vg = std::min((N + vb - 1) / vb, 4 * 132 * 4);
+  // The vector kernels run over the 2N dofs with vg blocks; k_d_update writes
+  // 2 partials per block, so the buffer must hold vg blocks (it holds
+  // max(blocks(), vec_blocks()): see CudaPmbImpl's constructor).
+  const int vb = CudaPmbImpl::kVecBlock, vg = I.vec_blocks();
+  PERITHERM_VERIFY(vg <= I.partial_blocks, "ncg (cuda): vector kernels have more blocks than the reduction buffer");
   cudaStream_t sm = I.stream;
   I.upload_constants();  // before any capture (it synchronises)
 
@@ -279,14 +293,6 @@ SolveReport CudaNcgSolver::solve(MechanicsModel& model, std::span<double> u_host
 
   // One graph per parity of the iteration (the r / s buffers alternate).
   cudaGraphExec_t graph[2] = {nullptr, nullptr};
-  for (int p = 0; p < 2; ++p) {
-    cudaGraph_t g;
-    PT_CUDA(cudaStreamBeginCapture(sm, cudaStreamCaptureModeThreadLocal));
-    enqueue_iteration(p, &hs.h[p]);
-    PT_CUDA(cudaStreamEndCapture(sm, &g));
-    PT_CUDA(cudaGraphInstantiate(&graph[p], g, 0));
-    PT_CUDA(cudaGraphDestroy(g));
-  }
   struct GraphGuard {
     cudaGraphExec_t* g;
     ~GraphGuard() {
@@ -294,52 +300,138 @@ SolveReport CudaNcgSolver::solve(MechanicsModel& model, std::span<double> u_host
         if (g[p]) cudaGraphExecDestroy(g[p]);
     }
   } gg{graph};
-  cudaEvent_t ev[2];
-  PT_CUDA(cudaEventCreateWithFlags(&ev[0], cudaEventDisableTiming));
-  PT_CUDA(cudaEventCreateWithFlags(&ev[1], cudaEventDisableTiming));
+  for (int p = 0; p < 2; ++p) {
+    cudaGraph_t g;
+    PT_CUDA(cudaStreamBeginCapture(sm, cudaStreamCaptureModeThreadLocal));
+    enqueue_iteration(p, &hs.h[p]);
+    PT_CUDA(cudaStreamEndCapture(sm, &g));
+    const cudaError_t e = cudaGraphInstantiate(&graph[p], g, 0);
+    cudaGraphDestroy(g);
+    PT_CUDA(e);
+  }
+  cudaEvent_t ev[2] = {nullptr, nullptr};
   struct EventGuard {
     cudaEvent_t* e;
-    ~EventGuard() { cudaEventDestroy(e[0]), cudaEventDestroy(e[1]); }
+    ~EventGuard() {
+      for (int i = 0; i < 2; ++i)
+        if (e[i]) cudaEventDestroy(e[i]);
+    }
   } eg{ev};
+  PT_CUDA(cudaEventCreateWithFlags(&ev[0], cudaEventDisableTiming));
+  PT_CUDA(cudaEventCreateWithFlags(&ev[1], cudaEventDisableTiming));
+
+  // ---- Safeguards: the host loop below can neither spin forever nor stop silently.
+  // (a) Every state the host reads must show the reductions complete
+  //     (ticket 0) and the solve advanced: a graph that ran and did not stall
+  //     counted exactly one more iteration; a host-run secant step one more
+  //     i_LS. Anything else is an internal error (RunError with the numbers).
+  // (b) A hard bound on device rounds (force passes and their epilogues) per
+  //     solve: a graph launch is S + 2 rounds, a host-run secant step or end of
+  //     iteration 1; a legal solve needs at most
+  //     max_iterations * (2 (S + 2) + (max_line_search - S) + 1) of them (a
+  //     stalled iteration wastes one queued graph), bounded here by
+  //     (max_iterations + 2) (max_line_search + 2 S + 6). Past it the solve ends
+  //     with max_iterations or line_search_diverged and a warning.
+  // (c) With a log at -v, a progress line every 10 s of the solve.
+  const long long max_rounds = (static_cast<long long>(o_.max_iterations) + 2) *
+                               (static_cast<long long>(o_.max_line_search) + 2 * S + 6);
+  long long rounds = 0;
+  bool bounded_out = false;
+  auto last_progress = t0;
+  auto fail = [&](const std::string& what, const NcgState& s) {
+    cudaStreamSynchronize(sm);  // nothing in flight when the graphs and buffers go
+    cudaGetLastError();
+    std::ostringstream os;
+    os << "CUDA backend: internal error in ncg (step " << step << "): " << what << " (iteration " << s.iterations
+       << ", i_LS " << s.i_ls << ", active " << s.active << ", ls_active " << s.ls_active << ", stalled "
+       << s.stalled << ", ticket " << s.ticket << ", " << rounds << " device rounds)";
+    throw RunError(os.str());
+  };
+  auto check_ticket = [&](const NcgState& s) {
+    if (s.ticket != 0) fail("a reduction did not complete (its last block never ran)", s);
+  };
+  auto progress = [&](const NcgState& s) {
+    if (!log || log->level() < Log::Verbose) return;
+    const auto now = std::chrono::steady_clock::now();
+    if (std::chrono::duration<double>(now - last_progress).count() < 10.0) return;
+    last_progress = now;
+    std::ostringstream os;
+    os << "ncg (cuda): step " << step << ": iteration " << s.iterations << ", |r| = " << std::sqrt(s.dnew)
+       << " (tolerance " << std::sqrt(tol2) << "), " << s.ls_rounds_last << " secant steps last, " << s.stalls
+       << " stalls, " << syncs_ << " host syncs, "
+       << std::chrono::duration<double>(now - t0).count() << " s";
+    log->debug(os.str());
+  };
 
   // Is the solve running after the initial pass?
   PT_CUDA(cudaMemcpyAsync(&hs.h[1], I.st, sizeof(NcgState), cudaMemcpyDeviceToHost, sm));
   PT_CUDA(cudaStreamSynchronize(sm));
   ++syncs_;
   NcgState last = hs.h[1];
+  check_ticket(last);
+  if (!last.active && last.status == 0) fail("the initial force pass did not set up the solve", last);
   if (last.active) {
     long k = 0;  // iteration index of the graph launched first and not yet checked
     PT_CUDA(cudaGraphLaunch(graph[0], sm));
     PT_CUDA(cudaEventRecord(ev[0], sm));
+    rounds += S + 2;
     for (;;) {
       const int p = static_cast<int>(k & 1);
       // queue iteration k+1 before waiting for iteration k
       PT_CUDA(cudaGraphLaunch(graph[1 - p], sm));
       PT_CUDA(cudaEventRecord(ev[1 - p], sm));
+      rounds += S + 2;
       PT_CUDA(cudaEventSynchronize(ev[p]));
       ++syncs_;
+      const NcgState prev = last;  // iteration k-1 done: active, not stalled
       last = hs.h[p];
+      check_ticket(last);
+      if (last.stalled ? last.iterations != prev.iterations : last.iterations != prev.iterations + 1)
+        fail("the CG iteration did not advance", last);
+      progress(last);
       if (!last.active) break;
       if (last.stalled) {
         // Iteration k wants more secant steps; iteration k+1 (queued) did nothing.
         PT_CUDA(cudaStreamSynchronize(sm));
         k_clear_stall<<<1, 1, 0, sm>>>(I.st);
-        for (;;) {
+        const long long it0 = last.iterations;
+        // i_LS < max_line_search while the line search runs, and each step
+        // adds one: at most max_line_search - S more steps.
+        for (long extra = 0;; ++extra) {
+          if (extra > o_.max_line_search) fail("the line search did not stop after max_line_search steps", last);
+          const NcgState before = last;
           round(false);
           PT_CUDA(cudaMemcpyAsync(&hs.h[p], I.st, sizeof(NcgState), cudaMemcpyDeviceToHost, sm));
           PT_CUDA(cudaStreamSynchronize(sm));
           ++syncs_;
-          if (!hs.h[p].ls_active || !hs.h[p].active) break;
+          ++rounds;
+          last = hs.h[p];
+          check_ticket(last);
+          if (last.active && last.i_ls != before.i_ls + 1) fail("the secant step did not advance", last);
+          if (!last.ls_active || !last.active) break;
         }
         end_iteration(p);
         PT_CUDA(cudaMemcpyAsync(&hs.h[p], I.st, sizeof(NcgState), cudaMemcpyDeviceToHost, sm));
         PT_CUDA(cudaStreamSynchronize(sm));
         ++syncs_;
+        ++rounds;
         last = hs.h[p];
+        check_ticket(last);
+        if (last.iterations != it0 + 1) fail("the stalled CG iteration did not finish", last);
+        progress(last);
         if (!last.active) break;
+        if (rounds >= max_rounds) {
+          bounded_out = true;
+          break;
+        }
         // resume the pipeline with iteration k+1
         PT_CUDA(cudaGraphLaunch(graph[1 - p], sm));
         PT_CUDA(cudaEventRecord(ev[1 - p], sm));
+        rounds += S + 2;
+      }
+      if (rounds >= max_rounds) {
+        bounded_out = true;
+        break;
       }
       ++k;
     }
@@ -347,6 +439,18 @@ SolveReport CudaNcgSolver::solve(MechanicsModel& model, std::span<double> u_host
   PT_CUDA(cudaStreamSynchronize(sm));
   PT_CUDA(cudaMemcpy(&last, I.st, sizeof(NcgState), cudaMemcpyDeviceToHost));
   PT_CUDA(cudaMemcpy(u_host.data(), u.p, sizeof(double) * n, cudaMemcpyDeviceToHost));
+  check_ticket(last);
+  if (!bounded_out && last.status == 0) fail("the solve ended without a status", last);
+  if (bounded_out && last.status == 0) {
+    last.status = last.iterations >= o_.max_iterations ? 2 : 4;
+    if (log) {
+      std::ostringstream os;
+      os << "ncg (cuda): step " << step << ": stopped by the host after " << rounds
+         << " device rounds (bound " << max_rounds << " for max_iterations " << o_.max_iterations
+         << ", max_line_search " << o_.max_line_search << "), iteration " << last.iterations;
+      log->warn(os.str());
+    }
+  }
   return finish(last);
 }
 

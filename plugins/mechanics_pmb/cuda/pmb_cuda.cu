@@ -8,6 +8,7 @@
 // the per-node sums are taken in the same order.
 #include <cuda_runtime.h>
 
+#include <algorithm>
 #include <cmath>
 #include <mutex>
 #include <vector>
@@ -243,7 +244,16 @@ __device__ __forceinline__ double rsqrt_refined(double r2) {
 
 template <int A, int MODE>
 __global__ void __launch_bounds__(256) force_kernel(ForceArgs a) {
-  if (!guard_ok(a.st, a.guard)) return;
+  // A skipped pass returns in every block before any block takes a ticket
+  // (the flags it reads change only in the last block's epilogue, after all
+  // blocks have taken theirs): the return is grid-uniform, the ticket stays 0.
+  if (!guard_ok(a.st, a.guard)) {
+    // A skipped secant step produced no alpha: the axpy after it must not
+    // re-apply the previous step's alpha (do_axpy is read by the next kernel,
+    // never by this one's blocks).
+    if (a.epi == kLsRound && blockIdx.x == 0 && threadIdx.x == 0) a.st->do_axpy = 0;
+    return;
+  }
   const int n = blockIdx.x * blockDim.x + threadIdx.x;
   if (n == 0) atomicAdd(a.evals, 1ull);
   const int N = a.N;
@@ -363,14 +373,17 @@ CudaPmbImpl::CudaPmbImpl(const Grid& g, const Stencil& s, const Material& m, Ari
   if (arith == Arithmetic::Fp64Ieee) PT_CUDA(cudaMalloc(&T, sizeof(double) * N));
   if (arith == Arithmetic::Fp64) PT_CUDA(cudaMalloc(&phi, sizeof(double) * N));
   if (arith == Arithmetic::Fp32) PT_CUDA(cudaMalloc(&theta, sizeof(float) * N));
-  PT_CUDA(cudaMalloc(&partials, sizeof(double) * 2 * blocks()));
-  PT_CUDA(cudaMalloc(&ticket, sizeof(unsigned int)));
-  PT_CUDA(cudaMemset(ticket, 0, sizeof(unsigned int)));
+  // Every reduction kernel writes 2 partials per block: the force pass has
+  // blocks() blocks (over N nodes), the d update vec_blocks() (over 2N dofs,
+  // up to twice as many). Sized for the larger of the two; launches check it.
+  partial_blocks = std::max(blocks(), vec_blocks());
+  PT_CUDA(cudaMalloc(&partials, sizeof(double) * 2 * std::size_t(partial_blocks)));
   PT_CUDA(cudaMalloc(&evals, sizeof(unsigned long long)));
   PT_CUDA(cudaMemset(evals, 0, sizeof(unsigned long long)));
   PT_CUDA(cudaMalloc(&out, 2 * sizeof(double)));
   PT_CUDA(cudaMalloc(&st, sizeof(NcgState)));
   PT_CUDA(cudaMemset(st, 0, sizeof(NcgState)));
+  ticket = &st->ticket;  // device address inside the state (see NcgState::ticket)
   PT_CUDA(cudaMalloc(&du, sizeof(double) * 2 * N));
   PT_CUDA(cudaMalloc(&dF, sizeof(double) * 2 * N));
   PT_CUDA(cudaMalloc(&dd, sizeof(double) * 2 * N));
@@ -386,8 +399,8 @@ CudaPmbImpl::~CudaPmbImpl() {
         break;
       }
   }
-  for (void* p : {(void*)T, (void*)phi, (void*)theta, (void*)fixed, (void*)words, (void*)partials, (void*)ticket,
-                  (void*)evals, (void*)out, (void*)st, (void*)du, (void*)dF, (void*)dd})
+  for (void* p : {(void*)T, (void*)phi, (void*)theta, (void*)fixed, (void*)words, (void*)partials, (void*)evals,
+                  (void*)out, (void*)st, (void*)du, (void*)dF, (void*)dd})
     if (p) cudaFree(p);
   if (stream) cudaStreamDestroy(stream);
 }
@@ -441,6 +454,7 @@ void CudaPmbImpl::launch_force(const double* u, double* F, const double* d, Forc
   ForceArgs a{u, F, d, T, phi, theta, fixed, words, N, W, K, nw, lastmask, a2, aref, st, guard, epi, partials,
               ticket, evals, out};
   const int nb = blocks();
+  PERITHERM_VERIFY(nb <= partial_blocks, "pmb (cuda): force pass has more blocks than the reduction buffer");
 #define PT_LAUNCH(AR)                                                                     \
   switch (mode) {                                                                         \
     case kNoDot: force_kernel<AR, kNoDot><<<nb, block, 0, stream>>>(a); break;            \
@@ -508,7 +522,12 @@ double CudaPmbModel::force_dot(std::span<const double> u, std::span<const double
   double dot[2] = {0, 0};
   PT_CUDA(cudaMemcpyAsync(F.data(), I.dF, sizeof(double) * n, cudaMemcpyDeviceToHost, I.stream));
   PT_CUDA(cudaMemcpyAsync(dot, I.out, sizeof(dot), cudaMemcpyDeviceToHost, I.stream));
+  unsigned int ticket = 0;
+  PT_CUDA(cudaMemcpyAsync(&ticket, I.ticket, sizeof(ticket), cudaMemcpyDeviceToHost, I.stream));
   PT_CUDA(cudaStreamSynchronize(I.stream));
+  if (ticket != 0)
+    throw RunError("CUDA backend: internal error: the reduction of F.d did not complete (ticket " +
+                   std::to_string(ticket) + ", expected 0)");
   return dot[0];
 }
 

@@ -30,6 +30,10 @@ struct NcgState {
   int status;     // 0 running, 1 converged, 2 max_iterations, 3 non_finite, 4 line_search_diverged
   int stalled;    // the speculated secant steps did not finish the line search: the host takes over
   long long stalls;
+  // Ticket of the last-block reductions (block_dots_epilogue, k_d_update).
+  // It lives in the state so that every copy of the state to the host also
+  // says whether the last reduction completed: it must read 0 between kernels.
+  unsigned int ticket;
 };
 
 // Which flag a pass waits on: kAlways, kGo (active && !stalled), kGoLs (kGo && ls_active).
@@ -52,8 +56,9 @@ struct CudaPmbImpl {
   float* theta = nullptr;     // N (Fp32: alpha (T - T_ref))
   std::uint8_t* fixed = nullptr;
   std::uint32_t* words = nullptr;
-  double* partials = nullptr;  // 2 per block
-  unsigned int* ticket = nullptr;
+  double* partials = nullptr;  // 2 per block of any reduction kernel: partial_blocks pairs
+  int partial_blocks = 0;       // capacity of partials, in blocks (>= blocks() and vec_blocks())
+  unsigned int* ticket = nullptr;  // = &st->ticket (not a separate allocation)
   unsigned long long* evals = nullptr;
   double* out = nullptr;       // kStore results (2)
   NcgState* st = nullptr;
@@ -68,6 +73,14 @@ struct CudaPmbImpl {
   void prepare(const double* T_host, const std::uint32_t* words_host, std::size_t nwords, const std::uint8_t* fixed_host,
                double T_ref);
   int blocks() const { return (N + block - 1) / block; }
+  // Grid of the vector kernels over the 2N dofs (axpy, d update + d.d, r.d).
+  // Fixed cap (not the SM count): the block sums, hence the iterates, are
+  // the same on every card.
+  static constexpr int kVecBlock = 256, kVecBlocksMax = 4 * 132 * 4;
+  int vec_blocks() const {
+    const long long b = (2LL * N + kVecBlock - 1) / kVecBlock;
+    return static_cast<int>(b < kVecBlocksMax ? b : kVecBlocksMax);
+  }
   // One force pass F(u) on device vectors. d: the dot partner (mode kDotD:
   // F.d; kDotFF_FS: F.F and F.d); guard: skip the pass when *guard == 0.
   void launch_force(const double* u, double* F, const double* d, ForceMode mode, Epilogue epi,

@@ -1,0 +1,150 @@
+// The `peritherm` command as a user runs it: exit codes, check, describe,
+// field, sweep (parallel cases, restart skips finished ones), and the quick
+// quench deck end to end with its recorded crack type and pictures.
+#include <catch2/catch.hpp>
+
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <string>
+
+namespace fs = std::filesystem;
+
+namespace {
+
+struct Result {
+  int rc;
+  std::string out;
+};
+
+Result sh(const std::string& args) {
+  const std::string cmd = std::string(PERITHERM_EXE) + " " + args + " 2>&1";
+  Result r{0, ""};
+  FILE* p = popen(cmd.c_str(), "r");
+  REQUIRE(p != nullptr);
+  char buf[4096];
+  while (std::size_t n = fread(buf, 1, sizeof buf, p)) r.out.append(buf, n);
+  const int st = pclose(p);
+  r.rc = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
+  return r;
+}
+
+fs::path tmp(const std::string& name) {
+  fs::path d = fs::temp_directory_path() / ("peritherm_test_cli_" + name);
+  fs::remove_all(d);
+  fs::create_directories(d);
+  return d;
+}
+
+std::string read(const fs::path& p) {
+  std::ifstream in(p);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+const std::string src = PERITHERM_SOURCE_DIR;
+
+const char* kTiny = R"(domain: {length: 6 mm, width: 3 mm, horizon: 0.8 mm, m: 3}
+precracks:
+  - {start: [0 mm, 0.01 mm], length: 1 mm, angle: 45}
+cold_front: {start: -2 mm, increment: 0.2 mm}
+active_region: {mode: front, inactive_beyond: 4 mm}
+thermal: {type: analytical, T0: 20 degC, T_gap: 200 degC, H: 3 mm, L_D: 1 mm}
+failure: [{type: critical_stretch}]
+analysis: [{type: crack}]
+run: {steps: 3, output_every: 1}
+)";
+
+}  // namespace
+
+TEST_CASE("exit codes: 0 success, 1 run failure, 2 bad input", "[cli]") {
+  CHECK(sh("--version").rc == 0);
+  CHECK(sh("").rc == 2);
+  CHECK(sh("frobnicate").rc == 2);
+  CHECK(sh("run").rc == 2);
+  CHECK(sh("run /nonexistent/deck.yaml").rc == 2);
+  CHECK(sh("run x.yaml --stop-after zero").rc == 2);
+  const fs::path d = tmp("codes");
+  std::ofstream(d / "bad.yaml") << "domain:\n  length: 4 mm\n  widht: 2 mm\n  horizon: 0.4 mm\nthermal: {type: uniform, T: 300}\n";
+  Result r = sh("check " + (d / "bad.yaml").string());
+  CHECK(r.rc == 2);
+  CHECK_THAT(r.out, Catch::Contains("bad.yaml:3:3: domain.widht: unknown key 'widht'; did you mean 'width'?"));
+  CHECK_THAT(r.out, Catch::Contains("nothing was run"));
+  CHECK_THAT(r.out, !Catch::Contains("terminate"));
+}
+
+TEST_CASE("check prints the resolved deck, which checks again", "[cli]") {
+  const fs::path d = tmp("check");
+  Result r = sh("check " + src + "/inputs/quick/quench_quick.yaml");
+  REQUIRE(r.rc == 0);
+  CHECK_THAT(r.out, Catch::Contains("max_rounds: 20"));
+  // every shipped deck passes check
+  for (const char* sub : {"quick", "paper", "verification"})
+    for (const auto& e : fs::directory_iterator(src + "/inputs/" + sub)) {
+      if (e.path().extension() != ".yaml") continue;
+      Result c = sh("check " + e.path().string() + " -q");
+      INFO(e.path());
+      CHECK(c.rc == 0);
+    }
+}
+
+TEST_CASE("describe documents every plugin type", "[cli]") {
+  Result r = sh("describe");
+  REQUIRE(r.rc == 0);
+  for (const char* t : {"analytical", "tabulated", "uniform", "ramp", "pmb", "ncg", "critical_stretch",
+                        "bridging_bonds", "crack"}) {
+    CHECK_THAT(r.out, Catch::Contains(t));
+    Result one = sh(std::string("describe ") + t);
+    CHECK(one.rc == 0);
+    CHECK_THAT(one.out, Catch::Contains("default:"));
+  }
+  CHECK(sh("describe no_such_type").rc == 2);
+}
+
+TEST_CASE("field prints the centre-line temperature", "[cli]") {
+  Result r = sh("field " + src + "/inputs/quick/quench_quick.yaml --step 0");
+  REQUIRE(r.rc == 0);
+  CHECK_THAT(r.out, Catch::Contains("x_m,T_K,T_degC"));
+  CHECK(sh("field " + src + "/inputs/quick/quench_quick.yaml --step 99999").rc == 2);
+}
+
+TEST_CASE("sweep runs cases in parallel and skips finished ones on restart", "[cli][sweep]") {
+  const fs::path d = tmp("sweep");
+  std::ofstream(d / "tiny.yaml") << kTiny;
+  const std::string cmd = "sweep " + (d / "tiny.yaml").string() +
+                          " --grid thermal.T_gap=150,250 --grid \"domain.width=3 mm,4 mm\" -j 2 -o " + (d / "s").string();
+  Result r = sh(cmd);
+  INFO(r.out);
+  REQUIRE(r.rc == 0);
+  CHECK_THAT(r.out, Catch::Contains("4 cases: 4 run, 0 skipped"));
+  const std::string csv = read(d / "s" / "sweep.csv");
+  CHECK_THAT(csv, Catch::StartsWith("thermal.T_gap,domain.width,crack.type"));
+  int rows = 0;
+  for (char c : csv) rows += c == '\n';
+  CHECK(rows == 5);  // header + 4 cases
+  CHECK(fs::exists(d / "s" / "phase_diagram.png"));
+  Result again = sh(cmd);
+  CHECK(again.rc == 0);
+  CHECK_THAT(again.out, Catch::Contains("4 cases: 0 run, 4 skipped"));
+}
+
+TEST_CASE("the quick quench deck runs end to end with its recorded crack type", "[cli][quick]") {
+  // inputs/quick/quench_quick.yaml: 4256 nodes, 400 steps (about 80 s on 2
+  // cores). Its crack type at this coarse horizon is recorded in
+  // docs/validation.md; a change of it is a change of the physics or the
+  // analysis, and must be looked at.
+  const fs::path d = tmp("quick");
+  Result r = sh("run " + src + "/inputs/quick/quench_quick.yaml -q -o " + d.string());
+  INFO(r.out);
+  REQUIRE(r.rc == 0);
+  const std::string s = read(d / "quench_quick.summary.yaml");
+  CHECK_THAT(s, Catch::Contains("run.status: \"completed\""));
+  CHECK_THAT(s, Catch::Contains("crack.type: \"branched\""));
+  CHECK_THAT(s, Catch::Contains("solver.unconverged_steps: 0"));
+  Result p = sh("plot " + (d / "quench_quick.h5").string() + " -o " + d.string());
+  CHECK(p.rc == 0);
+  for (const char* png : {"damage.png", "velocity_lic.png", "tip_history.png"}) CHECK(fs::exists(d / png));
+}
