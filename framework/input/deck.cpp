@@ -342,7 +342,7 @@ static Deck load_tree(YAML::Node root, const std::string& file, const std::strin
                    std::to_string(d.active_region.real("inactive_beyond")) + " m reaches the plate end at " +
                    std::to_string(plate_end) +
                    " m, leaving no fixed node (rigid-body modes); start the front further left, "
-                   "shorten the run or set active_region.mode: all with a constraint");
+                   "shorten the run or lower active_region.inactive_beyond");
   }
   if (d.execution.string("precision") == "fp32" && d.execution.string("backend") != "cuda")
     diag.add(d.execution.mark("precision"), "execution.precision", "fp32 is offered by the cuda backend only");

@@ -5,7 +5,7 @@
 #   "inputs/hard/vanishing_fixed_region.yaml:26:10: cold_front.start: the inactive region
 #   would vanish before the last step: front end 0.024000 m + inactive_beyond 0.010000 m
 #   reaches the plate end at 0.030000 m, leaving no fixed node (rigid-body modes); start
-#   the front further left, shorten the run or set active_region.mode: all with a constraint".
+#   the front further left, shorten the run or lower active_region.inactive_beyond".
 domain:
   length: 30 mm
   width: 10 mm
