@@ -106,8 +106,22 @@ SolveReport NcgSolver::solve(MechanicsModel& model, std::span<double> u, int ste
   const double r0 = std::sqrt(dnew);
   const double blowup = o_.divergence_factor * std::max(r0, std::sqrt(tol2));
   long i_reset = 0;
+  // Progress inside a long solve (verbose log level: `peritherm run -v`): a
+  // paper-scale step can take minutes on a CPU.
+  auto last_report = std::chrono::steady_clock::now();
+  const auto t_solve = last_report;
 
   while (rep.iterations < o_.max_iterations && dnew > tol2) {  // line 9
+    if (log && log->level() >= Log::Verbose && (rep.iterations & 63) == 0) {
+      const auto now = std::chrono::steady_clock::now();
+      if (std::chrono::duration<double>(now - last_report).count() >= 10.0) {
+        std::ostringstream os;
+        os << "  step " << step << ": ncg iteration " << rep.iterations << ", |r|^2 " << dnew << " (tolerance "
+           << tol2 << "), " << std::chrono::duration<double>(now - t_solve).count() << " s";
+        log->debug(os.str());
+        last_report = now;
+      }
+    }
     long i_ls = 0;                                             // line 10
     const double dd = det_dot(d, d);                           // line 11
     double alpha = -sigma0;                                    // line 12
