@@ -78,6 +78,23 @@ class BondState {
   std::vector<std::uint32_t> bits_;
 };
 
+// Calls f(k) for every set bit k of one node's bond words, in increasing k:
+// `node_words` points at the node's first word, `nwords` words are visited and
+// the last is masked with `lastmask` (e.g. to the force-carrying offsets).
+// The one loop of the stencil kernels (no per-bond index lists).
+template <class F>
+inline void for_each_set_bond(const std::uint32_t* node_words, int nwords, std::uint32_t lastmask, F&& f) {
+  for (int q = 0; q < nwords; ++q) {
+    std::uint32_t w = node_words[q];
+    if (q == nwords - 1) w &= lastmask;
+    while (w) {
+      const int k = 32 * q + __builtin_ctz(w);
+      w &= w - 1;
+      f(k);
+    }
+  }
+}
+
 // Damage D_i of Eq. 11 over the force-carrying bonds, weighted by the HHB
 // partial volumes; the denominator counts the bonds that existed initially
 // (inside the grid), so an intact boundary node has D = 0.

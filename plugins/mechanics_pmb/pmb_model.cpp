@@ -143,24 +143,18 @@ double PmbModel::kernel(std::span<const double> u, std::span<const double> d, st
       }
       const double uxn = ux[n], uyn = uy[n], Tn = T[n];
       double fx = 0, fy = 0;
-      for (int q = 0; q < nw; ++q) {
-        std::uint32_t w = words[n * W + q];
-        if (q == nw - 1) w &= lastmask;
-        while (w) {
-          const int k = 32 * q + __builtin_ctz(w);
-          w &= w - 1;
-          const Off& o = off[k];
-          const std::size_t nb = static_cast<std::size_t>(static_cast<long long>(n) + o.shift);
-          const double yx = o.xx + (ux[nb] - uxn);  // xi + eta (Eq. 4)
-          const double yy = o.xy + (uy[nb] - uyn);
-          const double L = std::sqrt(yx * yx + yy * yy);
-          const double s = L * o.inv_len - 1.0;               // Eq. 6
-          const double e = s - (a2 * (Tn + T[nb]) - aref);    // s - alpha_T (T_avg - T_ref), Eq. 7
-          const double f = o.coef * e / L;                    // g * dV / |xi + eta|
-          fx += f * yx;
-          fy += f * yy;
-        }
-      }
+      for_each_set_bond(words + n * W, nw, lastmask, [&](int k) {
+        const Off& o = off[k];
+        const std::size_t nb = static_cast<std::size_t>(static_cast<long long>(n) + o.shift);
+        const double yx = o.xx + (ux[nb] - uxn);  // xi + eta (Eq. 4)
+        const double yy = o.xy + (uy[nb] - uyn);
+        const double L = std::sqrt(yx * yx + yy * yy);
+        const double s = L * o.inv_len - 1.0;               // Eq. 6
+        const double e = s - (a2 * (Tn + T[nb]) - aref);    // s - alpha_T (T_avg - T_ref), Eq. 7
+        const double f = o.coef * e / L;                    // g * dV / |xi + eta|
+        fx += f * yx;
+        fy += f * yy;
+      });
       Fx[n] = fx;
       Fy[n] = fy;
       if (dot) p += fx * dx_[n] + fy * dx_[n + N];

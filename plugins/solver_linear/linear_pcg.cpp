@@ -335,22 +335,16 @@ void LinearPcgSolver::apply_rows(const Eigen::VectorXd& x, Eigen::VectorXd& y) c
     const std::size_t n = static_cast<std::size_t>(row_node_[r]);
     const double xr = x[2 * r], yr = x[2 * r + 1];
     double fx = 0, fy = 0;
-    for (int q = 0; q < nw; ++q) {
-      std::uint32_t w = words[n * W + q];
-      if (q == nw - 1) w &= lastmask;
-      while (w) {
-        const int k = 32 * q + __builtin_ctz(w);
-        w &= w - 1;
-        const long j = nu[static_cast<long long>(n) + mf_shift_[k]];
-        double dxv = xr, dyv = yr;  // u_i - u_j, u_j = 0 when fixed / not an unknown
-        if (j >= 0) {
-          dxv -= act[2 * j] ? x[2 * j] : 0.0;
-          dyv -= act[2 * j + 1] ? x[2 * j + 1] : 0.0;
-        }
-        fx += mf_xx_[k] * dxv + mf_xy_[k] * dyv;
-        fy += mf_xy_[k] * dxv + mf_yy_[k] * dyv;
+    for_each_set_bond(words + n * W, nw, lastmask, [&](int k) {
+      const long j = nu[static_cast<long long>(n) + mf_shift_[k]];
+      double dxv = xr, dyv = yr;  // u_i - u_j, u_j = 0 when fixed / not an unknown
+      if (j >= 0) {
+        dxv -= act[2 * j] ? x[2 * j] : 0.0;
+        dyv -= act[2 * j + 1] ? x[2 * j + 1] : 0.0;
       }
-    }
+      fx += mf_xx_[k] * dxv + mf_xy_[k] * dyv;
+      fy += mf_xy_[k] * dxv + mf_yy_[k] * dyv;
+    });
     y[2 * r] = act[2 * r] ? fx : xr;
     y[2 * r + 1] = act[2 * r + 1] ? fy : yr;
   }
