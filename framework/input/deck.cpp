@@ -40,6 +40,10 @@ Schema active_region_schema() {
                "all nodes active, or inactive beyond front + inactive_beyond (Fig. 1)");
   s.add_real("inactive_beyond", 0.010, Dimension::Length,
              "nodes with x > front + this are inactive (gap h 5 mm + 5 mm into the oven)").positive();
+  s.add_real("freeze_behind", 0.0, Dimension::Length,
+             "hold nodes with x < front - this at their current displacement (far behind the front, "
+             "in the bath); 0: off. An approximation: its measured effect is in docs/performance.md")
+      .range(0, std::nullopt);
   return s;
 }
 

@@ -92,23 +92,33 @@ std::string Simulation::output_path(const std::string& suffix) const {
 }
 
 void Simulation::set_active_region(const StepInfo& s) {
-  if (deck_.active_region.string("mode") == "all") {
-    std::fill(fields_.fixed.begin(), fields_.fixed.end(), 0);
-    return;
-  }
+  // fixed = inactive (ahead, in the oven: held at u = 0, Fig. 1) or frozen
+  // (far behind the front, in the bath: held at the displacement it had when
+  // it froze; active_region.freeze_behind, 0 = off).
+  const bool front_mode = deck_.active_region.string("mode") == "front";
   const double xlim = s.front + deck_.active_region.real("inactive_beyond");
+  const double fb = deck_.active_region.real("freeze_behind");
+  const double xfreeze = s.front - fb;
   const std::size_t N = grid_.size();
-  std::size_t active = 0;
+  if (inactive_.size() != N) inactive_.assign(N, 0);
+  std::size_t active = 0, inactive = 0;
   for (std::size_t n = 0; n < N; ++n) {
-    const bool fix = grid_.xn(n) > xlim;
-    if (fix && !fields_.fixed[n]) fields_.u[n] = fields_.u[n + N] = 0.0;
-    fields_.fixed[n] = fix ? 1 : 0;
-    active += fix ? 0 : 1;
+    const double x = grid_.xn(n);
+    const bool ina = front_mode && x > xlim;
+    const bool frz = !ina && fb > 0 && x < xfreeze;
+    if (ina && !inactive_[n]) fields_.u[n] = fields_.u[n + N] = 0.0;
+    inactive_[n] = ina ? 1 : 0;
+    fields_.fixed[n] = (ina || frz) ? 1 : 0;
+    active += fields_.fixed[n] ? 0 : 1;
+    inactive += ina ? 1 : 0;
   }
-  if (active == N)
+  if (front_mode && inactive == 0)
     throw RunError("step " + std::to_string(s.step) +
                    ": the inactive region has vanished (front + inactive_beyond = " + fmt(xlim) +
                    " m is past the plate end); the plate would have rigid-body modes");
+  if (active == 0)
+    throw RunError("step " + std::to_string(s.step) + ": no active node left (active_region.freeze_behind = " +
+                   fmt(fb) + " m freezes everything the inactive region does not hold)");
 }
 
 void Simulation::do_step(int k, RunState& state) {
@@ -133,10 +143,14 @@ void Simulation::do_step(int k, RunState& state) {
   if (k == 0) {
     fields_.u = guess_cur_;
   } else if (plus_thermal && guess_prev_.size() == 2 * N) {
-    for (std::size_t i = 0; i < 2 * N; ++i) fields_.u[i] += guess_cur_[i] - guess_prev_[i];
+    for (std::size_t n = 0; n < N; ++n)
+      if (!fields_.fixed[n]) {
+        fields_.u[n] += guess_cur_[n] - guess_prev_[n];
+        fields_.u[n + N] += guess_cur_[n + N] - guess_prev_[n + N];
+      }
   }
-  for (std::size_t n = 0; n < N; ++n)
-    if (fields_.fixed[n]) fields_.u[n] = fields_.u[n + N] = 0.0;
+  for (std::size_t n = 0; n < N; ++n)  // inactive nodes are held at u = 0; frozen ones keep theirs
+    if (inactive_[n]) fields_.u[n] = fields_.u[n + N] = 0.0;
   if (plus_thermal || k == 0) guess_prev_ = guess_cur_;
 
   StepRecord rec;

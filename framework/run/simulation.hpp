@@ -88,6 +88,7 @@ class Simulation {
   ColdFront front_;
   Fields fields_;
   std::vector<double> guess_prev_, guess_cur_;
+  std::vector<std::uint8_t> inactive_;  // ahead of the front, held at u = 0 (subset of fields_.fixed)
   double T_ref_ = 0;
   std::unique_ptr<ThermalField> thermal_;
   std::unique_ptr<MechanicsModel> model_;

@@ -165,3 +165,43 @@ TEST_CASE("the summary has the documented keys", "[driver]") {
   CHECK(s.summary().number("run.steps") == 4);
   CHECK(s.summary().number("solver.force_evaluations") > 0);
 }
+
+TEST_CASE("active_region.freeze_behind holds nodes far behind the front at their displacement", "[driver]") {
+  Log quiet(Log::Quiet);
+  Registry reg;
+  register_builtin_plugins(reg);
+  const fs::path d = fresh_dir("freeze");
+  // The front starts 1 mm into the plate (1 + 0.12 k mm); nodes more than
+  // 1 mm behind it freeze.
+  Simulation s(load_deck_string(kQuench, "q.yaml", ".",
+                                {"cold_front.start=1e-3", "active_region.freeze_behind=1e-3", "run.steps=16"}, reg),
+               reg, quiet);
+  RunOptions o;
+  o.output_dir = d.string();
+  REQUIRE(s.run(o) == 0);
+  H5File f = H5File::open_read((d / "q.h5").string());
+  const auto u12 = f.read_doubles("/steps/000012/displacement");  // N x 2 rows
+  const auto u16 = f.read_doubles("/steps/000016/displacement");
+  const Grid& g = s.grid();
+  const double front12 = 1e-3 + 12 * 0.12e-3;
+  int frozen = 0, moved = 0;
+  for (std::size_t n = 0; n < g.size(); ++n) {
+    if (g.xn(n) < front12 - 1e-3) {
+      ++frozen;
+      CHECK(u16[2 * n] == u12[2 * n]);  // held exactly: the solver never moves a fixed node
+      CHECK(u16[2 * n + 1] == u12[2 * n + 1]);
+    } else if (u16[2 * n] != u12[2 * n]) {
+      ++moved;
+    }
+  }
+  CHECK(frozen > 0);
+  CHECK(moved > 0);
+  // Freezing everything the inactive region does not hold is a clear run error.
+  Simulation all(load_deck_string(kQuench, "q.yaml", ".", {"active_region.mode=all", "cold_front.start=50e-3",
+                                                           "active_region.freeze_behind=1e-3", "run.steps=0"},
+                                  reg),
+                 reg, quiet);
+  RunOptions o2;
+  o2.output_dir = fresh_dir("freeze_all").string();
+  CHECK(all.run(o2) == 1);
+}
