@@ -352,6 +352,10 @@ static Deck load_tree(YAML::Node root, const std::string& file, const std::strin
     diag.add(d.execution.mark("precision"), "execution.precision", "fp32 is offered by the cuda backend only");
   diag.raise_if_any();
   if (d.failure.empty()) d.warnings.push_back("no failure criterion: bonds never break");
+  if (d.active_region.real("freeze_behind") > 0)
+    d.warnings.push_back("active_region.freeze_behind > 0 freezes the plate behind the front: on the quick quench deck "
+                         "it created spurious transverse cracks at the freeze line (docs/performance.md, "
+                         "'Model only what a scene needs'); use it for cost studies, not for crack paths");
   if (d.cold_front.real("increment") > dx)
     d.warnings.push_back("cold_front.increment exceeds the grid spacing dx = " + std::to_string(dx) +
                          " m: the paper keeps the advance well below dx (0.015 mm vs 0.067 mm)");
