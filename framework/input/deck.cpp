@@ -121,46 +121,40 @@ static void apply_override(YAML::Node& root, const std::string& spec, Diagnostic
   } catch (const YAML::Exception&) {
     val = YAML::Node(value);
   }
-  std::vector<YAML::Node> chain{root};
+  // A numeric path component indexes a list: 1 = index (in *idx), 0 = a map
+  // key, -1 = past the end (reported).
+  auto list_index = [&](const YAML::Node& node, const std::string& p, std::size_t* idx) {
+    const bool numeric = !p.empty() && std::all_of(p.begin(), p.end(), ::isdigit);
+    if (!numeric || !node.IsSequence()) return 0;
+    *idx = std::stoul(p);
+    if (*idx < node.size()) return 1;
+    diag.add(cli, keypath, "index " + p + " is past the end of the list");
+    return -1;
+  };
+  YAML::Node cur = root;
   for (std::size_t i = 0; i + 1 < parts.size(); ++i) {
-    YAML::Node cur = chain.back();
     const std::string& p = parts[i];
-    bool numeric = !p.empty() && std::all_of(p.begin(), p.end(), ::isdigit);
-    if (numeric && cur.IsSequence()) {
-      std::size_t idx = std::stoul(p);
-      if (idx >= cur.size()) {
-        diag.add(cli, keypath, "index " + p + " is past the end of the list");
-        return;
-      }
-      chain.push_back(cur[idx]);
-    } else {
-      if (cur.IsDefined() && !cur.IsNull() && !cur.IsMap()) {
-        diag.add(cli, keypath, "'" + p + "' is not inside a section");
-        return;
-      }
-      YAML::Node next = cur[p];
-      if (!next.IsDefined() || next.IsNull()) {
-        cur[p] = YAML::Node(YAML::NodeType::Map);
-        next = cur[p];
-      }
-      chain.push_back(next);
+    std::size_t idx = 0;
+    const int li = list_index(cur, p, &idx);
+    if (li < 0) return;
+    if (li == 1) {
+      cur.reset(cur[idx]);
+      continue;
     }
-  }
-  YAML::Node last = chain.back();
-  const std::string& p = parts.back();
-  bool numeric = !p.empty() && std::all_of(p.begin(), p.end(), ::isdigit);
-  if (numeric && last.IsSequence()) {
-    std::size_t idx = std::stoul(p);
-    if (idx >= last.size()) {
-      diag.add(cli, keypath, "index " + p + " is past the end of the list");
+    if (cur.IsDefined() && !cur.IsNull() && !cur.IsMap()) {
+      diag.add(cli, keypath, "'" + p + "' is not inside a section");
       return;
     }
-    last[idx] = val;
-  } else if (last.IsMap() || last.IsNull() || !last.IsDefined()) {
-    last[p] = val;
-  } else {
-    diag.add(cli, keypath, "'" + keypath.substr(0, keypath.rfind('.')) + "' is a value, not a section");
+    if (!cur[p].IsDefined() || cur[p].IsNull()) cur[p] = YAML::Node(YAML::NodeType::Map);
+    cur.reset(cur[p]);
   }
+  const std::string& p = parts.back();
+  std::size_t idx = 0;
+  const int li = list_index(cur, p, &idx);
+  if (li < 0) return;
+  if (li == 1) cur[idx] = val;
+  else if (cur.IsMap() || cur.IsNull() || !cur.IsDefined()) cur[p] = val;
+  else diag.add(cli, keypath, "'" + keypath.substr(0, keypath.rfind('.')) + "' is a value, not a section");
 }
 
 static PluginSection plugin_section(PluginKind kind, const YAML::Node& node, const std::string& path,
