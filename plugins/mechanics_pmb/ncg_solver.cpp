@@ -71,12 +71,9 @@ SolveReport NcgSolver::solve(MechanicsModel& model, std::span<double> u, int ste
   SolveReport rep;
   const long ev0 = model.force_evaluations();
 
-  const double c = model.spring_constant(), dx = model.grid_spacing(), s0 = model.critical_stretch_ref();
-  const double Fbmax = c * s0 * model.node_volume();  // Eq. 14
-  const double ndof = static_cast<double>(count_free(model));
-  const double tol2 = ndof * o_.eps_cg * o_.eps_cg * Fbmax * Fbmax;   // Eq. 13b
-  const double ls_tol2 = o_.eps_ls * o_.eps_ls * s0 * s0 * dx * dx;    // Eq. 13a
-  const double sigma0 = 1.0 / (c * dx);                                // line 7
+  const StoppingScales sc =
+      stopping_scales(model, static_cast<double>(count_free(model)), o_.eps_cg, o_.eps_ls);  // Eqs. 13a, 13b, 14
+  const double tol2 = sc.tol2, ls_tol2 = sc.ls_tol2, sigma0 = sc.sigma0;
   rep.tolerance2 = tol2;
 
   std::vector<double> r(n), d(n), sv(n), F(n), ut(n);

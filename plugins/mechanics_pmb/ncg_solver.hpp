@@ -14,6 +14,32 @@ namespace peritherm::pmb {
 
 Schema ncg_schema();
 
+// The scales of Algorithm 1's stopping rules, shared by every solver that
+// stops "as ncg" (ncg, its CUDA version, linear_pcg), so the rules cannot drift:
+//   F_bmax = c s0 dV                                  (Eq. 14)
+//   tol2   = N_DOF eps_CG^2 F_bmax^2                   (Eq. 13b, on sum F_i^2)
+//   ls_tol2 = eps_LS^2 s0^2 dx^2                       (Eq. 13a, on alpha^2 d.d)
+//   sigma0 = 1 / (c dx)                                (Algorithm 1, line 7)
+struct StoppingScales {
+  double Fbmax, tol2, ls_tol2, sigma0;
+};
+inline double max_bond_force(const MechanicsModel& model) {  // Eq. 14
+  return model.spring_constant() * model.critical_stretch_ref() * model.node_volume();
+}
+inline double residual_tolerance2(const MechanicsModel& model, double ndof, double eps_cg) {  // Eq. 13b
+  const double Fbmax = max_bond_force(model);
+  return ndof * eps_cg * eps_cg * Fbmax * Fbmax;
+}
+inline StoppingScales stopping_scales(const MechanicsModel& model, double ndof, double eps_cg, double eps_ls) {
+  const double c = model.spring_constant(), dx = model.grid_spacing(), s0 = model.critical_stretch_ref();
+  StoppingScales k;
+  k.Fbmax = max_bond_force(model);
+  k.tol2 = residual_tolerance2(model, ndof, eps_cg);
+  k.ls_tol2 = eps_ls * eps_ls * s0 * s0 * dx * dx;
+  k.sigma0 = 1.0 / (c * dx);
+  return k;
+}
+
 struct NcgOptions {
   double eps_cg = 5e-5;        // Eq. 13b
   double eps_ls = 1e-5;        // Eq. 13a

@@ -441,11 +441,10 @@ SolveReport LinearPcgSolver::solve(MechanicsModel& model, std::span<double> u, c
   const long co0 = st_.corrections;
 
   // Eq. 13b / 14 exactly as ncg: N_DOF = 2 x non-fixed nodes, F_bmax = c s0 dV.
-  const double c = model.spring_constant(), s0 = model.critical_stretch_ref();
-  const double Fbmax = c * s0 * model.node_volume();
   std::size_t nfree = 0;
   for (std::size_t n = 0; n < N; ++n) nfree += (!pb.fixed.empty() && pb.fixed[n]) ? 0 : 1;
-  const double tol2 = 2.0 * static_cast<double>(nfree) * o_.eps_cg * o_.eps_cg * Fbmax * Fbmax;
+  const double tol2 = pmb::residual_tolerance2(model, 2.0 * static_cast<double>(nfree), o_.eps_cg);
+  const double c = model.spring_constant();
   const double lin2 = o_.linear_rtol * o_.linear_rtol * tol2;
   rep.tolerance2 = tol2;
   const double cm = pb.material.micromodulus_c(pb.stencil.horizon);
