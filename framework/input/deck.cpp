@@ -44,6 +44,12 @@ Schema active_region_schema() {
              "hold nodes with x < front - this at their current displacement (far behind the front, "
              "in the bath); 0: off. An approximation: its measured effect is in docs/performance.md")
       .range(0, std::nullopt);
+  s.add_choice("freeze_release", "verify", {"verify", "none"},
+               "with freeze_behind > 0: verify = after the solve on the unfrozen part, release the frozen "
+               "nodes and continue the same solver on the whole active plate (it stops at once when the "
+               "whole plate already meets the solver's tolerance), so every step ends in the same "
+               "equilibrium test as without freezing; none = keep them held (cheaper, spurious cracks at "
+               "the freeze line: docs/performance.md)");
   return s;
 }
 
@@ -346,10 +352,11 @@ static Deck load_tree(YAML::Node root, const std::string& file, const std::strin
     diag.add(d.execution.mark("precision"), "execution.precision", "fp32 is offered by the cuda backend only");
   diag.raise_if_any();
   if (d.failure.empty()) d.warnings.push_back("no failure criterion: bonds never break");
-  if (d.active_region.real("freeze_behind") > 0)
+  if (d.active_region.real("freeze_behind") > 0 && d.active_region.string("freeze_release") == "none")
     d.warnings.push_back("active_region.freeze_behind > 0 freezes the plate behind the front: on the quick quench deck "
                          "it created spurious transverse cracks at the freeze line (docs/performance.md, "
-                         "'Model only what a scene needs'); use it for cost studies, not for crack paths");
+                         "'Model only what a scene needs') with freeze_release: none; use it for cost studies, not for crack "
+                         "paths (freeze_release: verify ends every step in the whole-plate equilibrium test)");
   if (d.cold_front.real("increment") > dx)
     d.warnings.push_back("cold_front.increment exceeds the grid spacing dx = " + std::to_string(dx) +
                          " m: the paper keeps the advance well below dx (0.015 mm vs 0.067 mm)");

@@ -172,6 +172,17 @@ void Simulation::do_step(int k, RunState& state) {
     }
   };
   solve();
+  if (deck_.active_region.real("freeze_behind") > 0 && deck_.active_region.string("freeze_release") == "verify") {
+    // Release the frozen nodes and let the same solver finish on the whole
+    // active plate: one force evaluation when it is already in equilibrium.
+    bool any_frozen = false;
+    for (std::size_t n = 0; n < N; ++n)
+      if (fields_.fixed[n] && !inactive_[n]) fields_.fixed[n] = 0, any_frozen = true;
+    if (any_frozen) {
+      model_->prepare(state);
+      solve();
+    }
+  }
   for (double v : fields_.u)
     if (!std::isfinite(v)) throw RunError("step " + std::to_string(k) + ": non-finite displacement after the solve");
 

@@ -103,3 +103,9 @@ TEST_CASE("the existing increment warning still fires", "[deck][warnings]") {
   // inactive region survives: -4.5 + 0.1 * 200 + 10 < 30 mm)
   CHECK(has(warnings_of({"cold_front.increment=0.1e-3", "run.steps=200"}), "exceeds the grid spacing"));
 }
+
+TEST_CASE("freeze_behind warns only when the frozen nodes stay held (freeze_release: none)", "[deck][warnings]") {
+  CHECK(has(warnings_of({"active_region.freeze_behind=5 mm", "active_region.freeze_release=none"}),
+            "spurious transverse cracks"));
+  CHECK_FALSE(has(warnings_of({"active_region.freeze_behind=5 mm"}), "spurious transverse cracks"));
+}

@@ -9,7 +9,8 @@
 # Every step runs under `timeout` (STEP_TIMEOUT seconds, default 240; the deck
 # DECK_TIMEOUT, default 420) with line-buffered stdout, so a stuck step ends
 # with rc 124 and its log so far instead of eating the device budget.
-# BENCH_NO_CPU=1 / BENCH_THREADS=T pass through to bench_cuda.
+# BENCH_NO_CPU=1 / BENCH_THREADS=T pass through to bench_cuda; SKIP_PARITY=1 /
+# SKIP_BENCH=1 leave those steps out (a second call that only runs decks).
 set -uo pipefail
 ROOT=$(pwd)
 BUILD=${BUILD:-}
@@ -41,40 +42,50 @@ step() {  # name, command...   (TMO: this step's time limit, default STEP_TIMEOU
   T_NAME+=("$name"); T_RC+=("$rc"); T_SEC+=("$(awk -v a="$t0" -v b="$(date +%s.%N)" 'BEGIN{print b-a}')")
 }
 step gpu nvidia-smi -L
-step parity "$TEST" -s --durations yes
-step bench "$BENCH"
+[ -z "${SKIP_PARITY:-}" ] && step parity "$TEST" -s --durations yes
+[ -z "${SKIP_BENCH:-}" ] && step bench "$BENCH"
 if command -v cuobjdump >/dev/null 2>&1; then
   # instruction mix of the force kernels (for the floor derivation in docs/performance.md)
   cuobjdump -sass "$BENCH" > "$OUT/bench_cuda.sass" 2>/dev/null && \
     for f in DADD DMUL DFMA MUFU.RSQ64H MUFU.RCP64H F2F.F32.F64 FFMA FADD FMUL MUFU.RSQ MUFU.RCP; do
       printf '%s %s\n' "$f" "$(grep -c "\b$f\b" "$OUT/bench_cuda.sass")"; done > "$OUT/sass_counts.txt"
 fi
-if [ $# -ge 1 ]; then
-  deck=$1; shift
-  name=$(basename "$deck" .yaml)
+# Decks: DECK [ARGS...] [:: DECK [ARGS...]]... each run on cuda under its own
+# label (deckname-cudaN), e.g.
+#   device_run.sh inputs/paper/fig5c_tgap181.yaml :: inputs/paper/fig5c_tgap181.yaml --set execution.precision=fp32
+declare -a LABELS
+run_deck() {  # index deck args...
+  local idx=$1 deck=$2; shift 2
+  local name; name=$(basename "$deck" .yaml)
+  local label="$name-cuda$idx"
   # The run writes where there is room (its HDF5 can exceed what comes back
   # from $OUT); the summary, resolved deck, log and pictures are copied back.
-  RUN_DIR=${RUN_DIR:-/tmp/peritherm-run}/$name-cuda
-  rm -rf "$RUN_DIR"; mkdir -p "$RUN_DIR"
-  TMO=$DECK_TIMEOUT step deck "$APP" run "$deck" --set execution.backend=cuda "$@" -o "$RUN_DIR"
-  step plot "$APP" plot "$RUN_DIR/$name.h5" -o "$RUN_DIR"
-  mkdir -p "$OUT/$name-cuda"
-  cp "$RUN_DIR"/*.summary.yaml "$RUN_DIR"/*.resolved.yaml "$RUN_DIR"/*.png "$OUT/$name-cuda/" 2>/dev/null
+  local run_dir=${RUN_DIR:-/tmp/peritherm-run}/$label
+  rm -rf "$run_dir"; mkdir -p "$run_dir"
+  TMO=$DECK_TIMEOUT step "deck$idx" "$APP" run "$deck" --set execution.backend=cuda "$@" -o "$run_dir"
+  step "plot$idx" "$APP" plot "$run_dir/$name.h5" -o "$run_dir"
+  mkdir -p "$OUT/$label"
+  cp "$run_dir"/*.summary.yaml "$run_dir"/*.resolved.yaml "$run_dir"/*.png "$OUT/$label/" 2>/dev/null
   # the HDF5 comes back only when small enough (16 MiB per file)
-  for f in "$RUN_DIR/$name.h5"; do
-    [ -f "$f" ] && [ "$(stat -c %s "$f")" -lt 15000000 ] && cp "$f" "$OUT/$name-cuda/"
-  done
-fi
+  local f="$run_dir/$name.h5"
+  [ -f "$f" ] && [ "$(stat -c %s "$f")" -lt 15000000 ] && cp "$f" "$OUT/$label/"
+  LABELS+=("$label")
+}
+idx=0
+while [ $# -ge 1 ]; do
+  args=()
+  while [ $# -ge 1 ] && [ "$1" != "::" ]; do args+=("$1"); shift; done
+  [ $# -ge 1 ] && shift   # the ::
+  [ ${#args[@]} -ge 1 ] && { idx=$((idx + 1)); run_deck "$idx" "${args[@]}"; }
+done
 echo
 echo "================ summary ($(nvidia-smi --query-gpu=name --format=csv,noheader 2>/dev/null | head -1))"
 printf '%-8s %6s %10s\n' step rc seconds
 for i in "${!T_NAME[@]}"; do printf '%-8s %6s %10.1f\n' "${T_NAME[$i]}" "${T_RC[$i]}" "${T_SEC[$i]}"; done
-echo "--- parity"
-grep -E "^(device|force|ncg|bonds)|test cases|assertions|skipped" "$OUT/parity.log" | head -20
-echo "--- bench"
-sed -n '/^what /,$p' "$OUT/bench.log"
-if [ -n "${name:-}" ] && [ -d "$OUT/$name-cuda" ]; then
-  echo "--- deck $name (cuda):"
-  grep -h -E '^(crack|run|solver)\.' "$OUT/$name-cuda"/*summary*.yaml 2>/dev/null
-fi
+[ -f "$OUT/parity.log" ] && echo "--- parity" && grep -E "^(device|force|ncg|bonds)|test cases|assertions|skipped" "$OUT/parity.log" | head -20
+[ -f "$OUT/bench.log" ] && echo "--- bench" && sed -n '/^what /,$p' "$OUT/bench.log"
+for label in ${LABELS[@]+"${LABELS[@]}"}; do
+  echo "--- deck $label:"
+  grep -h -E '^(crack|run|solver|bonds)\.' "$OUT/$label"/*summary*.yaml 2>/dev/null
+done
 exit 0

@@ -166,6 +166,44 @@ TEST_CASE("the summary has the documented keys", "[driver]") {
   CHECK(s.summary().number("solver.force_evaluations") > 0);
 }
 
+TEST_CASE("active_region.freeze_release: verify ends each step in the whole-plate equilibrium", "[driver]") {
+  // The restricted solve (nodes 1 mm behind the front frozen) is followed by
+  // the same NCG on the whole active plate, so every step ends in the same
+  // Eq. 13b test as the unfrozen run. Bound: both runs stop where
+  // |r| <= eps_CG F_bmax; from there NCG's iterates agree to the tolerance
+  // the CUDA parity test uses for eps_CG 5e-5 (max|du| <= 1e-3 max|u|), and
+  // the same bonds break.
+  Log quiet(Log::Quiet);
+  Registry reg;
+  register_builtin_plugins(reg);
+  auto run = [&](const std::string& name, std::vector<std::string> sets) {
+    const fs::path d = fresh_dir(name);
+    sets.insert(sets.end(), {"cold_front.start=1e-3", "run.steps=16"});
+    Simulation s(load_deck_string(kQuench, "q.yaml", ".", sets, reg), reg, quiet);
+    RunOptions o;
+    o.output_dir = d.string();
+    REQUIRE(s.run(o) == 0);
+    H5File f = H5File::open_read((d / "q.h5").string());
+    return std::make_pair(f.read_doubles("/steps/000016/displacement"), s.summary());
+  };
+  const auto [u_ref, sum_ref] = run("freeze_ref", {});
+  const auto [u_v, sum_v] = run("freeze_verify", {"active_region.freeze_behind=1e-3"});
+  const auto [u_n, sum_n] = run("freeze_none", {"active_region.freeze_behind=1e-3", "active_region.freeze_release=none"});
+  double umax = 0, dv = 0, dn = 0;
+  for (std::size_t i = 0; i < u_ref.size(); ++i) {
+    umax = std::max(umax, std::abs(u_ref[i]));
+    dv = std::max(dv, std::abs(u_v[i] - u_ref[i]));
+    dn = std::max(dn, std::abs(u_n[i] - u_ref[i]));
+  }
+  INFO("max|du|/max|u|: verify " << dv / umax << ", none " << dn / umax << "; broken ref "
+                                 << sum_ref.number("bonds.broken") << ", verify " << sum_v.number("bonds.broken")
+                                 << ", none " << sum_n.number("bonds.broken"));
+  CHECK(sum_v.number("solver.unconverged_steps") == 0);
+  CHECK(dv <= 1e-3 * umax);
+  CHECK(sum_v.number("bonds.broken") == sum_ref.number("bonds.broken"));
+  CHECK(dn > dv);  // held nodes are what verify repairs
+}
+
 TEST_CASE("active_region.freeze_behind holds nodes far behind the front at their displacement", "[driver]") {
   Log quiet(Log::Quiet);
   Registry reg;
@@ -174,7 +212,9 @@ TEST_CASE("active_region.freeze_behind holds nodes far behind the front at their
   // The front starts 1 mm into the plate (1 + 0.12 k mm); nodes more than
   // 1 mm behind it freeze.
   Simulation s(load_deck_string(kQuench, "q.yaml", ".",
-                                {"cold_front.start=1e-3", "active_region.freeze_behind=1e-3", "run.steps=16"}, reg),
+                                {"cold_front.start=1e-3", "active_region.freeze_behind=1e-3",
+                                 "active_region.freeze_release=none", "run.steps=16"},
+                                reg),
                reg, quiet);
   RunOptions o;
   o.output_dir = d.string();

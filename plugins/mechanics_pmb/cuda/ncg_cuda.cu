@@ -120,45 +120,10 @@ __global__ void __launch_bounds__(256) k_d_update(double* __restrict__ d, const 
     p0 += di * di;
     p1 += ri * di;
   }
-  __shared__ double s0[32], s1[32];
-  __shared__ bool last;
-  for (int o = 16; o > 0; o >>= 1) {
-    p0 += __shfl_down_sync(0xffffffffu, p0, o);
-    p1 += __shfl_down_sync(0xffffffffu, p1, o);
-  }
-  const int lane = threadIdx.x & 31, wid = threadIdx.x >> 5, nwarp = (blockDim.x + 31) >> 5;
-  if (lane == 0) s0[wid] = p0, s1[wid] = p1;
-  __syncthreads();
-  if (threadIdx.x == 0) {
-    double a = 0, b = 0;
-    for (int i = 0; i < nwarp; ++i) a += s0[i], b += s1[i];
-    partials[2 * blockIdx.x] = a;
-    partials[2 * blockIdx.x + 1] = b;
-    __threadfence();
-    last = atomicAdd(ticket, 1u) == gridDim.x - 1;
-  }
-  __syncthreads();
-  if (!last) return;
-  __threadfence();
-  double a = 0, b = 0;
-  for (unsigned int i = threadIdx.x; i < gridDim.x; i += blockDim.x) {
-    a += __ldcg(partials + 2 * i);
-    b += __ldcg(partials + 2 * i + 1);
-  }
-  for (int o = 16; o > 0; o >>= 1) {
-    a += __shfl_down_sync(0xffffffffu, a, o);
-    b += __shfl_down_sync(0xffffffffu, b, o);
-  }
-  __syncthreads();
-  if (lane == 0) s0[wid] = a, s1[wid] = b;
-  __syncthreads();
-  if (threadIdx.x == 0) {
-    double x = 0, y = 0;
-    for (int i = 0; i < nwarp; ++i) x += s0[i], y += s1[i];
+  block_sum2_last(p0, p1, partials, ticket, [=](double x, double y) {
     st->dd = x;
     st->rd = y;
-    *ticket = 0u;
-  }
+  });
 }
 
 struct DevVec {

@@ -165,49 +165,10 @@ __device__ void run_epilogue(int epi, NcgState* st, double* out, double p0, doub
   }
 }
 
-// Block sum of (p0, p1), then the last block to finish sums the per-block
-// partials in block order and runs the epilogue (threadFenceReduction pattern).
+// Block sum of (p0, p1); the last block runs the epilogue on the totals.
 __device__ __forceinline__ void block_dots_epilogue(double p0, double p1, double* partials, unsigned int* ticket,
                                                     int epi, NcgState* st, double* out) {
-  __shared__ double s0[32], s1[32];
-  __shared__ bool last;
-  for (int o = 16; o > 0; o >>= 1) {
-    p0 += __shfl_down_sync(0xffffffffu, p0, o);
-    p1 += __shfl_down_sync(0xffffffffu, p1, o);
-  }
-  const int lane = threadIdx.x & 31, wid = threadIdx.x >> 5, nwarp = (blockDim.x + 31) >> 5;
-  if (lane == 0) s0[wid] = p0, s1[wid] = p1;
-  __syncthreads();
-  if (threadIdx.x == 0) {
-    double a = 0, b = 0;
-    for (int i = 0; i < nwarp; ++i) a += s0[i], b += s1[i];
-    partials[2 * blockIdx.x] = a;
-    partials[2 * blockIdx.x + 1] = b;
-    __threadfence();
-    const unsigned int t = atomicAdd(ticket, 1u);
-    last = (t == gridDim.x - 1);
-  }
-  __syncthreads();
-  if (!last) return;
-  __threadfence();
-  double a = 0, b = 0;
-  for (unsigned int i = threadIdx.x; i < gridDim.x; i += blockDim.x) {
-    a += __ldcg(partials + 2 * i);
-    b += __ldcg(partials + 2 * i + 1);
-  }
-  for (int o = 16; o > 0; o >>= 1) {
-    a += __shfl_down_sync(0xffffffffu, a, o);
-    b += __shfl_down_sync(0xffffffffu, b, o);
-  }
-  __syncthreads();
-  if (lane == 0) s0[wid] = a, s1[wid] = b;
-  __syncthreads();
-  if (threadIdx.x == 0) {
-    double x = 0, y = 0;
-    for (int i = 0; i < nwarp; ++i) x += s0[i], y += s1[i];
-    run_epilogue(epi, st, out, x, y);
-    *ticket = 0u;
-  }
+  block_sum2_last(p0, p1, partials, ticket, [=](double x, double y) { run_epilogue(epi, st, out, x, y); });
 }
 
 struct ForceArgs {

@@ -30,7 +30,7 @@ struct NcgState {
   int status;     // 0 running, 1 converged, 2 max_iterations, 3 non_finite, 4 line_search_diverged
   int stalled;    // the speculated secant steps did not finish the line search: the host takes over
   long long stalls;
-  // Ticket of the last-block reductions (block_dots_epilogue, k_d_update).
+  // Ticket of the last-block reductions (block_sum2_last: force-pass dots, k_d_update).
   // It lives in the state so that every copy of the state to the host also
   // says whether the last reduction completed: it must read 0 between kernels.
   unsigned int ticket;
@@ -44,6 +44,55 @@ enum Guard : int { kAlways = -1, kGo = 0, kGoLs = 1 };
 // order: the result does not depend on block scheduling (deterministic).
 enum ForceMode : int { kNoDot = 0, kDotD = 1, kDotFF_FS = 2, kDotFF = 3 };
 enum Epilogue : int { kStore = 0, kEtaPrev = 1, kLsRound = 2, kEndIteration = 3, kInit = 4 };
+
+#ifdef __CUDACC__
+// Block sum of (p0, p1); the last block to finish then sums the per-block
+// partials in block order (deterministic, threadFenceReduction pattern), and
+// its thread 0 calls done(x, y) and resets the ticket. Every thread of the
+// block must call this (it synchronises).
+template <class Done>
+__device__ __forceinline__ void block_sum2_last(double p0, double p1, double* partials, unsigned int* ticket,
+                                                Done done) {
+  __shared__ double s0[32], s1[32];
+  __shared__ bool last;
+  for (int o = 16; o > 0; o >>= 1) {
+    p0 += __shfl_down_sync(0xffffffffu, p0, o);
+    p1 += __shfl_down_sync(0xffffffffu, p1, o);
+  }
+  const int lane = threadIdx.x & 31, wid = threadIdx.x >> 5, nwarp = (blockDim.x + 31) >> 5;
+  if (lane == 0) s0[wid] = p0, s1[wid] = p1;
+  __syncthreads();
+  if (threadIdx.x == 0) {
+    double a = 0, b = 0;
+    for (int i = 0; i < nwarp; ++i) a += s0[i], b += s1[i];
+    partials[2 * blockIdx.x] = a;
+    partials[2 * blockIdx.x + 1] = b;
+    __threadfence();
+    last = atomicAdd(ticket, 1u) == gridDim.x - 1;
+  }
+  __syncthreads();
+  if (!last) return;
+  __threadfence();
+  double a = 0, b = 0;
+  for (unsigned int i = threadIdx.x; i < gridDim.x; i += blockDim.x) {
+    a += __ldcg(partials + 2 * i);
+    b += __ldcg(partials + 2 * i + 1);
+  }
+  for (int o = 16; o > 0; o >>= 1) {
+    a += __shfl_down_sync(0xffffffffu, a, o);
+    b += __shfl_down_sync(0xffffffffu, b, o);
+  }
+  __syncthreads();
+  if (lane == 0) s0[wid] = a, s1[wid] = b;
+  __syncthreads();
+  if (threadIdx.x == 0) {
+    double x = 0, y = 0;
+    for (int i = 0; i < nwarp; ++i) x += s0[i], y += s1[i];
+    done(x, y);
+    *ticket = 0u;
+  }
+}
+#endif
 
 struct CudaPmbImpl {
   int N = 0, nx = 0, K = 0, W = 0, nw = 0;
