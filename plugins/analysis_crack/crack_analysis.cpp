@@ -83,20 +83,43 @@ double median(std::vector<double> v) {
 }  // namespace
 
 Tip find_tip(const Grid& g, std::span<const double> D, double thr) {
+  // The tip is the rightmost column of the largest 8-connected set of damaged
+  // nodes (the crack grown from the notch, branches included): an isolated
+  // damaged node or a separate spurious crack ahead of it does not move it.
   check(g, D, thr);
   Tip t;
+  const std::size_t N = g.size();
+  UnionFind uf(N);
+  for (int j = 0; j < g.ny; ++j)
+    for (int i = 0; i < g.nx; ++i) {
+      const int n = static_cast<int>(g.index(i, j));
+      if (D[n] < thr) continue;
+      ++t.damaged_nodes;
+      // neighbours already visited: (i-1, j), (i-1, j-1), (i, j-1), (i+1, j-1)
+      const int nb[4][2] = {{i - 1, j}, {i - 1, j - 1}, {i, j - 1}, {i + 1, j - 1}};
+      for (const auto& q : nb)
+        if (q[0] >= 0 && q[0] < g.nx && q[1] >= 0 && D[g.index(q[0], q[1])] >= thr)
+          uf.unite(n, static_cast<int>(g.index(q[0], q[1])));
+    }
+  if (t.damaged_nodes == 0) return t;
+  std::vector<int> count(N, 0);
+  int root = -1;  // the largest set; the first found on a tie (deterministic)
+  for (std::size_t n = 0; n < N; ++n)
+    if (D[n] >= thr) ++count[uf.find(static_cast<int>(n))];
+  for (std::size_t n = 0; n < N; ++n)
+    if (count[n] > (root < 0 ? 0 : count[root])) root = static_cast<int>(n);
   int imax = -1;
   for (int j = 0; j < g.ny; ++j)
-    for (int i = 0; i < g.nx; ++i)
-      if (D[g.index(i, j)] >= thr) {
-        ++t.damaged_nodes;
-        imax = std::max(imax, i);
-      }
-  if (imax < 0) return t;
+    for (int i = 0; i < g.nx; ++i) {
+      const int n = static_cast<int>(g.index(i, j));
+      if (D[n] >= thr && uf.find(n) == root) imax = std::max(imax, i);
+    }
   std::vector<Cluster> runs;
   column_runs(g, D, imax, thr, runs);
-  const auto best = std::max_element(runs.begin(), runs.end(),
-                                     [](const Cluster& a, const Cluster& b) { return a.weight < b.weight; });
+  const Cluster* best = nullptr;  // the run of column imax that belongs to the crack
+  for (const Cluster& c : runs)
+    for (int j = c.j_lo; j <= c.j_hi && !best; ++j)
+      if (uf.find(static_cast<int>(g.index(imax, j))) == root) best = &c;
   t.found = true;
   t.x = g.x(imax);
   t.y = best->y;

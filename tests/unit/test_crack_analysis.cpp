@@ -83,6 +83,29 @@ TEST_CASE("crack analysis: straight crack", "[crack]") {
   CHECK(c.main.length() == Approx(18 * mm - (1 * mm + delta)).margin(2 * delta));
 }
 
+TEST_CASE("find_tip: an isolated damaged node or a separate crack ahead does not move the tip", "[crack]") {
+  Plate p;
+  p.init(24 * mm, 8 * mm, delta);
+  crack_test::cut_segment(p, 0.0, 0.01 * mm, 10 * mm, 0.01 * mm);  // the crack: 10 mm from the edge
+  p.update_damage();
+  const Tip t0 = find_tip(p.g, p.damage, 0.35);
+  REQUIRE(t0.found);
+  CHECK(std::abs(t0.x - 10 * mm) < delta);  // as in "straight crack": within a horizon
+  // a node with every bond broken far ahead (hard deck isolated_node) and a short
+  // separate crack near the oven end, both right of the crack tip
+  std::vector<double> D = p.damage;
+  D[p.g.index(p.g.nx - 20, p.g.ny / 2 + 30)] = 1.0;
+  Plate q;
+  q.init(24 * mm, 8 * mm, delta);
+  crack_test::cut_segment(q, 18 * mm, 2 * mm, 19 * mm, 2 * mm);  // shorter than the crack
+  q.update_damage();
+  for (std::size_t n = 0; n < D.size(); ++n) D[n] = std::max(D[n], q.damage[n]);
+  const Tip t = find_tip(p.g, D, 0.35);
+  CHECK(t.x == t0.x);
+  CHECK(t.y == t0.y);
+  CHECK(t.damaged_nodes > t0.damaged_nodes);  // they are still counted as damaged
+}
+
 TEST_CASE("crack analysis: a straight crack tilted by 5 degrees is not oscillating", "[crack]") {
   Plate p;
   p.init(24 * mm, 8 * mm, delta);
