@@ -20,8 +20,7 @@ void Log::info(const std::string& msg) {
   std::fprintf(out_, "%s\n", msg.c_str());
   std::fflush(out_);
 }
-void Log::warn(const std::string& msg) {
-  if (level_ < Normal) return;
+void Log::warn(const std::string& msg) {  // at every level: -q silences progress and info, never a warning
   clear_progress_line();
   std::fprintf(out_, "warning: %s\n", msg.c_str());
   std::fflush(out_);

@@ -9,7 +9,7 @@ namespace peritherm {
 
 class Log {
  public:
-  enum Level { Quiet = 0, Normal = 1, Verbose = 2 };
+  enum Level { Quiet = 0, Normal = 1, Verbose = 2 };  // Quiet: warnings only
   explicit Log(Level level = Normal, std::FILE* out = stderr);
   void info(const std::string& msg);
   void warn(const std::string& msg);
