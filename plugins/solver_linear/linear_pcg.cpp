@@ -11,6 +11,7 @@
 #include "core/error.hpp"
 #include "core/schema.hpp"
 #include "ncg_solver.hpp"
+#include "sa_amg.hpp"
 
 namespace peritherm::linear {
 
@@ -22,6 +23,7 @@ Precond parse_precond(const std::string& s) {
   if (s == "none") return Precond::None;
   if (s == "jacobi") return Precond::Jacobi;
   if (s == "block_jacobi") return Precond::BlockJacobi;
+  if (s == "amg") return Precond::Amg;
   return Precond::IncompleteCholesky;
 }
 const char* precond_name(Precond p) {
@@ -29,6 +31,7 @@ const char* precond_name(Precond p) {
     case Precond::None: return "none";
     case Precond::Jacobi: return "jacobi";
     case Precond::BlockJacobi: return "block_jacobi";
+    case Precond::Amg: return "amg";
     default: return "ic";
   }
 }
@@ -63,6 +66,15 @@ bool all_finite(std::span<const double> v) {
 struct LinearPcgSolver::Impl {
   Eigen::IncompleteCholesky<double, Eigen::Lower, Eigen::NaturalOrdering<int>> ic;
   Eigen::SparseMatrix<double, Eigen::ColMajor> Kc;  // IC works on column-major storage
+  std::unique_ptr<SaAmg> amg;
+  // amg_lag: the hierarchy keeps its own K, so it stays a fixed SPD operator
+  // while K_ changes under it; it is rebuilt when the unknowns change, after
+  // amg_lag lagged setups, or when a PCG solve needs more than 2x + 5 the
+  // iterations of the first solve after the build (it no longer fits K).
+  Eigen::SparseMatrix<double, Eigen::RowMajor> amg_K;
+  std::vector<long> amg_rows;
+  long amg_age = 0, amg_fresh_iterations = -1;
+  bool amg_stale = false;
 };
 
 Schema linear_pcg_schema() {
@@ -79,9 +91,10 @@ Schema linear_pcg_schema() {
              "Eq. 13b threshold sqrt(N_DOF) eps_CG F_bmax (so the linear error leaves room for the "
              "linearisation error)")
       .range(0, 1, true, false);
-  s.add_choice("preconditioner", "ic", {"ic", "block_jacobi", "jacobi", "none"},
+  s.add_choice("preconditioner", "ic", {"ic", "amg", "block_jacobi", "jacobi", "none"},
                "PCG preconditioner: ic = incomplete Cholesky of K (Eigen::IncompleteCholesky, natural "
-               "interleaved node order; the measured fastest), block_jacobi = inverse 2x2 diagonal block "
+               "interleaved node order), amg = one V-cycle of smoothed-aggregation multigrid (geometric "
+               "aggregates, rigid-body modes; scalable: iterations nearly independent of the grid), block_jacobi = inverse 2x2 diagonal block "
                "per node, jacobi = inverse diagonal, none = plain CG. docs/performance.md compares them");
   s.add_choice("operator", "assembled", {"assembled", "matrix_free"},
                "how K is applied: assembled = Eigen sparse matrix (CSR) built from the stencil and the "
@@ -106,6 +119,15 @@ Schema linear_pcg_schema() {
              "initial diagonal shift of the incomplete Cholesky factorisation (Eigen setInitialShift; "
              "raised automatically on breakdown)")
       .positive();
+  s.add_int("amg_aggregate", 3, "amg: a x a nodes (then aggregates) per coarse node").range(2, 8);
+  s.add_int("amg_smoothing", 2, "amg: damped-Jacobi sweeps before and after each coarse correction")
+      .range(1, 10);
+  s.add_int("amg_lag", 0,
+            "amg: how many re-assemblies of K (bonds broke, same unknowns) may keep the previous "
+            "hierarchy as preconditioner (it keeps its own copy of K, so it stays symmetric positive "
+            "definite); rebuilt earlier when a PCG solve needs more than 2x + 5 the iterations of the "
+            "first solve after the build. 0: rebuild with K")
+      .range(0, std::nullopt);
   s.add_bool("reuse", true,
              "reuse K and the preconditioner between solves while the bond bits and the fixed mask are "
              "unchanged (only the thermal load changes); false rebuilds every solve (same results)");
@@ -124,12 +146,17 @@ LinearPcgSolver::LinearPcgSolver(const Params& p, const Setup& s) {
   o_.polish = p.boolean("polish");
   o_.max_corrections = p.integer("max_corrections");
   o_.ic_shift = p.real("ic_shift");
+  o_.amg_aggregate = static_cast<int>(p.integer("amg_aggregate"));
+  o_.amg_smoothing = static_cast<int>(p.integer("amg_smoothing"));
+  o_.amg_lag = static_cast<int>(p.integer("amg_lag"));
   o_.reuse = p.boolean("reuse");
   o_.fallback_ncg = p.string("fallback") == "ncg";
   o_.stop_on_failure = p.string("on_failure") == "stop";
-  if (o_.op == Operator::MatrixFree && o_.preconditioner == Precond::IncompleteCholesky)
+  if (o_.op == Operator::MatrixFree &&
+      (o_.preconditioner == Precond::IncompleteCholesky || o_.preconditioner == Precond::Amg))
     p.error("preconditioner",
-            "preconditioner ic needs the assembled matrix; use operator: assembled, or preconditioner "
+            "preconditioner " + p.string("preconditioner") +
+                " needs the assembled matrix; use operator: assembled, or preconditioner "
             "block_jacobi / jacobi / none with operator: matrix_free");
   if (s.backend != "cpu")
     s.log.warn("solver.linear_pcg: backend '" + s.backend +
@@ -137,8 +164,9 @@ LinearPcgSolver::LinearPcgSolver(const Params& p, const Setup& s) {
 }
 
 LinearPcgSolver::LinearPcgSolver(LinearPcgOptions o) : o_(o) {
-  PERITHERM_VERIFY(!(o_.op == Operator::MatrixFree && o_.preconditioner == Precond::IncompleteCholesky),
-                   "linear_pcg: preconditioner ic needs operator assembled");
+  PERITHERM_VERIFY(!(o_.op == Operator::MatrixFree &&
+                     (o_.preconditioner == Precond::IncompleteCholesky || o_.preconditioner == Precond::Amg)),
+                   "linear_pcg: preconditioners ic and amg need operator assembled");
 }
 
 LinearPcgSolver::~LinearPcgSolver() = default;
@@ -303,6 +331,38 @@ bool LinearPcgSolver::setup(const LinearProblem& pb) {
       }
     }
   }
+  if (o_.preconditioner == Precond::Amg) {
+    if (!impl_) impl_ = std::make_unique<Impl>();
+    Impl& I = *impl_;
+    if (o_.amg_lag > 0 && I.amg && I.amg_rows == row_node_ && I.amg_age < o_.amg_lag && !I.amg_stale) {
+      ++I.amg_age;
+      ++st_.amg_lagged;
+    } else {
+      SaAmgOptions ao;
+      ao.aggregate = o_.amg_aggregate;
+      ao.smoothing = o_.amg_smoothing;
+      I.amg = std::make_unique<SaAmg>(ao);
+      std::vector<SaAmgNode> nodes(static_cast<std::size_t>(R));
+      for (long r = 0; r < R; ++r) {
+        const std::size_t n = static_cast<std::size_t>(row_node_[r]);
+        nodes[r] = {static_cast<int>(n % g.nx), static_cast<int>(n / g.nx), g.xn(n), g.yn(n)};
+      }
+      if (o_.amg_lag > 0) {
+        I.amg_K = K_;
+        I.amg->setup(I.amg_K, nodes);
+      } else {
+        I.amg_K.resize(0, 0);
+        I.amg->setup(K_, nodes);
+      }
+      I.amg_rows = row_node_;
+      I.amg_age = 0;
+      I.amg_fresh_iterations = -1;
+      I.amg_stale = false;
+      ++st_.amg_builds;
+      st_.amg_levels = I.amg->levels() + 1;
+      st_.amg_complexity = I.amg->operator_complexity();
+    }
+  }
   if (o_.preconditioner == Precond::IncompleteCholesky) {
     if (!impl_) impl_ = std::make_unique<Impl>();
     impl_->Kc = K_;
@@ -364,6 +424,7 @@ void LinearPcgSolver::precondition(const Eigen::VectorXd& r, Eigen::VectorXd& z)
       }
       break;
     case Precond::IncompleteCholesky: z = impl_->ic.solve(r); break;
+    case Precond::Amg: impl_->amg->apply(r, z); break;
   }
 }
 
@@ -397,6 +458,13 @@ long LinearPcgSolver::pcg(const Eigen::VectorXd& rhs, Eigen::VectorXd& x, double
       p = z + (rz_new / rz) * p;
       rz = rz_new;
     }
+  }
+  if (o_.preconditioner == Precond::Amg && o_.amg_lag > 0) {
+    Impl& I = *impl_;
+    if (I.amg_fresh_iterations < 0)
+      I.amg_fresh_iterations = it;
+    else if (it > 2 * I.amg_fresh_iterations + 5)
+      I.amg_stale = true;  // rebuilt at the next setup
   }
   ++st_.pcg_solves;
   st_.pcg_iterations += it;

@@ -36,7 +36,7 @@ namespace peritherm::linear {
 
 Schema linear_pcg_schema();
 
-enum class Precond { None, Jacobi, BlockJacobi, IncompleteCholesky };
+enum class Precond { None, Jacobi, BlockJacobi, IncompleteCholesky, Amg };
 enum class Operator { Assembled, MatrixFree };
 
 struct LinearPcgOptions {
@@ -48,6 +48,9 @@ struct LinearPcgOptions {
   bool polish = true;
   long max_corrections = 10;           // modified-Newton steps per solve (polish)
   double ic_shift = 1e-3;              // Eigen IncompleteCholesky initial shift
+  int amg_aggregate = 3;               // amg: a x a nodes per aggregate
+  int amg_smoothing = 2;               // amg: Jacobi sweeps before and after the coarse correction
+  int amg_lag = 0;                     // amg: rebuilds of K the hierarchy may survive (0: rebuild with K)
   bool fallback_ncg = true;            // finish a failed polish with ncg
   bool reuse = true;                   // reuse K / preconditioner while bonds and fixed mask are unchanged
   bool stop_on_failure = true;
@@ -77,6 +80,10 @@ struct LinearPcgStats {
   double pcg_seconds = 0;       // PCG iterations
   long last_pcg_iterations = 0; // of the last solve()
   long last_corrections = 0;
+  int amg_levels = 0;           // amg: levels of the last setup (fine included)
+  long amg_builds = 0;          // amg: hierarchies built
+  long amg_lagged = 0;          // amg: setups that kept the previous hierarchy (amg_lag)
+  double amg_complexity = 0;    // amg: operator complexity of the last setup
 };
 
 class LinearPcgSolver final : public Solver {

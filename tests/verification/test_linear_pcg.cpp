@@ -13,6 +13,7 @@
 
 using namespace pmbtest;
 using peritherm::linear::LinearPcgOptions;
+using peritherm::linear::LinearPcgStats;
 using peritherm::linear::LinearPcgSolver;
 using peritherm::linear::LinearProblem;
 using peritherm::linear::Operator;
@@ -70,6 +71,7 @@ TEST_CASE("linear_pcg agrees with ncg and the direct solve", "[linear_pcg][verif
     Operator op;
   };
   const Case cases[] = {{"ic", Precond::IncompleteCholesky, Operator::Assembled},
+                        {"amg", Precond::Amg, Operator::Assembled},
                         {"block_jacobi", Precond::BlockJacobi, Operator::Assembled},
                         {"jacobi", Precond::Jacobi, Operator::Assembled},
                         {"none", Precond::None, Operator::Assembled},
@@ -155,6 +157,95 @@ TEST_CASE("linear_pcg agrees with ncg and the direct solve", "[linear_pcg][verif
     CHECK_FALSE(rep.converged);
     CHECK(rep.status == "non_finite");
   }
+}
+
+TEST_CASE("linear_pcg amg: iterations nearly independent of the grid size, ic's grow", "[linear_pcg][amg]") {
+  // The quench-like plate of the benchmark below (delta 0.4 mm, m = 4), 12 x 6
+  // mm and 24 x 12 mm: 4x the unknowns. Linear solve only (polish false) to a
+  // tight linear tolerance. Multigrid theory gives a convergence rate
+  // independent of h (here: of the plate size in grid spacings, the same
+  // thing for the long-wavelength error), so the AMG iteration count may grow
+  // only slowly: bound 1.3x for 4x the unknowns (measured below). IC(0)'s count
+  // grows like the square root of the condition number, ~2x when the plate
+  // doubles; it is printed, and asserted to exceed AMG's on the larger plate.
+  auto iterations = [](double L, Precond pc, int& levels) {
+    const double W = L / 2;
+    Plate p(L, W, 0.4e-3, 4, 0.0, -W / 2);
+    for (std::size_t n = 0; n < p.N(); ++n) {
+      const double x = p.g.xn(n);
+      p.T[n] = p.T_ref - 160.0 / (1 + std::exp((x - L / 3) / 0.5e-3));
+      p.fixed[n] = x > L * 5 / 6;
+    }
+    cut_bonds_crossing(p.g, p.st, p.bonds, 0.0, 0.01e-3, 1.0e-3, 1.01e-3);
+    p.prepare();
+    LinearPcgOptions o;
+    o.preconditioner = pc;
+    o.polish = false;
+    o.eps_cg = 1e-9;
+    o.linear_rtol = 0.5;
+    o.max_linear_iterations = 5000;
+    o.stop_on_failure = false;
+    LinearPcgSolver s{o};
+    std::vector<double> u(2 * p.N(), 0.0);
+    s.solve(*p.model, u, problem(p));
+    levels = s.stats().amg_levels;
+    std::printf("plate %2.0f mm, %zu nodes, %-3s: %4ld PCG iterations (amg levels %d, operator complexity %.2f)\n",
+                L * 1e3, p.N(), pc == Precond::Amg ? "amg" : "ic", s.stats().last_pcg_iterations, s.stats().amg_levels,
+                s.stats().amg_complexity);
+    return s.stats().last_pcg_iterations;
+  };
+  int lv = 0, lv2 = 0;
+  const long a1 = iterations(12e-3, Precond::Amg, lv), a2 = iterations(24e-3, Precond::Amg, lv2);
+  const long i1 = iterations(12e-3, Precond::IncompleteCholesky, lv), i2 = iterations(24e-3, Precond::IncompleteCholesky, lv);
+  CHECK(lv2 >= 3);  // the larger plate really is multilevel (fine, >= 2 coarse levels)
+  CHECK(a1 > 0);
+  CHECK(a2 <= 1.3 * a1);
+  CHECK(a2 < i2);
+  CHECK(i2 > i1);
+}
+
+TEST_CASE("linear_pcg amg_lag: the previous hierarchy preconditions the cracked K to the same answer",
+          "[linear_pcg][amg]") {
+  // 18 x 9 mm (3 levels). Solve, cut a 4 mm crack (K changes, same
+  // unknowns), solve again: with amg_lag the second solve keeps the first
+  // hierarchy (a fixed SPD operator: PCG stays valid) and must end at the same
+  // Eq. 13b-converged solution as a fresh hierarchy, to the tight-tolerance
+  // bound of the cases above (1e-6 of max|u|).
+  auto run = [](int lag, LinearPcgStats& st) {
+    const double L = 18e-3, W = L / 2;
+    Plate p(L, W, 0.4e-3, 4, 0.0, -W / 2);
+    for (std::size_t n = 0; n < p.N(); ++n) {
+      const double x = p.g.xn(n);
+      p.T[n] = p.T_ref - 160.0 / (1 + std::exp((x - L / 3) / 0.5e-3));
+      p.fixed[n] = x > L * 5 / 6;
+    }
+    cut_bonds_crossing(p.g, p.st, p.bonds, 0.0, 0.01e-3, 1.0e-3, 1.01e-3);
+    p.prepare();
+    LinearPcgOptions o;
+    o.preconditioner = Precond::Amg;
+    o.amg_lag = lag;
+    o.eps_cg = 1e-10;
+    LinearPcgSolver s{o};
+    std::vector<double> u(2 * p.N());
+    p.model->thermal_expansion_guess(u);
+    REQUIRE(s.solve(*p.model, u, problem(p)).converged);
+    cut_bonds_crossing(p.g, p.st, p.bonds, 1.0e-3, 1.01e-3, 5.0e-3, 1.21e-3);
+    p.prepare();
+    const auto rep = s.solve(*p.model, u, problem(p));
+    REQUIRE(rep.converged);
+    st = s.stats();
+    std::printf("amg_lag %d: builds %ld, lagged %ld, PCG iterations %ld (second solve %ld)\n", lag, st.amg_builds,
+                st.amg_lagged, st.pcg_iterations, st.last_pcg_iterations);
+    return u;
+  };
+  LinearPcgStats s0, s1;
+  const auto u0 = run(0, s0);
+  const auto u1 = run(5, s1);
+  CHECK(s0.amg_builds == 2);
+  CHECK(s1.amg_builds == 1);
+  CHECK(s1.amg_lagged == 1);
+  CHECK(s0.amg_levels >= 3);
+  CHECK(maxdiff(u0, u1) <= 1e-6 * maxabs(u0));
 }
 
 TEST_CASE("linear_pcg: K is the PMB linearisation", "[linear_pcg][verification]") {
@@ -306,6 +397,7 @@ TEST_CASE("linear_pcg: preconditioner benchmark", "[.bench]") {
     Operator op;
   };
   const Case cases[] = {{"ic assembled", Precond::IncompleteCholesky, Operator::Assembled},
+                        {"amg assembled", Precond::Amg, Operator::Assembled},
                         {"block_jacobi assembled", Precond::BlockJacobi, Operator::Assembled},
                         {"block_jacobi matrix_free", Precond::BlockJacobi, Operator::MatrixFree},
                         {"jacobi assembled", Precond::Jacobi, Operator::Assembled},

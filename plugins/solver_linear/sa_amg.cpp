@@ -1,0 +1,198 @@
+// Smoothed-aggregation AMG; the method and its choices are in sa_amg.hpp.
+#include "sa_amg.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+#include "core/error.hpp"
+
+namespace peritherm::linear {
+
+namespace {
+
+Eigen::VectorXd inverse_diagonal(const SaAmg::SpMat& A) {
+  Eigen::VectorXd d = A.diagonal();
+  for (Eigen::Index i = 0; i < d.size(); ++i) d[i] = d[i] > 0 ? 1.0 / d[i] : 1.0;
+  return d;
+}
+
+// Spectral radius of D^-1 A (power iteration from a fixed, non-smooth start:
+// deterministic), slightly overestimated so that 4/(3 rho) stays a safe weight.
+double spectral_radius(const SaAmg::SpMat& A, const Eigen::VectorXd& inv_diag) {
+  const Eigen::Index n = A.rows();
+  Eigen::VectorXd x(n), y(n);
+  for (Eigen::Index i = 0; i < n; ++i) x[i] = 1.0 + 0.5 * std::sin(1.7 * static_cast<double>(i));
+  x.normalize();
+  double rho = 0;
+  for (int it = 0; it < 20; ++it) {
+    y.noalias() = A * x;
+    y = y.cwiseProduct(inv_diag);
+    const double ny = y.norm();
+    if (!(ny > 0) || !std::isfinite(ny)) break;
+    rho = ny;
+    x = y / ny;
+  }
+  return rho > 0 ? 1.05 * rho : 1.0;
+}
+
+}  // namespace
+
+void SaAmg::setup(const SpMat& A, const std::vector<SaAmgNode>& nodes) {
+  PERITHERM_VERIFY(A.rows() == A.cols() && A.rows() == 2 * static_cast<Eigen::Index>(nodes.size()),
+                   "sa_amg: the matrix must have 2 rows per node");
+  PERITHERM_VERIFY(o_.aggregate >= 2 && o_.smoothing >= 1 && o_.max_coarse >= 1, "sa_amg: bad options");
+  A0_ = &A;
+  lv_.clear();
+  coarse_.reset();
+  const long R0 = static_cast<long>(nodes.size());
+  // Level 0: 2 dofs per node; near-null space = rigid-body modes (positions
+  // centred and scaled to O(1) so that the three columns are comparable).
+  std::vector<int> ci(R0), cj(R0);
+  double xm = 0, ym = 0, ext = 0;
+  for (const auto& p : nodes) xm += p.x, ym += p.y;
+  if (R0) xm /= static_cast<double>(R0), ym /= static_cast<double>(R0);
+  for (const auto& p : nodes) ext = std::max({ext, std::abs(p.x - xm), std::abs(p.y - ym)});
+  if (!(ext > 0)) ext = 1;
+  Eigen::MatrixXd B = Eigen::MatrixXd::Zero(2 * R0, 3);
+  const Eigen::VectorXd d0 = A.diagonal();
+  for (long r = 0; r < R0; ++r) {
+    ci[r] = nodes[r].i, cj[r] = nodes[r].j;
+    const double x = (nodes[r].x - xm) / ext, y = (nodes[r].y - ym) / ext;
+    B(2 * r, 0) = 1, B(2 * r + 1, 1) = 1, B(2 * r, 2) = -y, B(2 * r + 1, 2) = x;
+  }
+  // Pinned rows (identity rows of K: no stiffness in that direction) carry no mode.
+  for (long r = 0; r < R0; ++r)
+    for (int c = 0; c < 2; ++c) {
+      const Eigen::Index row = 2 * r + c;
+      if (A.row(row).nonZeros() <= 1 && d0[row] == 1.0) B.row(row).setZero();
+    }
+  int bs = 2;
+  double nnz_sum = static_cast<double>(A.nonZeros());
+  const int a = o_.aggregate;
+  for (int l = 0; l < o_.max_levels; ++l) {
+    const SpMat& Af = fine(l);
+    const long nf_nodes = static_cast<long>(ci.size());
+    const Eigen::Index nf = Af.rows();
+    if (nf <= o_.max_coarse) break;
+    // aggregates: a x a blocks of (ci, cj), numbered in order of first node
+    int imax = 0, jmax = 0;
+    for (long r = 0; r < nf_nodes; ++r) imax = std::max(imax, ci[r]), jmax = std::max(jmax, cj[r]);
+    const long ka = imax / a + 1, kb = jmax / a + 1;
+    std::vector<long> key_agg(static_cast<std::size_t>(ka * kb), -1);
+    std::vector<long> agg_of(nf_nodes);
+    std::vector<int> cci, ccj;
+    for (long r = 0; r < nf_nodes; ++r) {
+      const long key = static_cast<long>(cj[r] / a) * ka + ci[r] / a;
+      long& g = key_agg[static_cast<std::size_t>(key)];
+      if (g < 0) {
+        g = static_cast<long>(cci.size());
+        cci.push_back(ci[r] / a);
+        ccj.push_back(cj[r] / a);
+      }
+      agg_of[r] = g;
+    }
+    const long nagg = static_cast<long>(cci.size());
+    const Eigen::Index nc = 3 * nagg;
+    if (nc >= nf * 4 / 5) break;  // not coarsening any more: stop here
+    std::vector<std::vector<long>> members(nagg);
+    for (long r = 0; r < nf_nodes; ++r) members[agg_of[r]].push_back(r);
+    // Tentative prolongator P0 = Q (Gram-Schmidt of B on each aggregate), coarse B = R.
+    std::vector<Eigen::Triplet<double>> t;
+    t.reserve(static_cast<std::size_t>(nf) * 3);
+    Eigen::MatrixXd Bc = Eigen::MatrixXd::Zero(nc, 3);
+    for (long g = 0; g < nagg; ++g) {
+      std::vector<Eigen::Index> rows;
+      for (long r : members[g])
+        for (int c = 0; c < bs; ++c) rows.push_back(static_cast<Eigen::Index>(r) * bs + c);
+      const Eigen::Index m = static_cast<Eigen::Index>(rows.size());
+      Eigen::MatrixXd Bl(m, 3), Q = Eigen::MatrixXd::Zero(m, 3);
+      for (Eigen::Index q = 0; q < m; ++q) Bl.row(q) = B.row(rows[q]);
+      for (int c = 0; c < 3; ++c) {
+        Eigen::VectorXd v = Bl.col(c);
+        const double n0 = v.norm();
+        for (int k = 0; k < c; ++k) {
+          const double rkc = Q.col(k).dot(Bl.col(c));
+          Bc(3 * g + k, c) = rkc;
+          v -= rkc * Q.col(k);
+        }
+        const double nv = v.norm();
+        if (n0 > 0 && nv > 1e-8 * n0) {
+          Q.col(c) = v / nv;
+          Bc(3 * g + c, c) = nv;
+        }
+      }
+      for (Eigen::Index q = 0; q < m; ++q)
+        for (int c = 0; c < 3; ++c)
+          if (Q(q, c) != 0.0) t.emplace_back(rows[q], 3 * g + c, Q(q, c));
+    }
+    SpMat P0(nf, nc);
+    P0.setFromTriplets(t.begin(), t.end());
+    Level L;
+    L.inv_diag = inverse_diagonal(Af);
+    const double rho = spectral_radius(Af, L.inv_diag);
+    L.omega = 4.0 / (3.0 * rho);
+    SpMat AP0 = Af * P0;
+    SpMat DAP0 = L.inv_diag.asDiagonal() * AP0;
+    L.P = P0 - L.omega * DAP0;
+    L.P.prune(0.0);
+    L.R = L.P.transpose();
+    SpMat AP = Af * L.P;
+    L.Ac = L.R * AP;
+    // Decouple the coarse dofs of modes that were not independent on their
+    // aggregate (zero P column: zero row and column of Ac).
+    std::vector<Eigen::Triplet<double>> fix;
+    const Eigen::VectorXd dc = L.Ac.diagonal();
+    const double dmax = dc.cwiseAbs().maxCoeff();
+    for (Eigen::Index q = 0; q < nc; ++q)
+      if (!(std::abs(dc[q]) > 1e-14 * dmax)) fix.emplace_back(q, q, dmax > 0 ? dmax : 1.0);
+    if (!fix.empty()) {
+      SpMat Fx(nc, nc);
+      Fx.setFromTriplets(fix.begin(), fix.end());
+      L.Ac += Fx;
+    }
+    L.Ac.makeCompressed();
+    nnz_sum += static_cast<double>(L.Ac.nonZeros());
+    lv_.push_back(std::move(L));
+    ci = std::move(cci);
+    cj = std::move(ccj);
+    B = std::move(Bc);
+    bs = 3;
+  }
+  complexity_ = A.nonZeros() ? nnz_sum / static_cast<double>(A.nonZeros()) : 1.0;
+  const SpMat& Ac = fine(static_cast<int>(lv_.size()));
+  Eigen::SparseMatrix<double> Acc = Ac;
+  coarse_ = std::make_unique<Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>>>();
+  coarse_->compute(Acc);
+  PERITHERM_VERIFY(coarse_->info() == Eigen::Success, "sa_amg: the coarsest-level Cholesky factorisation failed");
+}
+
+void SaAmg::cycle(int l, const Eigen::VectorXd& b, Eigen::VectorXd& x) const {
+  if (l == static_cast<int>(lv_.size())) {
+    x = coarse_->solve(b);
+    return;
+  }
+  const SpMat& A = fine(l);
+  const Level& L = lv_[l];
+  x = L.omega * b.cwiseProduct(L.inv_diag);  // first sweep from x = 0
+  Eigen::VectorXd r(b.size());
+  for (int s = 1; s < o_.smoothing; ++s) {
+    r.noalias() = A * x;
+    x += L.omega * (b - r).cwiseProduct(L.inv_diag);
+  }
+  r.noalias() = A * x;
+  r = b - r;
+  Eigen::VectorXd rc = L.R * r, xc;
+  cycle(l + 1, rc, xc);
+  x.noalias() += L.P * xc;
+  for (int s = 0; s < o_.smoothing; ++s) {
+    r.noalias() = A * x;
+    x += L.omega * (b - r).cwiseProduct(L.inv_diag);
+  }
+}
+
+void SaAmg::apply(const Eigen::VectorXd& r, Eigen::VectorXd& z) const {
+  PERITHERM_VERIFY(A0_ && coarse_ && r.size() == A0_->rows(), "sa_amg: apply before setup");
+  cycle(0, r, z);
+}
+
+}  // namespace peritherm::linear

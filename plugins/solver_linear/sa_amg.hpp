@@ -1,0 +1,74 @@
+#pragma once
+// Smoothed-aggregation algebraic multigrid (Vanek, Mandel, Brezina 1996) as a
+// preconditioner of linear_pcg (preconditioner: amg).
+//
+// Why: the incomplete Cholesky preconditioner removes the short-wavelength
+// error of K but not the long-wavelength (plate-scale) part, so its PCG
+// iteration count grows with the plate size in grid spacings; a multigrid
+// cycle treats every wavelength on a grid where it is short.
+//
+// Construction (setup):
+//  - aggregates: geometric, a x a blocks of nodes on the grid index (i, j),
+//    and again a x a blocks of aggregates on each coarser level;
+//  - near-null space B: the plate's rigid-body modes (x, y translation and the
+//    in-plane rotation, from the node positions), orthonormalised per
+//    aggregate (tentative prolongator P0 = Q, coarse B = R); a mode that is
+//    not independent on an aggregate (one node: no rotation) gets a zero
+//    column, and its coarse row is decoupled (diagonal 1);
+//  - prolongator smoothing P = (I - 4/(3 rho) D^-1 A) P0, rho the spectral
+//    radius of D^-1 A (power iteration, 20 steps, times 1.05);
+//  - Galerkin coarse operators A_c = P^T A P, down to at most max_coarse
+//    unknowns, solved there by sparse Cholesky (Eigen::SimplicialLDLT).
+// Cycle (apply): one V-cycle, nu damped-Jacobi sweeps (weight 4/(3 rho)) before
+// and after the coarse correction: a symmetric positive-definite operator, as
+// PCG needs.
+#include <Eigen/Sparse>
+#include <Eigen/SparseCholesky>
+#include <memory>
+#include <vector>
+
+namespace peritherm::linear {
+
+struct SaAmgOptions {
+  int aggregate = 3;     // a: a x a nodes (or aggregates) per coarse node
+  int smoothing = 2;     // nu: Jacobi sweeps before and after the coarse correction
+  long max_coarse = 3000;  // unknowns at which the hierarchy stops (direct solve there)
+  int max_levels = 10;
+};
+
+struct SaAmgNode {  // one fine unknown node: grid indices, position; its dofs are 2 r, 2 r + 1
+  int i = 0, j = 0;
+  double x = 0, y = 0;
+};
+
+class SaAmg {
+ public:
+  using SpMat = Eigen::SparseMatrix<double, Eigen::RowMajor>;
+  explicit SaAmg(SaAmgOptions o = {}) : o_(o) {}
+  // A: 2R x 2R, rows interleaved (x, y) per unknown node as nodes[r].
+  void setup(const SpMat& A, const std::vector<SaAmgNode>& nodes);
+  // z = M^-1 r (one V-cycle from z = 0).
+  void apply(const Eigen::VectorXd& r, Eigen::VectorXd& z) const;
+  int levels() const { return static_cast<int>(lv_.size()); }
+  long unknowns(int level) const { return static_cast<long>(level == 0 ? A0_->rows() : lv_[level - 1].Ac.rows()); }
+  // sum of nnz over the levels / nnz of A (memory and cost per cycle relative to one K product)
+  double operator_complexity() const { return complexity_; }
+
+ private:
+  struct Level {
+    SpMat P, R;  // prolongator (fine x coarse) and R = P^T
+    SpMat Ac;    // coarse operator
+    Eigen::VectorXd inv_diag;  // of this level's fine operator
+    double omega = 0;          // Jacobi weight on this level's fine operator
+  };
+  const SpMat& fine(int l) const { return l == 0 ? *A0_ : lv_[l - 1].Ac; }
+  void cycle(int l, const Eigen::VectorXd& b, Eigen::VectorXd& x) const;
+
+  SaAmgOptions o_;
+  const SpMat* A0_ = nullptr;  // not owned: the solver's K (kept alive while the setup is reused)
+  std::vector<Level> lv_;
+  std::unique_ptr<Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>>> coarse_;
+  double complexity_ = 1;
+};
+
+}  // namespace peritherm::linear
