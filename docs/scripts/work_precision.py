@@ -46,6 +46,12 @@ CASES = [
     ("fast", "combined", "reuse+n_reset 0+warm pt", ["solver.reuse_first_eta=true", "solver.n_reset=0",
                                                     "run.warm_start=previous_plus_thermal"], 1.0),
     ("m6", "m", "6", ["domain.m=6"], 1.0),
+    # the fast solver (linear_pcg) with its preconditioners (run with PERITHERM_BUILD=build: amg
+    # is newer than the build-wp binaries of the rows above)
+    ("pcg_ic", "solver", "linear_pcg ic", ["solver.type=linear_pcg", "solver.preconditioner=ic"], 1.0),
+    ("pcg_amg", "solver", "linear_pcg amg", ["solver.type=linear_pcg", "solver.preconditioner=amg"], 1.0),
+    ("pcg_amg_lag", "solver", "linear_pcg amg lag 20", ["solver.type=linear_pcg", "solver.preconditioner=amg",
+                                                        "solver.amg_lag=20"], 1.0),
     # the reference again on one thread: its seconds are comparable with the rows above
     ("ref_t1", "reference", "eps 1e-7", ["solver.eps_cg=1e-7", "solver.eps_ls=1e-7"], 1.0),
 ]
