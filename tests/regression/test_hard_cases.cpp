@@ -112,6 +112,17 @@ TEST_CASE("hard: a fragment cut loose by two pre-cracks neither hangs nor NaNs",
   CHECK(r.summary.find("solver.unconverged_steps: 0") != std::string::npos);
 }
 
+TEST_CASE("hard: the detached fragment with linear_pcg amg (singular K) completes, every step converged",
+          "[hard][amg]") {
+  // The free corner makes K singular (its rigid-body modes): PCG cannot converge on
+  // the part of the residual outside K's range and the solve must end through
+  // the fallback (ncg), not with a failed coarse factorisation or a NaN.
+  const Result r = run_deck("detached_fragment", with_small({"solver.type=linear_pcg", "solver.preconditioner=amg",
+                                                             "solver.amg_lag=20"}));
+  require_completed(r);
+  CHECK(r.summary.find("solver.unconverged_steps: 0") != std::string::npos);
+}
+
 TEST_CASE("hard: a node with every bond broken is a free node with zero force", "[hard]") {
   const Result r = run_deck("isolated_node", with_small());
   require_completed(r);
