@@ -145,6 +145,9 @@ class Solver {
   virtual SolveReport solve(MechanicsModel& model, std::span<double> u, const RunState& state) = 0;
   // What to do on failure: "stop" or "continue" (deck option of the solver).
   virtual bool stop_on_failure() const { return true; }
+  // Counters and timings for the summary ("solver." + key), since the process
+  // started (a resumed run counts from the resume).
+  virtual std::map<std::string, double> statistics() const { return {}; }
 };
 
 // ----------------------------------------------------------------------------

@@ -303,6 +303,7 @@ void Simulation::write_summary(const std::string& status, double wall) {
   summary_.set("bonds.broken", static_cast<long long>(broken));
   summary_.set("grid.nodes", static_cast<long long>(grid_.size()));
   summary_.set("grid.dx", grid_.dx);
+  for (const auto& [k, v] : solver_->statistics()) summary_.set("solver." + k, v);
   for (const auto& [k, v] : thermal_->statistics())
     summary_.set(k.rfind("thermal.", 0) == 0 ? k : "thermal." + k, v);
 }

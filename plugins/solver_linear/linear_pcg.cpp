@@ -171,6 +171,21 @@ LinearPcgSolver::LinearPcgSolver(LinearPcgOptions o) : o_(o) {
 
 LinearPcgSolver::~LinearPcgSolver() = default;
 
+std::map<std::string, double> LinearPcgSolver::statistics() const {
+  std::map<std::string, double> m{{"linear_setups", double(st_.setups)},
+                                  {"linear_reuses", double(st_.reuses)},
+                                  {"linear_pcg_solves", double(st_.pcg_solves)},
+                                  {"linear_corrections", double(st_.corrections)},
+                                  {"linear_fallbacks", double(st_.fallbacks)},
+                                  {"linear_setup_seconds", st_.setup_seconds},
+                                  {"linear_pcg_seconds", st_.pcg_seconds}};
+  if (o_.preconditioner == Precond::Amg) {
+    m["amg_builds"] = double(st_.amg_builds);
+    m["amg_lagged"] = double(st_.amg_lagged);
+  }
+  return m;
+}
+
 void LinearPcgSolver::thermal_load(const LinearProblem& pb, double c, std::span<double> b) {
   const Grid& g = pb.grid;
   const Stencil& st = pb.stencil;

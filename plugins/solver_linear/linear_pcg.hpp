@@ -21,6 +21,7 @@
 // reached. Never changes bond state. See docs/theory.md, "Linearised solver".
 #include <Eigen/Sparse>
 #include <cstdint>
+#include <map>
 #include <memory>
 #include <span>
 #include <string>
@@ -96,6 +97,7 @@ class LinearPcgSolver final : public Solver {
   SolveReport solve(MechanicsModel& model, std::span<double> u, const LinearProblem& pb, int step = 0,
                     Log* log = nullptr);
   bool stop_on_failure() const override { return o_.stop_on_failure; }
+  std::map<std::string, double> statistics() const override;
   const LinearPcgOptions& options() const { return o_; }
   const LinearPcgStats& stats() const { return st_; }
 

@@ -137,7 +137,11 @@ TEST_CASE("the quick quench deck runs end to end with its recorded crack type", 
   // docs/validation.md; a change of it is a change of the physics or the
   // analysis, and must be looked at.
   const fs::path d = tmp("quick");
-  Result r = sh("run " + src + "/inputs/quick/quench_quick.yaml -q -o " + d.string());
+  // One thread: ctest runs two tests at once on the 2-core CI machine, and two
+  // spinning OpenMP threads beside another test cost several times the wall
+  // time (docs/performance.md); the result does not depend on the thread count
+  // (fixed-order reductions).
+  Result r = sh("run " + src + "/inputs/quick/quench_quick.yaml --set execution.threads=1 -q -o " + d.string());
   INFO(r.out);
   REQUIRE(r.rc == 0);
   const std::string s = read(d / "quench_quick.summary.yaml");
