@@ -32,6 +32,18 @@ static void setup(Plate& p, double amplitude = 100.0) {
 
 static LinearProblem problem(const Plate& p) { return LinearProblem{p.g, p.st, p.mat, p.bonds, p.T, p.fixed, p.T_ref}; }
 
+// The quench-like plate of the AMG tests and the benchmark: cold left third
+// (front at L/3, 160 K), fixed right sixth, 45-degree 1 mm notch.
+static void quench_like(Plate& p, double L) {
+  for (std::size_t n = 0; n < p.N(); ++n) {
+    const double x = p.g.xn(n);
+    p.T[n] = p.T_ref - 160.0 / (1 + std::exp((x - L / 3) / 0.5e-3));
+    p.fixed[n] = x > L * 5 / 6;
+  }
+  cut_bonds_crossing(p.g, p.st, p.bonds, 0.0, 0.01e-3, 1.0e-3, 1.01e-3);
+  p.prepare();
+}
+
 static double maxabs(const std::vector<double>& v) {
   double m = 0;
   for (double x : v) m = std::max(m, std::abs(x));
@@ -171,13 +183,7 @@ TEST_CASE("linear_pcg amg: iterations nearly independent of the grid size, ic's 
   auto iterations = [](double L, Precond pc, int& levels) {
     const double W = L / 2;
     Plate p(L, W, 0.4e-3, 4, 0.0, -W / 2);
-    for (std::size_t n = 0; n < p.N(); ++n) {
-      const double x = p.g.xn(n);
-      p.T[n] = p.T_ref - 160.0 / (1 + std::exp((x - L / 3) / 0.5e-3));
-      p.fixed[n] = x > L * 5 / 6;
-    }
-    cut_bonds_crossing(p.g, p.st, p.bonds, 0.0, 0.01e-3, 1.0e-3, 1.01e-3);
-    p.prepare();
+    quench_like(p, L);
     LinearPcgOptions o;
     o.preconditioner = pc;
     o.polish = false;
@@ -214,13 +220,7 @@ TEST_CASE("linear_pcg amg_lag: the previous hierarchy preconditions the cracked 
   auto run = [](int lag, LinearPcgStats& st) {
     const double L = 18e-3, W = L / 2;
     Plate p(L, W, 0.4e-3, 4, 0.0, -W / 2);
-    for (std::size_t n = 0; n < p.N(); ++n) {
-      const double x = p.g.xn(n);
-      p.T[n] = p.T_ref - 160.0 / (1 + std::exp((x - L / 3) / 0.5e-3));
-      p.fixed[n] = x > L * 5 / 6;
-    }
-    cut_bonds_crossing(p.g, p.st, p.bonds, 0.0, 0.01e-3, 1.0e-3, 1.01e-3);
-    p.prepare();
+    quench_like(p, L);
     LinearPcgOptions o;
     o.preconditioner = Precond::Amg;
     o.amg_lag = lag;
@@ -378,14 +378,7 @@ TEST_CASE("linear_pcg: preconditioner benchmark", "[.bench]") {
   const double L = (std::getenv("LINEAR_PCG_BENCH_L") ? std::atof(std::getenv("LINEAR_PCG_BENCH_L")) : 12.0) * 1e-3;
   const double W = L / 2, delta = 0.4e-3;
   Plate p(L, W, delta, m, 0.0, -W / 2);
-  // a quench-like field: cold left third, fixed right sixth, 45 degree notch
-  for (std::size_t n = 0; n < p.N(); ++n) {
-    const double x = p.g.xn(n);
-    p.T[n] = p.T_ref - 160.0 / (1 + std::exp((x - L / 3) / 0.5e-3));
-    p.fixed[n] = x > L * 5 / 6;
-  }
-  cut_bonds_crossing(p.g, p.st, p.bonds, 0.0, 0.01e-3, 1.0e-3, 1.01e-3);
-  p.prepare();
+  quench_like(p, L);
   const std::size_t N = p.N();
   std::printf("bench plate %.0f x %.0f mm, delta 0.4 mm, m %d: %zu nodes, %d force offsets\n", L * 1e3, W * 1e3, m, N,
               p.st.force_count);
