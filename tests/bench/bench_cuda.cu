@@ -1,6 +1,8 @@
 // bench_cuda: the CUDA force pass and one NCG iteration on a paper-scale grid
 // (issue 7; docs/performance.md, "CUDA backend").
-//   bench_cuda [--nx 900 --ny 450] [--reps 200] [--iters 200] [--threads T] [--no-cpu]
+//   bench_cuda [--nx 900 --ny 450] [--small 450 150] [--reps 200] [--iters 200] [--threads T] [--no-cpu]
+// Each force pass is timed with 1, 2 and 4 threads per node (G; * marks the
+// auto choice); the second (small) grid has the Fig. 5c deck's node count.
 // Environment: BENCH_NO_CPU=1 skips the CPU reference pass (as --no-cpu);
 // BENCH_THREADS=T limits its OpenMP threads (as --threads; 0 = OpenMP default,
 // i.e. every core the process sees, which may exceed a container's CPU quota).
@@ -78,6 +80,7 @@ int main(int argc, char** argv) {
 
 int run(int argc, char** argv) {
   int nx = 900, ny = 450, reps = 200, iters = 200;
+  int small_nx = 450, small_ny = 150;  // the Fig. 5c grid's size (67,500 nodes); --small 0 0 skips it
   int threads = 0;
   bool no_cpu = env_on("BENCH_NO_CPU");
   if (const char* t = std::getenv("BENCH_THREADS")) threads = std::atoi(t);
@@ -86,6 +89,7 @@ int run(int argc, char** argv) {
     if (!std::strcmp(argv[i], "--no-cpu")) no_cpu = true;
     else if (has_value && !std::strcmp(argv[i], "--nx")) nx = std::atoi(argv[++i]);
     else if (has_value && !std::strcmp(argv[i], "--ny")) ny = std::atoi(argv[++i]);
+    else if (i + 2 < argc && !std::strcmp(argv[i], "--small")) small_nx = std::atoi(argv[++i]), small_ny = std::atoi(argv[++i]);
     else if (has_value && !std::strcmp(argv[i], "--reps")) reps = std::atoi(argv[++i]);
     else if (has_value && !std::strcmp(argv[i], "--iters")) iters = std::atoi(argv[++i]);
     else if (has_value && !std::strcmp(argv[i], "--threads")) threads = std::atoi(argv[++i]);
@@ -115,118 +119,134 @@ int run(int argc, char** argv) {
   const double clock = clock_khz * 1e3;
   std::printf("device: %s, clock %.0f MHz\n", pmb::cuda::device_name().c_str(), clock / 1e6);
 
-  phase("building the grid, stencil and bonds");
-  const double delta = 0.2e-3;
-  const int m = 6;
-  const double dx = delta / m;
-  Grid g = Grid::rectangle(nx * dx, ny * dx, dx, 0.0, -0.5 * ny * dx);
-  Stencil st = Stencil::build(delta, m);
-  Material mat;
-  BondState bonds(g, st);
-  cut_bonds_crossing(g, st, bonds, 0.0, 0.0, 2e-3, 0.0);
-  const std::size_t N = g.size();
-  std::vector<double> T(N);
-  const double T_ref = 573.15;
-  for (std::size_t n = 0; n < N; ++n)
-    T[n] = T_ref - 250.0 * 0.5 * (1 - std::tanh((g.xn(n) - 5e-3) / 1e-3));
-  std::vector<std::uint8_t> fixed(N, 0);
-
-  pmb::PmbModel cpu(g, st, mat, threads);
-  cpu.prepare(T, bonds, fixed, T_ref);
-  const double nbonds = double(cpu.active_bond_count());
-  std::printf("grid %d x %d = %zu nodes, %d offsets (%d force-carrying), %.4g intact force bonds\n", nx, ny, N,
-              st.size(), st.force_count, nbonds);
-  std::vector<double> u(2 * N), d(2 * N), F(2 * N);
-  cpu.thermal_expansion_guess(u);
-  for (std::size_t i = 0; i < 2 * N; ++i) d[i] = std::sin(0.37 * double(i));
-
   std::vector<Row> rows;
-  // CPU reference on this host, for scale
-  if (no_cpu) {
-    phase("CPU reference pass skipped (BENCH_NO_CPU / --no-cpu)");
-  } else {
-    phase("CPU reference: 6 force passes, OpenMP, " +
-          (threads > 0 ? std::to_string(threads) + " threads" : std::string("OpenMP default threads")));
-    cpu.force(u, F);
-    const int r = 5;
-    auto t0 = std::chrono::steady_clock::now();
-    for (int i = 0; i < r; ++i) cpu.force(u, F);
-    const double us = std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count() / r;
-    rows.push_back({"force pass, CPU OpenMP (host)", us, nbonds / (us * 1e-6), 0, 0});
-  }
-
   const double fp64_lane_rate = double(sms) * 64 * clock;  // FP64 instr/s
-  for (Arithmetic a : {Arithmetic::Fp64, Arithmetic::Fp64Ieee, Arithmetic::Fp32}) {
-    const std::string an = pmb::cuda::arithmetic_name(a);
-    phase(an + ": model set-up and upload");
-    pmb::cuda::CudaPmbModel gm(g, st, mat, a);
-    gm.prepare(T, bonds, fixed, T_ref);
-    auto& I = gm.impl();
-    double *du = nullptr, *dd = nullptr, *dF = nullptr;
-    const std::size_t bytes = sizeof(double) * 2 * N;
-    PT_CUDA(cudaMalloc(&du, bytes));
-    PT_CUDA(cudaMalloc(&dd, bytes));
-    PT_CUDA(cudaMalloc(&dF, bytes));
-    PT_CUDA(cudaMemcpy(du, u.data(), bytes, cudaMemcpyHostToDevice));
-    PT_CUDA(cudaMemcpy(dd, d.data(), bytes, cudaMemcpyHostToDevice));
-    double floor_s = 0;
-    if (a == Arithmetic::Fp64) floor_s = nbonds * 18 / fp64_lane_rate;
-    if (a == Arithmetic::Fp64Ieee) floor_s = nbonds * 34 / fp64_lane_rate;
-    if (a == Arithmetic::Fp32) floor_s = nbonds * (4.0 / 16.0) / (double(sms) * clock);
-    for (auto mode : {pmb::cuda::kNoDot, pmb::cuda::kDotD}) {
-      phase(an + ": " + std::to_string(reps) + " force passes" + (mode == pmb::cuda::kDotD ? " + F.d" : ""));
-      for (int i = 0; i < 10; ++i) I.launch_force(du, dF, dd, mode, pmb::cuda::kStore);
-      cudaEvent_t e0, e1;
-      PT_CUDA(cudaEventCreate(&e0));
-      PT_CUDA(cudaEventCreate(&e1));
-      PT_CUDA(cudaEventRecord(e0, I.stream));
-      for (int i = 0; i < reps; ++i) I.launch_force(du, dF, dd, mode, pmb::cuda::kStore);
-      PT_CUDA(cudaEventRecord(e1, I.stream));
-      PT_CUDA(cudaEventSynchronize(e1));
-      float ms = 0;
-      PT_CUDA(cudaEventElapsedTime(&ms, e0, e1));
-      const double us = 1e3 * ms / reps;
-      rows.push_back({std::string("force pass ") + pmb::cuda::arithmetic_name(a) + (mode == pmb::cuda::kDotD ? " + F.d" : ""),
-                      us, nbonds / (us * 1e-6), floor_s * 1e6, us / (floor_s * 1e6)});
-      cudaEventDestroy(e0), cudaEventDestroy(e1);
-    }
-    cudaFree(du), cudaFree(dd), cudaFree(dF);
+  // One grid: force passes for every arithmetic and threads-per-node G, and
+  // (full) one NCG iteration per arithmetic with the auto G.
+  auto bench_grid = [&](int gx, int gy, bool full) {
+    phase("building the grid " + std::to_string(gx) + " x " + std::to_string(gy) + ", stencil and bonds");
+    const double delta = 0.2e-3;
+    const int m = 6;
+    const double dx = delta / m;
+    Grid g = Grid::rectangle(gx * dx, gy * dx, dx, 0.0, -0.5 * gy * dx);
+    Stencil st = Stencil::build(delta, m);
+    Material mat;
+    BondState bonds(g, st);
+    cut_bonds_crossing(g, st, bonds, 0.0, 0.0, 2e-3, 0.0);
+    const std::size_t N = g.size();
+    std::vector<double> T(N);
+    const double T_ref = 573.15;
+    for (std::size_t n = 0; n < N; ++n)
+      T[n] = T_ref - 250.0 * 0.5 * (1 - std::tanh((g.xn(n) - 5e-3) / 1e-3));
+    std::vector<std::uint8_t> fixed(N, 0);
 
-    // one NCG iteration: a solve that cannot converge, capped at `iters` iterations
-    pmb::NcgOptions o;
-    o.eps_cg = 1e-30;
-    o.max_iterations = iters;
-    o.stop_on_failure = false;
-    pmb::cuda::CudaNcgSolver ncg(o);
-    std::vector<double> uu = u;
-    {
-      phase(an + ": NCG warm-up (5 iterations)");
-      pmb::NcgOptions w = o;
-      w.max_iterations = 5;
-      pmb::cuda::CudaNcgSolver warm(w);
-      std::vector<double> tmp = u;
-      warm.solve(gm, tmp, 0, &log);
+    pmb::PmbModel cpu(g, st, mat, threads);
+    cpu.prepare(T, bonds, fixed, T_ref);
+    const double nbonds = double(cpu.active_bond_count());
+    std::printf("grid %d x %d = %zu nodes, %d offsets (%d force-carrying), %.4g intact force bonds\n", gx, gy, N,
+                st.size(), st.force_count, nbonds);
+    const std::string tag = " [" + std::to_string(N) + " nodes]";
+    std::vector<double> u(2 * N), d(2 * N), F(2 * N);
+    cpu.thermal_expansion_guess(u);
+    for (std::size_t i = 0; i < 2 * N; ++i) d[i] = std::sin(0.37 * double(i));
+
+    // CPU reference on this host, for scale
+    if (!full || no_cpu) {
+      phase("CPU reference pass skipped");
+    } else {
+      phase("CPU reference: 6 force passes, OpenMP, " +
+            (threads > 0 ? std::to_string(threads) + " threads" : std::string("OpenMP default threads")));
+      cpu.force(u, F);
+      const int r = 5;
+      auto t0 = std::chrono::steady_clock::now();
+      for (int i = 0; i < r; ++i) cpu.force(u, F);
+      const double us = std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count() / r;
+      rows.push_back({"force pass, CPU OpenMP (host)" + tag, us, nbonds / (us * 1e-6), 0, 0});
     }
-    phase(an + ": NCG, " + std::to_string(iters) + " iterations");
-    auto rep = ncg.solve(gm, uu, 0, &log);
-    const double it_us = 1e6 * rep.seconds / double(std::max(1L, rep.iterations));
-    const double per_it = double(rep.force_evaluations) / double(std::max(1L, rep.iterations));
-    const double force_us = rows.back().us;  // force + F.d of this arithmetic
-    Row r{std::string("NCG iteration ") + pmb::cuda::arithmetic_name(a), it_us, 0, 0, 0};
-    rows.push_back(r);
-    std::printf("NCG %s: %ld iterations, %.2f force passes/iteration, %ld host syncs, %.1f us/iteration, "
-                "outside the force passes: %.1f %% (status %s)\n",
-                pmb::cuda::arithmetic_name(a), rep.iterations, per_it, ncg.host_syncs(), it_us,
-                100.0 * (1.0 - per_it * force_us / it_us), rep.status.c_str());
-  }
+
+    for (Arithmetic a : {Arithmetic::Fp64, Arithmetic::Fp64Ieee, Arithmetic::Fp32}) {
+      if (!full && a == Arithmetic::Fp64Ieee) continue;
+      const std::string an = pmb::cuda::arithmetic_name(a);
+      phase(an + ": model set-up and upload");
+      pmb::cuda::CudaPmbModel gm(g, st, mat, a);
+      gm.prepare(T, bonds, fixed, T_ref);
+      auto& I = gm.impl();
+      double *du = nullptr, *dd = nullptr, *dF = nullptr;
+      const std::size_t bytes = sizeof(double) * 2 * N;
+      PT_CUDA(cudaMalloc(&du, bytes));
+      PT_CUDA(cudaMalloc(&dd, bytes));
+      PT_CUDA(cudaMalloc(&dF, bytes));
+      PT_CUDA(cudaMemcpy(du, u.data(), bytes, cudaMemcpyHostToDevice));
+      PT_CUDA(cudaMemcpy(dd, d.data(), bytes, cudaMemcpyHostToDevice));
+      double floor_s = 0;
+      if (a == Arithmetic::Fp64) floor_s = nbonds * 18 / fp64_lane_rate;
+      if (a == Arithmetic::Fp64Ieee) floor_s = nbonds * 34 / fp64_lane_rate;
+      if (a == Arithmetic::Fp32) floor_s = nbonds * (4.0 / 16.0) / (double(sms) * clock);
+      double force_dot_us = 0;  // force + F.d with the auto G (for the NCG share)
+      const int g_auto = I.auto_group();
+      for (int G : {1, 2, 4}) {
+        if (a == Arithmetic::Fp64Ieee && G > 1) continue;
+        I.set_group(G);
+        for (auto mode : {pmb::cuda::kNoDot, pmb::cuda::kDotD}) {
+          const std::string what = std::string("force pass ") + an + (mode == pmb::cuda::kDotD ? " + F.d" : "") +
+                                   " G=" + std::to_string(G) + (G == g_auto ? "*" : "");
+          phase(an + ": " + std::to_string(reps) + " force passes" + (mode == pmb::cuda::kDotD ? " + F.d" : "") +
+                ", " + std::to_string(G) + " thread(s) per node");
+          for (int i = 0; i < 10; ++i) I.launch_force(du, dF, dd, mode, pmb::cuda::kStore);
+          cudaEvent_t e0, e1;
+          PT_CUDA(cudaEventCreate(&e0));
+          PT_CUDA(cudaEventCreate(&e1));
+          PT_CUDA(cudaEventRecord(e0, I.stream));
+          for (int i = 0; i < reps; ++i) I.launch_force(du, dF, dd, mode, pmb::cuda::kStore);
+          PT_CUDA(cudaEventRecord(e1, I.stream));
+          PT_CUDA(cudaEventSynchronize(e1));
+          float ms = 0;
+          PT_CUDA(cudaEventElapsedTime(&ms, e0, e1));
+          const double us = 1e3 * ms / reps;
+          rows.push_back({what + tag, us, nbonds / (us * 1e-6), floor_s * 1e6, us / (floor_s * 1e6)});
+          if (mode == pmb::cuda::kDotD && G == g_auto) force_dot_us = us;
+          cudaEventDestroy(e0), cudaEventDestroy(e1);
+        }
+      }
+      cudaFree(du), cudaFree(dd), cudaFree(dF);
+      I.set_group(g_auto);
+
+      // one NCG iteration: a solve that cannot converge, capped at `iters` iterations
+      pmb::NcgOptions o;
+      o.eps_cg = 1e-30;
+      o.max_iterations = iters;
+      o.stop_on_failure = false;
+      pmb::cuda::CudaNcgSolver ncg(o);
+      std::vector<double> uu = u;
+      {
+        phase(an + ": NCG warm-up (5 iterations)");
+        pmb::NcgOptions w = o;
+        w.max_iterations = 5;
+        pmb::cuda::CudaNcgSolver warm(w);
+        std::vector<double> tmp = u;
+        warm.solve(gm, tmp, 0, &log);
+      }
+      phase(an + ": NCG, " + std::to_string(iters) + " iterations, G=" + std::to_string(g_auto));
+      auto rep = ncg.solve(gm, uu, 0, &log);
+      const double it_us = 1e6 * rep.seconds / double(std::max(1L, rep.iterations));
+      const double per_it = double(rep.force_evaluations) / double(std::max(1L, rep.iterations));
+      rows.push_back({std::string("NCG iteration ") + an + " G=" + std::to_string(g_auto) + tag, it_us, 0, 0, 0});
+      std::printf("NCG %s%s: %ld iterations, %.2f force passes/iteration, %ld host syncs, %.1f us/iteration, "
+                  "outside the force passes: %.1f %% (status %s)\n",
+                  an.c_str(), tag.c_str(), rep.iterations, per_it, ncg.host_syncs(), it_us,
+                  100.0 * (1.0 - per_it * force_dot_us / it_us), rep.status.c_str());
+    }
+  };
+  bench_grid(nx, ny, true);
+  if (small_nx > 0) bench_grid(small_nx, small_ny, false);
 
   phase("done");
-  std::printf("\n%-36s %12s %14s %12s %10s\n", "what", "time (us)", "bonds/s", "floor (us)", "ratio");
+  std::printf("\n%-52s %12s %14s %12s %10s\n", "what", "time (us)", "bonds/s", "floor (us)", "ratio");
   for (const auto& r : rows) {
     if (r.bonds_per_s > 0)
-      std::printf("%-36s %12.1f %14.4g %12.1f %10.2f\n", r.what.c_str(), r.us, r.bonds_per_s, r.floor_us, r.ratio);
+      std::printf("%-52s %12.1f %14.4g %12.1f %10.2f\n", r.what.c_str(), r.us, r.bonds_per_s, r.floor_us, r.ratio);
     else
-      std::printf("%-36s %12.1f %14s %12s %10s\n", r.what.c_str(), r.us, "-", "-", "-");
+      std::printf("%-52s %12.1f %14s %12s %10s\n", r.what.c_str(), r.us, "-", "-", "-");
   }
   return 0;
 }

@@ -17,8 +17,13 @@ BUILD=${BUILD:-}
 if [ -z "$BUILD" ]; then
   if [ -d build-cuda-carry ]; then BUILD=build-cuda-carry; else BUILD=build-cuda; fi
 fi
-OUT=${OUT:-$ROOT/device-out}
-mkdir -p "$OUT"
+# At most 8 files come back from the device machine's $OUT, so the logs,
+# summaries and pictures are written to a work folder and packed into one
+# device-results.tgz there at the end; each small enough HDF5 file comes back
+# beside it (gzip-compressed).
+RESULT_OUT=${OUT:-$ROOT/device-out}
+OUT=${WORK_OUT:-/tmp/peritherm-device-work}
+rm -rf "$OUT"; mkdir -p "$OUT" "$RESULT_OUT"
 export LD_LIBRARY_PATH="$ROOT/$BUILD/libs${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH}"
 TEST="$BUILD/tests/test_cuda_parity"
 BENCH="$BUILD/bin/bench_cuda"
@@ -68,7 +73,8 @@ run_deck() {  # index deck args...
   cp "$run_dir"/*.summary.yaml "$run_dir"/*.resolved.yaml "$run_dir"/*.png "$OUT/$label/" 2>/dev/null
   # the HDF5 comes back only when small enough (16 MiB per file)
   local f="$run_dir/$name.h5"
-  [ -f "$f" ] && [ "$(stat -c %s "$f")" -lt 15000000 ] && cp "$f" "$OUT/$label/"
+  [ -f "$f" ] && gzip -c "$f" > "$RESULT_OUT/$label.h5.gz" && \
+    [ "$(stat -c %s "$RESULT_OUT/$label.h5.gz")" -gt 15500000 ] && rm -f "$RESULT_OUT/$label.h5.gz"
   LABELS+=("$label")
 }
 idx=0
@@ -88,4 +94,6 @@ for label in ${LABELS[@]+"${LABELS[@]}"}; do
   echo "--- deck $label:"
   grep -h -E '^(crack|run|solver|bonds)\.' "$OUT/$label"/*summary*.yaml 2>/dev/null
 done
+tar czf "$RESULT_OUT/device-results.tgz" -C "$OUT" . && echo "packed: device-results.tgz ($(du -h "$RESULT_OUT/device-results.tgz" | cut -f1))"
+ls "$RESULT_OUT"
 exit 0

@@ -146,9 +146,16 @@ TEST_CASE("cuda pmb force matches the CPU kernel", "[cuda][parity]") {
   constexpr double eps32 = std::numeric_limits<float>::epsilon();
 
   using pmb::cuda::Arithmetic;
-  for (Arithmetic a : {Arithmetic::Fp64Ieee, Arithmetic::Fp64, Arithmetic::Fp32}) {
+  for (Arithmetic a : {Arithmetic::Fp64Ieee, Arithmetic::Fp64, Arithmetic::Fp32})
+  for (int G : {1, 2, 4}) {
     pmb::cuda::CudaPmbModel gpu(q.g, q.st, q.mat, a);
     gpu.prepare(q.fields.T, q.bonds, q.fields.fixed, q.T_ref);
+    if (a == Arithmetic::Fp64Ieee && G > 1) {
+      // the bit-identical variant keeps one thread per node (the CPU's order)
+      CHECK_THROWS_AS(gpu.set_threads_per_node(G), RunError);
+      continue;
+    }
+    gpu.set_threads_per_node(G);  // G threads per node split the bonds (fixed-order shuffle sum)
     const double dot_g = gpu.force_dot(u, d, Fg);
     double diff = 0, worst = 0;  // max |dF| / max |F|, and max |dF_i| / (its rounding scale)
     for (std::size_t i = 0; i < 2 * N; ++i) {
@@ -159,9 +166,9 @@ TEST_CASE("cuda pmb force matches the CPU kernel", "[cuda][parity]") {
       if (scale > 0) worst = std::max(worst, e / scale);
       else CHECK(e == 0.0);  // fixed nodes and isolated nodes: exactly zero on both
     }
-    std::printf("force %-9s: max|F_gpu - F_cpu| / max|F_cpu| = %.3e, worst |dF_i| / (eps sum_k coef_k%s) = %.2f, "
+    std::printf("force %-9s G=%d: max|F_gpu - F_cpu| / max|F_cpu| = %.3e, worst |dF_i| / (eps sum_k coef_k%s) = %.2f, "
                 "dot rel diff %.2e\n",
-                pmb::cuda::arithmetic_name(a), diff / Fmax, a == Arithmetic::Fp32 ? " (|eta|/|xi|+|theta|)" : "", worst,
+                pmb::cuda::arithmetic_name(a), G, diff / Fmax, a == Arithmetic::Fp32 ? " (|eta|/|xi|+|theta|)" : "", worst,
                 std::abs(dot_g - dot_c) / std::abs(dot_c));
     if (a == Arithmetic::Fp64Ieee) {
       // Same operations, same rounding (IEEE, no contraction, the CPU build has
@@ -196,9 +203,14 @@ TEST_CASE("cuda ncg matches the CPU ncg", "[cuda][parity]") {
   // the cuda model and solver built as a deck builds them (execution.backend: cuda)
   auto setup = q.setup("cuda");
   const auto* em = registry().find(PluginKind::Mechanics, "pmb");
-  const auto* es = registry().find(PluginKind::Solver, "ncg");
-  auto gm = em->mechanics(params(PluginKind::Mechanics, "pmb", "{}"), setup);
-  REQUIRE(dynamic_cast<pmb::cuda::CudaPmbModel*>(gm.get()) != nullptr);
+  // auto threads per node (4 on this small grid) and one per node
+  for (const char* deck : {"{}", "{cuda_threads_per_node: '1'}"}) {
+  auto gm = em->mechanics(params(PluginKind::Mechanics, "pmb", deck), setup);
+  auto* cg = dynamic_cast<pmb::cuda::CudaPmbModel*>(gm.get());
+  REQUIRE(cg != nullptr);
+  std::printf("ncg, mechanics %s: %d thread(s) per node\n", deck, cg->threads_per_node());
+  if (std::string(deck) == "{}") CHECK(cg->threads_per_node() == cg->auto_threads_per_node());
+  else CHECK(cg->threads_per_node() == 1);
   gm->prepare(q.state(0));
 
   for (double eps : {5e-5, 1e-8}) {
@@ -235,6 +247,7 @@ TEST_CASE("cuda ncg matches the CPU ncg", "[cuda][parity]") {
     CHECK(std::abs(rg.iterations - rc.iterations) <= 5 + rc.iterations / 10);
     // Force evaluations per iteration: 4 (2 secant steps) on both.
     CHECK(std::abs(double(rg.force_evaluations) / rg.iterations - double(rc.force_evaluations) / rc.iterations) < 0.2);
+  }
   }
 }
 

@@ -180,6 +180,9 @@ struct ForceArgs {
   const float* theta;
   const std::uint8_t* fixed;
   const std::uint32_t* words;
+  const int* g_shift;    // the stencil in global memory (staged into shared by G > 1)
+  const double* g_dbl;
+  const float* g_flt;
   int N, W, K, nw;
   std::uint32_t lastmask;
   double a2, aref;
@@ -203,7 +206,18 @@ __device__ __forceinline__ double rsqrt_refined(double r2) {
   return fma(y * e, p, y);
 }
 
-template <int A, int MODE>
+// Shared-memory bytes of the staged stencil (G > 1): A = 0 4K doubles, A = 2
+// 5K floats, then K ints (shifts).
+inline std::size_t staged_stencil_bytes(int A, int K) {
+  return A == 2 ? std::size_t(K) * (5 * sizeof(float) + sizeof(int))
+                : std::size_t(K) * (4 * sizeof(double) + sizeof(int));
+}
+
+// G threads per node (G = 1: the offsets' geometry from __constant__ memory;
+// G > 1: staged in shared memory). Lane `sub` of a node's group visits bits
+// sub, sub + G, ... of each word in increasing k; the group's partial forces
+// are summed by shuffles in a fixed tree order (deterministic).
+template <int A, int MODE, int G>
 __global__ void __launch_bounds__(256) force_kernel(ForceArgs a) {
   // A skipped pass returns in every block before any block takes a ticket
   // (the flags it reads change only in the last block's epilogue, after all
@@ -215,73 +229,144 @@ __global__ void __launch_bounds__(256) force_kernel(ForceArgs a) {
     if (a.epi == kLsRound && blockIdx.x == 0 && threadIdx.x == 0) a.st->do_axpy = 0;
     return;
   }
-  const int n = blockIdx.x * blockDim.x + threadIdx.x;
-  if (n == 0) atomicAdd(a.evals, 1ull);
+  extern __shared__ double staged[];
+  const double *s_dbl = nullptr;
+  const float* s_flt = nullptr;
+  const int* s_shift = nullptr;
+  if constexpr (G > 1) {
+    const int K = a.K;
+    if constexpr (A == 2) {
+      float* f = reinterpret_cast<float*>(staged);
+      for (int i = threadIdx.x; i < 5 * K; i += blockDim.x) f[i] = a.g_flt[i];
+      int* sh = reinterpret_cast<int*>(f + 5 * K);
+      for (int i = threadIdx.x; i < K; i += blockDim.x) sh[i] = a.g_shift[i];
+      s_flt = f, s_shift = sh;
+    } else {
+      for (int i = threadIdx.x; i < 4 * K; i += blockDim.x) staged[i] = a.g_dbl[i];
+      int* sh = reinterpret_cast<int*>(staged + 4 * K);
+      for (int i = threadIdx.x; i < K; i += blockDim.x) sh[i] = a.g_shift[i];
+      s_dbl = staged, s_shift = sh;
+    }
+    __syncthreads();
+  }
+  const int K = a.K;
+  auto shift = [&](int k) {
+    if constexpr (G == 1) return c_shift[k];
+    else return s_shift[k];
+  };
+  auto dxx = [&](int k) {
+    if constexpr (G == 1) return c_xx[k];
+    else return s_dbl[k];
+  };
+  auto dxy = [&](int k) {
+    if constexpr (G == 1) return c_xy[k];
+    else return s_dbl[K + k];
+  };
+  auto dinv = [&](int k) {
+    if constexpr (G == 1) return c_inv_len[k];
+    else return s_dbl[2 * K + k];
+  };
+  auto dcoef = [&](int k) {
+    if constexpr (G == 1) return c_coef[k];
+    else return s_dbl[3 * K + k];
+  };
+  auto fxx_ = [&](int k) {
+    if constexpr (G == 1) return f_xx[k];
+    else return s_flt[k];
+  };
+  auto fxy_ = [&](int k) {
+    if constexpr (G == 1) return f_xy[k];
+    else return s_flt[K + k];
+  };
+  auto flen_ = [&](int k) {
+    if constexpr (G == 1) return f_len[k];
+    else return s_flt[2 * K + k];
+  };
+  auto finv_ = [&](int k) {
+    if constexpr (G == 1) return f_inv_len[k];
+    else return s_flt[3 * K + k];
+  };
+  auto fcoef_ = [&](int k) {
+    if constexpr (G == 1) return f_coef[k];
+    else return s_flt[4 * K + k];
+  };
+  const int t = blockIdx.x * blockDim.x + threadIdx.x;
+  const int n = t / G, sub = t % G;  // G divides 32: a node's lanes share a warp
+  if (t == 0) atomicAdd(a.evals, 1ull);
   const int N = a.N;
-  double p0 = 0, p1 = 0;
-  if (n < N) {
+  double fx = 0, fy = 0;
+  if (n < N && !a.fixed[n]) {
     const double* __restrict__ ux = a.u;
     const double* __restrict__ uy = a.u + N;
-    double fx = 0, fy = 0;
-    if (!a.fixed[n]) {
-      const double uxn = ux[n], uyn = uy[n];
-      double Tn = 0, phin = 0;
-      float thn = 0;
-      if (A == 1) Tn = a.T[n];
-      if (A == 0) phin = a.phi[n];
-      if (A == 2) thn = a.theta[n];
-      float gx = 0, gy = 0;  // FP32 accumulators
-      const std::uint32_t* wp = a.words + static_cast<std::size_t>(n) * a.W;
-      for (int q = 0; q < a.nw; ++q) {
-        std::uint32_t w = wp[q];
-        if (q == a.nw - 1) w &= a.lastmask;
-        const int kb = 32 * q;
-        const int ke = min(32, a.K - kb);
+    const double uxn = ux[n], uyn = uy[n];
+    double Tn = 0, phin = 0;
+    float thn = 0;
+    if (A == 1) Tn = a.T[n];
+    if (A == 0) phin = a.phi[n];
+    if (A == 2) thn = a.theta[n];
+    float gx = 0, gy = 0;  // FP32 accumulators
+    const std::uint32_t* wp = a.words + static_cast<std::size_t>(n) * a.W;
+    for (int q = 0; q < a.nw; ++q) {
+      std::uint32_t w = wp[q];
+      if (q == a.nw - 1) w &= a.lastmask;
+      const int kb = 32 * q;
+      const int ke = min(32, K - kb);
 #pragma unroll 4
-        for (int b = 0; b < ke; ++b) {
-          if (!((w >> b) & 1u)) continue;
-          const int k = kb + b;
-          const int nb = n + c_shift[k];
-          const double ex = __ldg(ux + nb) - uxn;  // eta (Eq. 4)
-          const double ey = __ldg(uy + nb) - uyn;
-          if (A == 0) {
-            const double yx = c_xx[k] + ex, yy = c_xy[k] + ey;  // xi + eta
-            const double r2 = fma(yx, yx, yy * yy);
-            const double ri = rsqrt_refined(r2);
-            const double L = r2 * ri;
-            // s - alpha (T_avg - T_ref) = |y|/|xi| - (phi_i + phi_j), phi = 1/2 + alpha/2 (T - T_ref)
-            const double e = fma(L, c_inv_len[k], -(phin + __ldg(a.phi + nb)));
-            const double f = c_coef[k] * e * ri;
-            fx = fma(f, yx, fx);
-            fy = fma(f, yy, fy);
-          } else if (A == 1) {
-            // pmb_model.cpp, operation by operation, IEEE rounding, no contraction
-            const double yx = __dadd_rn(c_xx[k], ex);
-            const double yy = __dadd_rn(c_xy[k], ey);
-            const double L = __dsqrt_rn(__dadd_rn(__dmul_rn(yx, yx), __dmul_rn(yy, yy)));
-            const double s = __dsub_rn(__dmul_rn(L, c_inv_len[k]), 1.0);
-            const double e = __dsub_rn(s, __dsub_rn(__dmul_rn(a.a2, __dadd_rn(Tn, __ldg(a.T + nb))), a.aref));
-            const double f = __ddiv_rn(__dmul_rn(c_coef[k], e), L);
-            fx = __dadd_rn(fx, __dmul_rn(f, yx));
-            fy = __dadd_rn(fy, __dmul_rn(f, yy));
-          } else {
-            // FP32 without cancellation: |y| - |xi| = q / (|y| + |xi|), q = eta.(2 xi + eta)
-            const float hx = static_cast<float>(ex), hy = static_cast<float>(ey);
-            const float yx = f_xx[k] + hx, yy = f_xy[k] + hy;
-            const float q = fmaf(hx, f_xx[k] + yx, hy * (f_xy[k] + yy));
-            const float r2 = fmaf(yx, yx, yy * yy);
-            const float ri = rsqrtf(r2);
-            const float L = r2 * ri;
-            const float s = __fdividef(q * f_inv_len[k], L + f_len[k]);
-            const float e = s - 0.5f * (thn + __ldg(a.theta + nb));
-            const float f = f_coef[k] * e * ri;
-            gx = fmaf(f, yx, gx);
-            gy = fmaf(f, yy, gy);
-          }
+      for (int b = sub; b < ke; b += G) {
+        if (!((w >> b) & 1u)) continue;
+        const int k = kb + b;
+        const int nb = n + shift(k);
+        const double ex = __ldg(ux + nb) - uxn;  // eta (Eq. 4)
+        const double ey = __ldg(uy + nb) - uyn;
+        if (A == 0) {
+          const double yx = dxx(k) + ex, yy = dxy(k) + ey;  // xi + eta
+          const double r2 = fma(yx, yx, yy * yy);
+          const double ri = rsqrt_refined(r2);
+          const double L = r2 * ri;
+          // s - alpha (T_avg - T_ref) = |y|/|xi| - (phi_i + phi_j), phi = 1/2 + alpha/2 (T - T_ref)
+          const double e = fma(L, dinv(k), -(phin + __ldg(a.phi + nb)));
+          const double f = dcoef(k) * e * ri;
+          fx = fma(f, yx, fx);
+          fy = fma(f, yy, fy);
+        } else if (A == 1) {
+          // pmb_model.cpp, operation by operation, IEEE rounding, no contraction
+          const double yx = __dadd_rn(dxx(k), ex);
+          const double yy = __dadd_rn(dxy(k), ey);
+          const double L = __dsqrt_rn(__dadd_rn(__dmul_rn(yx, yx), __dmul_rn(yy, yy)));
+          const double s = __dsub_rn(__dmul_rn(L, dinv(k)), 1.0);
+          const double e = __dsub_rn(s, __dsub_rn(__dmul_rn(a.a2, __dadd_rn(Tn, __ldg(a.T + nb))), a.aref));
+          const double f = __ddiv_rn(__dmul_rn(dcoef(k), e), L);
+          fx = __dadd_rn(fx, __dmul_rn(f, yx));
+          fy = __dadd_rn(fy, __dmul_rn(f, yy));
+        } else {
+          // FP32 without cancellation: |y| - |xi| = q / (|y| + |xi|), q = eta.(2 xi + eta)
+          const float hx = static_cast<float>(ex), hy = static_cast<float>(ey);
+          const float xx = fxx_(k), xy = fxy_(k);
+          const float yx = xx + hx, yy = xy + hy;
+          const float q = fmaf(hx, xx + yx, hy * (xy + yy));
+          const float r2 = fmaf(yx, yx, yy * yy);
+          const float ri = rsqrtf(r2);
+          const float L = r2 * ri;
+          const float s = __fdividef(q * finv_(k), L + flen_(k));
+          const float e = s - 0.5f * (thn + __ldg(a.theta + nb));
+          const float f = fcoef_(k) * e * ri;
+          gx = fmaf(f, yx, gx);
+          gy = fmaf(f, yy, gy);
         }
       }
-      if (A == 2) fx = gx, fy = gy;
     }
+    if (A == 2) fx = gx, fy = gy;
+  }
+  if constexpr (G > 1) {
+    // every lane of the warp takes part (also those past N)
+#pragma unroll
+    for (int o = G / 2; o > 0; o >>= 1) {
+      fx += __shfl_down_sync(0xffffffffu, fx, o, G);
+      fy += __shfl_down_sync(0xffffffffu, fy, o, G);
+    }
+  }
+  double p0 = 0, p1 = 0;
+  if (n < N && sub == 0) {
     a.F[n] = fx;
     a.F[n + N] = fy;
     if (MODE == kDotD) p0 = fx * a.d[n] + fy * a.d[n + N];
@@ -324,6 +409,17 @@ CudaPmbImpl::CudaPmbImpl(const Grid& g, const Stencil& s, const Material& m, Ari
     h.fxx.push_back(float(o.xi_x)), h.fxy.push_back(float(o.xi_y)), h.flen.push_back(float(o.length));
     h.finv.push_back(float(1.0 / o.length)), h.fcoef.push_back(float(coef));
   }
+  // the same stencil in global memory, for the G > 1 kernels to stage in shared memory
+  std::vector<double> dbl;
+  std::vector<float> flt;
+  for (const auto* v : {&h.xx, &h.xy, &h.inv_len, &h.coef}) dbl.insert(dbl.end(), v->begin(), v->end());
+  for (const auto* v : {&h.fxx, &h.fxy, &h.flen, &h.finv, &h.fcoef}) flt.insert(flt.end(), v->begin(), v->end());
+  PT_CUDA(cudaMalloc(&g_shift, sizeof(int) * K));
+  PT_CUDA(cudaMalloc(&g_dbl, sizeof(double) * dbl.size()));
+  PT_CUDA(cudaMalloc(&g_flt, sizeof(float) * flt.size()));
+  PT_CUDA(cudaMemcpy(g_shift, h.shift.data(), sizeof(int) * K, cudaMemcpyHostToDevice));
+  PT_CUDA(cudaMemcpy(g_dbl, dbl.data(), sizeof(double) * dbl.size(), cudaMemcpyHostToDevice));
+  PT_CUDA(cudaMemcpy(g_flt, flt.data(), sizeof(float) * flt.size(), cudaMemcpyHostToDevice));
   {
     std::lock_guard<std::mutex> lk(g_const_mutex);
     g_stencils.emplace_back(this, std::move(h));
@@ -337,7 +433,9 @@ CudaPmbImpl::CudaPmbImpl(const Grid& g, const Stencil& s, const Material& m, Ari
   // Every reduction kernel writes 2 partials per block: the force pass has
   // blocks() blocks (over N nodes), the d update vec_blocks() (over 2N dofs,
   // up to twice as many). Sized for the larger of the two; launches check it.
-  partial_blocks = std::max(blocks(), vec_blocks());
+  // The force pass has blocks() blocks for any G up to kMaxGroup.
+  partial_blocks = std::max(static_cast<int>((static_cast<long long>(N) * kMaxGroup + block - 1) / block),
+                            vec_blocks());
   PT_CUDA(cudaMalloc(&partials, sizeof(double) * 2 * std::size_t(partial_blocks)));
   PT_CUDA(cudaMalloc(&evals, sizeof(unsigned long long)));
   PT_CUDA(cudaMemset(evals, 0, sizeof(unsigned long long)));
@@ -361,7 +459,8 @@ CudaPmbImpl::~CudaPmbImpl() {
       }
   }
   for (void* p : {(void*)T, (void*)phi, (void*)theta, (void*)fixed, (void*)words, (void*)partials, (void*)evals,
-                  (void*)out, (void*)st, (void*)du, (void*)dF, (void*)dd})
+                  (void*)out, (void*)st, (void*)du, (void*)dF, (void*)dd, (void*)g_shift, (void*)g_dbl,
+                  (void*)g_flt})
     if (p) cudaFree(p);
   if (stream) cudaStreamDestroy(stream);
 }
@@ -408,26 +507,57 @@ void CudaPmbImpl::prepare(const double* T_host, const std::uint32_t* words_host,
   prepared = true;
 }
 
+void CudaPmbImpl::set_group(int g) {
+  if (g != 1 && g != 2 && g != 4)
+    throw RunError("CUDA backend: threads per node must be 1, 2 or 4 (got " + std::to_string(g) + ")");
+  if (g != 1 && arith == Arithmetic::Fp64Ieee)
+    throw RunError("CUDA backend: cuda_threads_per_node " + std::to_string(g) +
+                   " needs cuda_fp64 fast or precision fp32 (the ieee variant keeps the CPU kernel's summation "
+                   "order, one thread per node)");
+  group = g;
+}
+
+int CudaPmbImpl::auto_group() const {
+  if (arith == Arithmetic::Fp64Ieee) return 1;
+  int dev = 0, sms = 0, per_sm = 0;
+  PT_CUDA(cudaGetDevice(&dev));
+  PT_CUDA(cudaDeviceGetAttribute(&sms, cudaDevAttrMultiProcessorCount, dev));
+  PT_CUDA(cudaDeviceGetAttribute(&per_sm, cudaDevAttrMaxThreadsPerMultiProcessor, dev));
+  const long long resident = static_cast<long long>(sms) * per_sm;
+  int g = 1;
+  while (g < kMaxGroup && static_cast<long long>(N) * (2 * g) <= resident) g *= 2;
+  return g;
+}
+
 void CudaPmbImpl::launch_force(const double* u, double* F, const double* d, ForceMode mode, Epilogue epi,
                                Guard guard) {
   PERITHERM_VERIFY(prepared, "pmb (cuda): prepare() was not called before use");
   upload_constants();
-  ForceArgs a{u, F, d, T, phi, theta, fixed, words, N, W, K, nw, lastmask, a2, aref, st, guard, epi, partials,
+  ForceArgs a{u, F, d, T, phi, theta, fixed, words, g_shift, g_dbl, g_flt, N, W, K, nw, lastmask, a2, aref, st, guard, epi, partials,
               ticket, evals, out};
   const int nb = blocks();
   PERITHERM_VERIFY(nb <= partial_blocks, "pmb (cuda): force pass has more blocks than the reduction buffer");
-#define PT_LAUNCH(AR)                                                                     \
-  switch (mode) {                                                                         \
-    case kNoDot: force_kernel<AR, kNoDot><<<nb, block, 0, stream>>>(a); break;            \
-    case kDotD: force_kernel<AR, kDotD><<<nb, block, 0, stream>>>(a); break;              \
-    case kDotFF_FS: force_kernel<AR, kDotFF_FS><<<nb, block, 0, stream>>>(a); break;      \
-    case kDotFF: force_kernel<AR, kDotFF><<<nb, block, 0, stream>>>(a); break;            \
+  const int A = static_cast<int>(arith);
+  const std::size_t shm = group > 1 ? staged_stencil_bytes(A, K) : 0;
+#define PT_LAUNCH_G(AR, G)                                                                       \
+  switch (mode) {                                                                                \
+    case kNoDot: force_kernel<AR, kNoDot, G><<<nb, block, shm, stream>>>(a); break;              \
+    case kDotD: force_kernel<AR, kDotD, G><<<nb, block, shm, stream>>>(a); break;                \
+    case kDotFF_FS: force_kernel<AR, kDotFF_FS, G><<<nb, block, shm, stream>>>(a); break;        \
+    case kDotFF: force_kernel<AR, kDotFF, G><<<nb, block, shm, stream>>>(a); break;              \
+  }
+#define PT_LAUNCH(AR)                  \
+  switch (group) {                     \
+    case 1: PT_LAUNCH_G(AR, 1) break;  \
+    case 2: PT_LAUNCH_G(AR, 2) break;  \
+    default: PT_LAUNCH_G(AR, 4) break; \
   }
   switch (arith) {
     case Arithmetic::Fp64: PT_LAUNCH(0) break;
-    case Arithmetic::Fp64Ieee: PT_LAUNCH(1) break;
+    case Arithmetic::Fp64Ieee: PT_LAUNCH_G(1, 1) break;  // G = 1 only (set_group)
     case Arithmetic::Fp32: PT_LAUNCH(2) break;
   }
+#undef PT_LAUNCH_G
 #undef PT_LAUNCH
   PT_CUDA(cudaGetLastError());
 }
@@ -444,8 +574,15 @@ CudaPmbModel::CudaPmbModel(const Params& p, const Setup& s)
   std::string buf;
   arith_ = arithmetic_from(s.precision, option_or(p, "cuda_fp64", "fast", buf));
   impl_ = std::make_unique<CudaPmbImpl>(s.grid, s.stencil, s.material, arith_);
+  const std::string g = option_or(p, "cuda_threads_per_node", "auto", buf);
+  try {
+    impl_->set_group(g == "auto" ? impl_->auto_group() : std::stoi(g));
+  } catch (const RunError& e) {
+    p.error("cuda_threads_per_node", e.what());
+  }
   s.log.info(std::string("mechanics.pmb: CUDA backend on ") + device_name() + ", arithmetic " +
-             arithmetic_name(arith_));
+             arithmetic_name(arith_) + ", " + std::to_string(impl_->group) + " thread(s) per node" +
+             (g == "auto" ? " (auto)" : ""));
 }
 
 CudaPmbModel::CudaPmbModel(const Grid& g, const Stencil& st, const Material& mat, Arithmetic a)
@@ -491,6 +628,10 @@ double CudaPmbModel::force_dot(std::span<const double> u, std::span<const double
                    std::to_string(ticket) + ", expected 0)");
   return dot[0];
 }
+
+void CudaPmbModel::set_threads_per_node(int g) { impl_->set_group(g); }
+int CudaPmbModel::threads_per_node() const { return impl_->group; }
+int CudaPmbModel::auto_threads_per_node() const { return impl_->auto_group(); }
 
 long CudaPmbModel::force_evaluations() const {
   unsigned long long e = 0;

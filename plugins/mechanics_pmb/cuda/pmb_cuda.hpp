@@ -67,6 +67,12 @@ class CudaPmbModel final : public MechanicsModel {
   std::size_t free_dofs() const { return cpu_.free_dofs(); }
   std::size_t active_bond_count() const { return cpu_.active_bond_count(); }
   Arithmetic arithmetic() const { return arith_; }
+  // Threads per node of the force pass (1, 2, 4; mechanics.cuda_threads_per_node):
+  // set (RunError for other values, or for 2 and 4 with Fp64Ieee), read, and
+  // the auto choice for this grid on this device.
+  void set_threads_per_node(int g);
+  int threads_per_node() const;
+  int auto_threads_per_node() const;
   const PmbModel& cpu() const { return cpu_; }
   CudaPmbImpl& impl() { return *impl_; }
 

@@ -105,6 +105,12 @@ struct CudaPmbImpl {
   float* theta = nullptr;     // N (Fp32: alpha (T - T_ref))
   std::uint8_t* fixed = nullptr;
   std::uint32_t* words = nullptr;
+  // the stencil in global memory too: the G > 1 kernels stage it in shared
+  // memory (G lanes of a warp read G different offsets; constant memory
+  // would serialise them)
+  int* g_shift = nullptr;      // K
+  double* g_dbl = nullptr;     // 4K: xi_x, xi_y, 1/|xi|, coef
+  float* g_flt = nullptr;      // 5K: the same in FP32, and |xi|
   double* partials = nullptr;  // 2 per block of any reduction kernel: partial_blocks pairs
   int partial_blocks = 0;       // capacity of partials, in blocks (>= blocks() and vec_blocks())
   unsigned int* ticket = nullptr;  // = &st->ticket (not a separate allocation)
@@ -116,12 +122,24 @@ struct CudaPmbImpl {
   cudaStream_t stream = nullptr;
   bool prepared = false;
   int block = 256;
+  // Threads per node of the force pass (G = 1, 2, 4): G lanes split a node's
+  // offsets (k = sub, sub + G, ... within each 32-bit word) and sum their
+  // partial forces with warp shuffles in a fixed order. G > 1 fills the GPU
+  // on small grids (67,500 nodes are a quarter of an H100's resident
+  // threads). Fp64Ieee keeps G = 1 (the CPU's summation order).
+  int group = 1;
+  static constexpr int kMaxGroup = 4;
 
   CudaPmbImpl(const Grid& g, const Stencil& s, const Material& m, Arithmetic a);
   ~CudaPmbImpl();
   void prepare(const double* T_host, const std::uint32_t* words_host, std::size_t nwords, const std::uint8_t* fixed_host,
                double T_ref);
-  int blocks() const { return (N + block - 1) / block; }
+  int blocks() const { return static_cast<int>((static_cast<long long>(N) * group + block - 1) / block); }
+  // Sets G (1, 2 or 4; RunError otherwise, or G > 1 with Fp64Ieee).
+  void set_group(int g);
+  // The default G for this grid on this device: the largest of 1, 2, 4 with
+  // N G <= SMs x (resident threads per SM).
+  int auto_group() const;
   // Grid of the vector kernels over the 2N dofs (axpy, d update + d.d, r.d).
   // Fixed cap (not the SM count): the block sums, hence the iterates, are
   // the same on every card.
