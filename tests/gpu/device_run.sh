@@ -11,6 +11,8 @@
 # with rc 124 and its log so far instead of eating the device budget.
 # BENCH_NO_CPU=1 / BENCH_THREADS=T pass through to bench_cuda; SKIP_PARITY=1 /
 # SKIP_BENCH=1 leave those steps out (a second call that only runs decks).
+# TOTAL_BUDGET=S caps the decks so that the whole script ends within S seconds
+# (a deck cut short stops at its next step with a checkpoint: SIGTERM).
 set -uo pipefail
 ROOT=$(pwd)
 BUILD=${BUILD:-}
@@ -67,7 +69,15 @@ run_deck() {  # index deck args...
   # from $OUT); the summary, resolved deck, log and pictures are copied back.
   local run_dir=${RUN_DIR:-/tmp/peritherm-run}/$label
   rm -rf "$run_dir"; mkdir -p "$run_dir"
-  TMO=$DECK_TIMEOUT step "deck$idx" "$APP" run "$deck" --set execution.backend=cuda "$@" -o "$run_dir"
+  # TOTAL_BUDGET (seconds since the script started): a deck gets at most what
+  # is left of it less 20 s (for plots and packing); none when under 30 s are left
+  local tmo=$DECK_TIMEOUT
+  if [ -n "${TOTAL_BUDGET:-}" ]; then
+    local left=$((TOTAL_BUDGET - SECONDS - 20))
+    if [ "$left" -lt 30 ]; then echo "=== deck$idx $label: skipped (TOTAL_BUDGET: ${left}s left)"; return; fi
+    [ "$left" -lt "$tmo" ] && tmo=$left
+  fi
+  TMO=$tmo step "deck$idx" "$APP" run "$deck" --set execution.backend=cuda "$@" -o "$run_dir"
   step "plot$idx" "$APP" plot "$run_dir/$name.h5" -o "$run_dir"
   mkdir -p "$OUT/$label"
   cp "$run_dir"/*.summary.yaml "$run_dir"/*.resolved.yaml "$run_dir"/*.png "$OUT/$label/" 2>/dev/null
