@@ -53,13 +53,14 @@ std::size_t decide_then_break(const Grid& g, const Stencil& s, BondState& b, Dec
   const int K = s.force_count;
   // Per offset: the node-index shift dj*nx + di (valid wherever the bit is
   // set: an existing bond has both ends on the grid), and the owned offsets.
+  // owned_mask: per word, the bits of the owned force-carrying offsets.
   std::vector<long long> shift(K);
-  std::vector<int> owned;
+  const int KW = (K + 31) / 32;
+  std::vector<std::uint32_t> owned_mask(KW, 0u);
   for (int k = 0; k < K; ++k) {
     shift[k] = static_cast<long long>(s.offsets[k].dj) * g.nx + s.offsets[k].di;
-    if (owns_bond(s.offsets[k])) owned.push_back(k);
+    if (owns_bond(s.offsets[k])) owned_mask[k >> 5] |= 1u << (k & 31);
   }
-  const int KO = static_cast<int>(owned.size());
   const std::uint32_t* bits = b.words().data();
   std::vector<std::uint32_t> mark(N * static_cast<std::size_t>(W), 0u);
   std::size_t count = 0;
@@ -68,14 +69,16 @@ std::size_t decide_then_break(const Grid& g, const Stencil& s, BondState& b, Dec
   for (long long nn = 0; nn < NN; ++nn) {
     const std::size_t n = static_cast<std::size_t>(nn);
     const std::uint32_t* w = bits + n * W;
-    for (int q = 0; q < KO; ++q) {
-      const int k = owned[q];
-      if (!((w[k >> 5] >> (k & 31)) & 1u)) continue;
-      const std::size_t nb = static_cast<std::size_t>(nn + shift[k]);
-      if (decide(n, nb, k)) {
-        mark[n * W + (k >> 5)] |= (1u << (k & 31));
-        ++count;
-      }
+    for (int q = 0; q < KW; ++q) {  // owned intact bonds in increasing k
+      const std::uint32_t wq = w[q] & owned_mask[q];
+      for_each_set_bond(&wq, 1, ~0u, [&](int b) {
+        const int k = 32 * q + b;
+        const std::size_t nb = static_cast<std::size_t>(nn + shift[k]);
+        if (decide(n, nb, k)) {
+          mark[n * W + q] |= (1u << b);
+          ++count;
+        }
+      });
     }
   }
   if (count == 0) return 0;
