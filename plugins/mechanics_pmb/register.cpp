@@ -26,9 +26,9 @@ void register_mechanics_pmb(Registry& reg) {
                  "cuda backend, execution.precision fp64: fast (fused multiply-adds, refined hardware "
                  "1/sqrt) or ieee (the CPU kernel's operations one by one: bit-identical bond forces)");
   pmb.add_choice("cuda_threads_per_node", "auto", {"auto", "1", "2", "4"},
-                 "cuda backend: threads per node of the force pass (they split the node's bonds); auto: the "
-                 "largest of 1, 2, 4 with nodes x threads <= the device's resident threads (small grids "
-                 "use more). Not 2 or 4 with cuda_fp64 ieee");
+                 "cuda backend: threads per node of the force pass (they split the node's bonds); auto: 2 "
+                 "(the fastest measured, docs/performance.md), 1 with cuda_fp64 ieee (which allows "
+                 "only 1)");
   reg.add_mechanics(pmb, [](const Params& p, const Setup& s) -> std::unique_ptr<MechanicsModel> {
     if (s.backend == "cuda") {
 #ifdef PERITHERM_HAVE_CUDA

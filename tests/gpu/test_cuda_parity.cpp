@@ -203,14 +203,14 @@ TEST_CASE("cuda ncg matches the CPU ncg", "[cuda][parity]") {
   // the cuda model and solver built as a deck builds them (execution.backend: cuda)
   auto setup = q.setup("cuda");
   const auto* em = registry().find(PluginKind::Mechanics, "pmb");
-  // auto threads per node (4 on this small grid) and one per node
-  for (const char* deck : {"{}", "{cuda_threads_per_node: '1'}"}) {
+  // auto threads per node (2), one and four per node
+  for (const char* deck : {"{}", "{cuda_threads_per_node: '1'}", "{cuda_threads_per_node: '4'}"}) {
   auto gm = em->mechanics(params(PluginKind::Mechanics, "pmb", deck), setup);
   auto* cg = dynamic_cast<pmb::cuda::CudaPmbModel*>(gm.get());
   REQUIRE(cg != nullptr);
   std::printf("ncg, mechanics %s: %d thread(s) per node\n", deck, cg->threads_per_node());
   if (std::string(deck) == "{}") CHECK(cg->threads_per_node() == cg->auto_threads_per_node());
-  else CHECK(cg->threads_per_node() == 1);
+  else CHECK(cg->threads_per_node() == (std::string(deck).find('4') != std::string::npos ? 4 : 1));
   gm->prepare(q.state(0));
 
   for (double eps : {5e-5, 1e-8}) {

@@ -518,15 +518,10 @@ void CudaPmbImpl::set_group(int g) {
 }
 
 int CudaPmbImpl::auto_group() const {
-  if (arith == Arithmetic::Fp64Ieee) return 1;
-  int dev = 0, sms = 0, per_sm = 0;
-  PT_CUDA(cudaGetDevice(&dev));
-  PT_CUDA(cudaDeviceGetAttribute(&sms, cudaDevAttrMultiProcessorCount, dev));
-  PT_CUDA(cudaDeviceGetAttribute(&per_sm, cudaDevAttrMaxThreadsPerMultiProcessor, dev));
-  const long long resident = static_cast<long long>(sms) * per_sm;
-  int g = 1;
-  while (g < kMaxGroup && static_cast<long long>(N) * (2 * g) <= resident) g *= 2;
-  return g;
+  // Measured on an H200 (docs/performance.md, session 3): G = 2 is the fastest
+  // force pass at 67,500 nodes (24.6 us; G = 1 30.7, G = 4 25.4) and at
+  // 405,000 nodes (109 us; G = 1 175, G = 4 120), in fp64 and fp32 alike.
+  return arith == Arithmetic::Fp64Ieee ? 1 : 2;
 }
 
 void CudaPmbImpl::launch_force(const double* u, double* F, const double* d, ForceMode mode, Epilogue epi,

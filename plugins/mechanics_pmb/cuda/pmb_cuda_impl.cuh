@@ -124,9 +124,10 @@ struct CudaPmbImpl {
   int block = 256;
   // Threads per node of the force pass (G = 1, 2, 4): G lanes split a node's
   // offsets (k = sub, sub + G, ... within each 32-bit word) and sum their
-  // partial forces with warp shuffles in a fixed order. G > 1 fills the GPU
-  // on small grids (67,500 nodes are a quarter of an H100's resident
-  // threads). Fp64Ieee keeps G = 1 (the CPU's summation order).
+  // partial forces with warp shuffles in a fixed order. G = 2 halves each
+  // thread's serial bond chain and doubles the threads in flight: 1.25x
+  // (67,500 nodes) to 1.6x (405,000) faster than G = 1 on an H200.
+  // Fp64Ieee keeps G = 1 (the CPU's summation order).
   int group = 1;
   static constexpr int kMaxGroup = 4;
 
@@ -137,8 +138,8 @@ struct CudaPmbImpl {
   int blocks() const { return static_cast<int>((static_cast<long long>(N) * group + block - 1) / block); }
   // Sets G (1, 2 or 4; RunError otherwise, or G > 1 with Fp64Ieee).
   void set_group(int g);
-  // The default G for this grid on this device: the largest of 1, 2, 4 with
-  // N G <= SMs x (resident threads per SM).
+  // The default G: 2 (the fastest measured at 67,500 and 405,000 nodes on an
+  // H200), 1 for Fp64Ieee.
   int auto_group() const;
   // Grid of the vector kernels over the 2N dofs (axpy, d update + d.d, r.d).
   // Fixed cap (not the SM count): the block sums, hence the iterates, are
