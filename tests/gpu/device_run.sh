@@ -78,13 +78,16 @@ run_deck() {  # index deck args...
     [ "$left" -lt "$tmo" ] && tmo=$left
   fi
   TMO=$tmo step "deck$idx" "$APP" run "$deck" --set execution.backend=cuda "$@" -o "$run_dir"
-  step "plot$idx" "$APP" plot "$run_dir/$name.h5" -o "$run_dir"
+  # a deck cut short (time limit: SIGTERM, checkpoint) leaves NAME.h5.partial:
+  # plot that and bring it back as well
+  local res="$run_dir/$name.h5"
+  [ ! -f "$res" ] && [ -f "$res.partial" ] && res="$res.partial"
+  step "plot$idx" "$APP" plot "$res" -o "$run_dir"
   mkdir -p "$OUT/$label"
   cp "$run_dir"/*.summary.yaml "$run_dir"/*.resolved.yaml "$run_dir"/*.png "$OUT/$label/" 2>/dev/null
   # the HDF5 comes back only when small enough (16 MiB per file)
-  local f="$run_dir/$name.h5"
-  [ -f "$f" ] && gzip -c "$f" > "$RESULT_OUT/$label.h5.gz" && \
-    [ "$(stat -c %s "$RESULT_OUT/$label.h5.gz")" -gt 15500000 ] && rm -f "$RESULT_OUT/$label.h5.gz"
+  local f=$res z="$RESULT_OUT/$label.$(basename "$res" | sed "s/^$name\.//").gz"
+  [ -f "$f" ] && gzip -c "$f" > "$z" && [ "$(stat -c %s "$z")" -gt 15500000 ] && rm -f "$z"
   LABELS+=("$label")
 }
 idx=0
