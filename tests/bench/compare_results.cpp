@@ -2,6 +2,7 @@
 // (work-precision study, docs/performance.md "Work-precision (CPU)").
 //
 //   compare_results REF.h5 RUN.h5 [--steps s1,s2,...] [--ref-steps r1,r2,...]
+//   compare_results --path RUN.h5      (the main crack path, "x y" per line, m)
 //
 // Prints one line of key=value pairs (machine-readable, parsed by
 // docs/scripts/work_precision.py):
@@ -93,8 +94,20 @@ void directed(const Poly& a, const Poly& b, double lo, double hi, double& mean, 
 }  // namespace
 
 int main(int argc, char** argv) {
+  if (argc == 3 && !std::strcmp(argv[1], "--path")) {
+    // the main crack path of one results file, "x y" per line (m)
+    try {
+      const Poly p = read_path(H5File::open_read(argv[2]));
+      for (std::size_t i = 0; i < p.x.size(); ++i) std::printf("%.6e %.6e\n", p.x[i], p.y[i]);
+      return 0;
+    } catch (const std::exception& e) {
+      std::fprintf(stderr, "compare_results: %s\n", e.what());
+      return 1;
+    }
+  }
   if (argc < 3) {
-    std::fprintf(stderr, "usage: compare_results REF.h5 RUN.h5 [--steps a,b] [--ref-steps a,b]\n");
+    std::fprintf(stderr, "usage: compare_results REF.h5 RUN.h5 [--steps a,b] [--ref-steps a,b]\n"
+                         "       compare_results --path RUN.h5   (print the main crack path, x y in m)\n");
     return 2;
   }
   try {
