@@ -6,6 +6,8 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <limits>
+#include <numeric>
 #include <sstream>
 
 #include "core/error.hpp"
@@ -178,6 +180,7 @@ std::map<std::string, double> LinearPcgSolver::statistics() const {
                                   {"linear_corrections", double(st_.corrections)},
                                   {"linear_fallbacks", double(st_.fallbacks)},
                                   {"linear_setup_seconds", st_.setup_seconds},
+                                  {"linear_assembly_seconds", st_.assembly_seconds},
                                   {"linear_pcg_seconds", st_.pcg_seconds}};
   if (o_.preconditioner == Precond::Amg) {
     m["amg_builds"] = double(st_.amg_builds);
@@ -299,30 +302,75 @@ bool LinearPcgSolver::setup(const LinearProblem& pb) {
     // CSR rows built directly (node order, interleaved x/y): row 2r holds
     // -A e e^T blocks of each intact bond to an unknown neighbour and the sum
     // of A e e^T on the diagonal. Symmetric because bond bits are (Eq. 12 pairs).
-    std::vector<Eigen::Triplet<double>> t;
-    t.reserve(static_cast<std::size_t>(R) * 4 * (static_cast<std::size_t>(nk) + 1));
+    // No triplets: the unknown numbering is monotone in the node index, so
+    // visiting the offsets by increasing node shift (the node's own 2x2 block
+    // at shift 0) gives every row's columns already sorted. Two passes over
+    // the rows (count, fill), both OpenMP-parallel; no neighbour repeats
+    // (distinct offsets reach distinct nodes), so there is nothing to sum.
+    const auto ta = Clock::now();
+    std::vector<int> by_shift(static_cast<std::size_t>(nk));
+    std::iota(by_shift.begin(), by_shift.end(), 0);
+    std::stable_sort(by_shift.begin(), by_shift.end(), [&](int a, int b) { return mf_shift_[a] < mf_shift_[b]; });
+    const std::uint32_t* words = pb.bonds.words().data();
+    const int W = pb.bonds.words_per_node();
+    using SI = Eigen::SparseMatrix<double, Eigen::RowMajor>::StorageIndex;
+    std::vector<long long> outer(2 * static_cast<std::size_t>(R) + 1, 0);
+    auto intact = [&](std::size_t n, int k) { return ((words[n * W + (k >> 5)] >> (k & 31)) & 1u) != 0; };
+#pragma omp parallel for schedule(static)
+    for (long r = 0; r < R; ++r) {
+      const std::size_t n = static_cast<std::size_t>(row_node_[r]);
+      const bool ax = row_active_[2 * r], ay = row_active_[2 * r + 1];
+      long long cx = 1 + (ax && ay), cy = 1 + (ax && ay);
+      for (int k : by_shift) {
+        if (!intact(n, k)) continue;
+        const long q = node_unknown_[static_cast<std::size_t>(static_cast<long long>(n) + mf_shift_[k])];
+        if (q < 0) continue;
+        const bool bx = row_active_[2 * q], by = row_active_[2 * q + 1];
+        cx += (ax && bx) + (ax && by);
+        cy += (ay && bx) + (ay && by);
+      }
+      outer[2 * r + 1] = cx, outer[2 * r + 2] = cy;
+    }
+    for (std::size_t i = 1; i < outer.size(); ++i) outer[i] += outer[i - 1];
+    const long long nnz = outer.back();
+    PERITHERM_VERIFY(nnz < static_cast<long long>(std::numeric_limits<SI>::max()),
+                     "linear_pcg: the assembled matrix has too many entries for 32-bit indices "
+                     "(use operator: matrix_free)");
+    K_.resize(2 * R, 2 * R);
+    K_.resizeNonZeros(static_cast<Eigen::Index>(nnz));
+    SI* op = K_.outerIndexPtr();
+    SI* ip = K_.innerIndexPtr();
+    double* vp = K_.valuePtr();
+    for (std::size_t i = 0; i < outer.size(); ++i) op[i] = static_cast<SI>(outer[i]);
+#pragma omp parallel for schedule(static)
     for (long r = 0; r < R; ++r) {
       const std::size_t n = static_cast<std::size_t>(row_node_[r]);
       const long rx = 2 * r, ry = 2 * r + 1;
       const bool ax = row_active_[rx], ay = row_active_[ry];
-      t.emplace_back(rx, rx, ax ? dg[3 * r] : 1.0);
-      t.emplace_back(ry, ry, ay ? dg[3 * r + 2] : 1.0);
-      if (ax && ay) t.emplace_back(rx, ry, dg[3 * r + 1]), t.emplace_back(ry, rx, dg[3 * r + 1]);
-      for (int k = 0; k < nk; ++k) {
-        if (!pb.bonds.intact(n, k)) continue;
+      long long px = outer[rx], py = outer[ry];
+      auto put = [&](long long& p, long col, double v) { ip[p] = static_cast<SI>(col), vp[p] = v, ++p; };
+      bool self_done = false;
+      auto self = [&] {
+        put(px, rx, ax ? dg[3 * r] : 1.0);
+        if (ax && ay) put(px, ry, dg[3 * r + 1]), put(py, rx, dg[3 * r + 1]);
+        put(py, ry, ay ? dg[3 * r + 2] : 1.0);
+        self_done = true;
+      };
+      for (int k : by_shift) {
+        if (!self_done && mf_shift_[k] > 0) self();
+        if (!intact(n, k)) continue;
         const long q = node_unknown_[static_cast<std::size_t>(static_cast<long long>(n) + mf_shift_[k])];
         if (q < 0) continue;  // fixed neighbour: u_j = 0 (or no equation)
         const long qx = 2 * q, qy = 2 * q + 1;
         const bool bx = row_active_[qx], by = row_active_[qy];
-        if (ax && bx) t.emplace_back(rx, qx, -mf_xx_[k]);
-        if (ax && by) t.emplace_back(rx, qy, -mf_xy_[k]);
-        if (ay && bx) t.emplace_back(ry, qx, -mf_xy_[k]);
-        if (ay && by) t.emplace_back(ry, qy, -mf_yy_[k]);
+        if (ax && bx) put(px, qx, -mf_xx_[k]);
+        if (ax && by) put(px, qy, -mf_xy_[k]);
+        if (ay && bx) put(py, qx, -mf_xy_[k]);
+        if (ay && by) put(py, qy, -mf_yy_[k]);
       }
+      if (!self_done) self();
     }
-    K_.resize(2 * R, 2 * R);
-    K_.setFromTriplets(t.begin(), t.end());
-    K_.makeCompressed();
+    st_.assembly_seconds += since(ta);
   } else {
     K_.resize(0, 0);
     K_.data().squeeze();

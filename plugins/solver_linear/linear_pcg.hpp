@@ -78,6 +78,7 @@ struct LinearPcgStats {
   long corrections = 0;         // modified-Newton steps (polish)
   long fallbacks = 0;           // solves finished by ncg
   double setup_seconds = 0;     // assembly + factorisation
+  double assembly_seconds = 0;  // of which: building the CSR matrix K (operator assembled)
   double pcg_seconds = 0;       // PCG iterations
   long last_pcg_iterations = 0; // of the last solve()
   long last_corrections = 0;

@@ -1,8 +1,11 @@
 // Smoothed-aggregation AMG; the method and its choices are in sa_amg.hpp.
 #include "sa_amg.hpp"
 
+#include <omp.h>
+
 #include <algorithm>
 #include <cmath>
+#include <vector>
 
 #include "core/error.hpp"
 
@@ -33,6 +36,49 @@ double spectral_radius(const SaAmg::SpMat& A, const Eigen::VectorXd& inv_diag) {
     x = y / ny;
   }
   return rho > 0 ? 1.05 * rho : 1.0;
+}
+
+// C = A B for row-major A, B, computed in row blocks of A on the OpenMP
+// threads and concatenated. Each row of C depends on its row of A only, so the
+// result is the serial product's, entry for entry (Eigen's sparse-sparse
+// product is single-threaded; these products are most of the setup).
+SaAmg::SpMat parallel_product(const SaAmg::SpMat& A, const SaAmg::SpMat& B) {
+  using SpMat = SaAmg::SpMat;
+  const Eigen::Index n = A.rows();
+  const int nt = omp_get_max_threads();
+  if (nt <= 1 || n < 4096 || omp_in_parallel()) return SpMat(A * B);
+  const int nb = 2 * nt;
+  // split by nonzeros of A (rows of similar cost)
+  std::vector<Eigen::Index> cut(static_cast<std::size_t>(nb) + 1, n);
+  cut[0] = 0;
+  const double per = static_cast<double>(A.nonZeros()) / nb;
+  for (int b = 1, r = 0; b < nb; ++b) {
+    while (r < n && static_cast<double>(A.outerIndexPtr()[r]) < per * b) ++r;
+    cut[b] = r;
+  }
+  std::vector<SpMat> part(static_cast<std::size_t>(nb));
+#pragma omp parallel for schedule(dynamic, 1)
+  for (int b = 0; b < nb; ++b) {
+    const Eigen::Index r0 = cut[b], r1 = std::max(cut[b], cut[b + 1]);
+    part[b] = SpMat(A.middleRows(r0, r1 - r0) * B);
+    part[b].makeCompressed();
+  }
+  std::vector<Eigen::Index> off(static_cast<std::size_t>(nb) + 1, 0);
+  for (int b = 0; b < nb; ++b) off[b + 1] = off[b] + part[b].nonZeros();
+  SpMat C(n, B.cols());
+  C.resizeNonZeros(off[nb]);
+  auto* op = C.outerIndexPtr();
+  op[0] = 0;
+#pragma omp parallel for schedule(static, 1)
+  for (int b = 0; b < nb; ++b) {
+    const SpMat& P = part[b];
+    const Eigen::Index r0 = cut[b];
+    std::copy(P.innerIndexPtr(), P.innerIndexPtr() + P.nonZeros(), C.innerIndexPtr() + off[b]);
+    std::copy(P.valuePtr(), P.valuePtr() + P.nonZeros(), C.valuePtr() + off[b]);
+    for (Eigen::Index r = 0; r < P.rows(); ++r)
+      op[r0 + r + 1] = static_cast<SpMat::StorageIndex>(off[b] + P.outerIndexPtr()[r + 1]);
+  }
+  return C;
 }
 
 }  // namespace
@@ -131,13 +177,36 @@ void SaAmg::setup(const SpMat& A, const std::vector<SaAmgNode>& nodes) {
     L.inv_diag = inverse_diagonal(Af);
     const double rho = spectral_radius(Af, L.inv_diag);
     L.omega = 4.0 / (3.0 * rho);
-    SpMat AP0 = Af * P0;
-    SpMat DAP0 = L.inv_diag.asDiagonal() * AP0;
-    L.P = P0 - L.omega * DAP0;
+    SpMat AP0 = parallel_product(Af, P0);
+    // P = P0 - omega D^-1 A P0, row by row in place of A P0: every entry of
+    // P0 sits in A P0's pattern (A_ii P0_ic is one of its terms), so the rows
+    // only need scaling and the P0 entries added in.
+    L.P = std::move(AP0);
+    {
+      const Eigen::Index nrow = L.P.rows();
+      const double om = L.omega;
+      auto* pop = L.P.outerIndexPtr();
+      auto* pip = L.P.innerIndexPtr();
+      double* pv = L.P.valuePtr();
+      bool missing = false;
+#pragma omp parallel for schedule(static) reduction(|| : missing)
+      for (Eigen::Index i = 0; i < nrow; ++i) {
+        const double sc = -om * L.inv_diag[i];
+        for (auto q = pop[i]; q < pop[i + 1]; ++q) pv[q] *= sc;
+        for (SpMat::InnerIterator it(P0, i); it; ++it) {
+          auto* b = pip + pop[i];
+          auto* e = pip + pop[i + 1];
+          auto* f = std::lower_bound(b, e, static_cast<SpMat::StorageIndex>(it.col()));
+          if (f != e && *f == it.col()) pv[f - pip] += it.value();
+          else missing = true;
+        }
+      }
+      PERITHERM_VERIFY(!missing, "sa_amg: tentative prolongator entry outside the pattern of A P0");
+    }
     L.P.prune(0.0);
     L.R = L.P.transpose();
-    SpMat AP = Af * L.P;
-    L.Ac = L.R * AP;
+    SpMat AP = parallel_product(Af, L.P);
+    L.Ac = parallel_product(L.R, AP);
     // Decouple the coarse dofs of modes that were not independent on their
     // aggregate (zero P column: zero row and column of Ac).
     std::vector<Eigen::Triplet<double>> fix;

@@ -4,7 +4,9 @@
 // a 45-degree notch); the linearisation K against the PMB force; reuse of
 // the preconditioner.
 #include <catch2/catch.hpp>
+#include <omp.h>
 #include <cstdio>
+#include <cstring>
 #include <random>
 
 #include "linear_pcg.hpp"
@@ -210,6 +212,34 @@ TEST_CASE("linear_pcg amg: iterations nearly independent of the grid size, ic's 
   CHECK(i2 > i1);
 }
 
+TEST_CASE("linear_pcg amg: the setup does not depend on the thread count", "[linear_pcg][amg]") {
+  // The hierarchy's sparse products run in row blocks on the OpenMP threads;
+  // each row of a product depends on its own row only, so 1 and 2 threads
+  // must give the same preconditioner and hence the same iterates, bit for bit.
+  const double L = 16e-3, W = L / 2;
+  Plate p(L, W, 0.4e-3, 4, 0.0, -W / 2);
+  quench_like(p, L);
+  auto run = [&](int threads) {
+    const int before = omp_get_max_threads();
+    omp_set_num_threads(threads);
+    LinearPcgOptions o;
+    o.preconditioner = Precond::Amg;
+    o.polish = false;
+    o.eps_cg = 1e-9;
+    o.linear_rtol = 0.5;
+    LinearPcgSolver s{o};
+    std::vector<double> u(2 * p.N(), 0.0);
+    s.solve(*p.model, u, problem(p));
+    omp_set_num_threads(before);
+    return std::make_pair(u, s.stats().last_pcg_iterations);
+  };
+  const auto [u1, it1] = run(1);
+  const auto [u2, it2] = run(2);
+  std::printf("amg, 1 and 2 threads: %ld and %ld PCG iterations\n", it1, it2);
+  CHECK(it1 == it2);
+  CHECK(u1 == u2);
+}
+
 TEST_CASE("linear_pcg amg_lag: the previous hierarchy preconditions the cracked K to the same answer",
           "[linear_pcg][amg]") {
   // 18 x 9 mm (3 levels). Solve, cut a 4 mm crack (K changes, same
@@ -255,6 +285,14 @@ TEST_CASE("linear_pcg: K is the PMB linearisation", "[linear_pcg][verification]"
   LinearPcgSolver s{LinearPcgOptions{}};
   s.setup(problem(p));
   const auto& K = s.matrix();
+  {  // built directly as CSR: compressed, every row's columns strictly increasing
+    REQUIRE(K.isCompressed());
+    bool sorted = true;
+    for (Eigen::Index r = 0; r < K.outerSize(); ++r)
+      for (auto q = K.outerIndexPtr()[r] + 1; q < K.outerIndexPtr()[r + 1]; ++q)
+        sorted = sorted && K.innerIndexPtr()[q - 1] < K.innerIndexPtr()[q];
+    CHECK(sorted);
+  }
   {  // symmetric (each bond entered from both ends with the same coefficient)
     Eigen::SparseMatrix<double> Kc = K, Kt = Kc.transpose();
     CHECK((Kc - Kt).norm() <= 1e-14 * Kc.norm());
@@ -372,7 +410,8 @@ TEST_CASE("linear_pcg: isolated nodes and collinear bonds do not break the solve
 // Not run by ctest (hidden tag): the preconditioner / operator comparison of
 // docs/performance.md ("Fast solver: linear_pcg"). Run with
 //   OMP_NUM_THREADS=2 build-pcg/tests/test_linear_pcg "[.bench]"
-// Env LINEAR_PCG_BENCH_M (default 6), LINEAR_PCG_BENCH_L (plate length, mm, default 12).
+// Env LINEAR_PCG_BENCH_M (default 6), LINEAR_PCG_BENCH_L (plate length, mm, default 12),
+// LINEAR_PCG_BENCH_ONLY (run only the cases whose name contains it, e.g. "amg").
 TEST_CASE("linear_pcg: preconditioner benchmark", "[.bench]") {
   const int m = std::getenv("LINEAR_PCG_BENCH_M") ? std::atoi(std::getenv("LINEAR_PCG_BENCH_M")) : 6;
   const double L = (std::getenv("LINEAR_PCG_BENCH_L") ? std::atof(std::getenv("LINEAR_PCG_BENCH_L")) : 12.0) * 1e-3;
@@ -396,14 +435,16 @@ TEST_CASE("linear_pcg: preconditioner benchmark", "[.bench]") {
                         {"jacobi assembled", Precond::Jacobi, Operator::Assembled},
                         {"jacobi matrix_free", Precond::Jacobi, Operator::MatrixFree},
                         {"none matrix_free", Precond::None, Operator::MatrixFree}};
+  const char* only = std::getenv("LINEAR_PCG_BENCH_ONLY");  // e.g. "amg": the cases whose name contains it
   for (const auto& cs : cases) {
+    if (only && !std::strstr(cs.name, only)) continue;
     LinearPcgOptions o;
     o.preconditioner = cs.pc;
     o.op = cs.op;
     LinearPcgSolver s{o};
     std::vector<double> u = u0;
     auto r1 = s.solve(*p.model, u, problem(p));
-    const double setup1 = s.stats().setup_seconds, pcg1 = s.stats().pcg_seconds;
+    const double setup1 = s.stats().setup_seconds, pcg1 = s.stats().pcg_seconds, asm1 = s.stats().assembly_seconds;
     // the next step: front moved a little (T shifted by 0.06 mm), same bonds: reuse
     for (std::size_t n = 0; n < N; ++n) {
       const double x = p.g.xn(n) - 0.06e-3;
@@ -411,9 +452,9 @@ TEST_CASE("linear_pcg: preconditioner benchmark", "[.bench]") {
     }
     p.prepare();
     auto r2 = s.solve(*p.model, u, problem(p));
-    std::printf("%-26s solve 1: %5ld PCG it, %ld F, setup %.3f s, PCG %.3f s, total %.3f s | step 2 (reuse): %5ld PCG it, "
-                "%ld F, %.3f s | %s %s\n",
-                cs.name, r1.iterations, r1.force_evaluations, setup1, pcg1, r1.seconds, r2.iterations,
+    std::printf("%-26s solve 1: %5ld PCG it, %ld F, setup %.3f s (assembly %.3f s), PCG %.3f s, total %.3f s | step 2 "
+                "(reuse): %5ld PCG it, %ld F, %.3f s | %s %s\n",
+                cs.name, r1.iterations, r1.force_evaluations, setup1, asm1, pcg1, r1.seconds, r2.iterations,
                 r2.force_evaluations, r2.seconds, r1.status.c_str(), r2.status.c_str());
     for (std::size_t n = 0; n < N; ++n) {
       const double x = p.g.xn(n);
