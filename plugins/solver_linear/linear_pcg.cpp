@@ -124,6 +124,12 @@ Schema linear_pcg_schema() {
   s.add_int("amg_aggregate", 3, "amg: a x a nodes (then aggregates) per coarse node").range(2, 8);
   s.add_int("amg_smoothing", 2, "amg: damped-Jacobi sweeps before and after each coarse correction")
       .range(1, 10);
+  s.add_int("amg_filter", 1,
+            "amg: prolongator smoothing with K filtered to couplings between nodes (aggregates) at "
+            "most this many grid indices apart, the rest lumped onto the node's own block; 0: the full "
+            "K (sessions 1-2). 1 makes the setup about 3x faster at m = 6 for 20 % more PCG "
+            "iterations (docs/performance.md)")
+      .range(0, 8);
   s.add_int("amg_lag", 0,
             "amg: how many re-assemblies of K (bonds broke, same unknowns) may keep the previous "
             "hierarchy as preconditioner (it keeps its own copy of K, so it stays symmetric positive "
@@ -150,6 +156,7 @@ LinearPcgSolver::LinearPcgSolver(const Params& p, const Setup& s) {
   o_.ic_shift = p.real("ic_shift");
   o_.amg_aggregate = static_cast<int>(p.integer("amg_aggregate"));
   o_.amg_smoothing = static_cast<int>(p.integer("amg_smoothing"));
+  o_.amg_filter = static_cast<int>(p.integer("amg_filter"));
   o_.amg_lag = static_cast<int>(p.integer("amg_lag"));
   o_.reuse = p.boolean("reuse");
   o_.fallback_ncg = p.string("fallback") == "ncg";
@@ -404,6 +411,7 @@ bool LinearPcgSolver::setup(const LinearProblem& pb) {
       SaAmgOptions ao;
       ao.aggregate = o_.amg_aggregate;
       ao.smoothing = o_.amg_smoothing;
+      ao.filter_radius = o_.amg_filter;
       I.amg = std::make_unique<SaAmg>(ao);
       std::vector<SaAmgNode> nodes(static_cast<std::size_t>(R));
       for (long r = 0; r < R; ++r) {

@@ -51,6 +51,7 @@ struct LinearPcgOptions {
   double ic_shift = 1e-3;              // Eigen IncompleteCholesky initial shift
   int amg_aggregate = 3;               // amg: a x a nodes per aggregate
   int amg_smoothing = 2;               // amg: Jacobi sweeps before and after the coarse correction
+  int amg_filter = 1;                  // amg: filter radius of the prolongator smoothing (0: full K)
   int amg_lag = 0;                     // amg: rebuilds of K the hierarchy may survive (0: rebuild with K)
   bool fallback_ncg = true;            // finish a failed polish with ncg
   bool reuse = true;                   // reuse K / preconditioner while bonds and fixed mask are unchanged

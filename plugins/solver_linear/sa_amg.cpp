@@ -81,6 +81,68 @@ SaAmg::SpMat parallel_product(const SaAmg::SpMat& A, const SaAmg::SpMat& B) {
   return C;
 }
 
+// A with the couplings between nodes farther apart than `radius` (Chebyshev
+// distance of the level's grid indices ci, cj; bs dofs per node) dropped and
+// added to the node's own block, same component: row sums are kept. An entry
+// whose own-block target is not in the row (a pinned component) is kept.
+// Built as CSR directly, rows in parallel (the kept entries keep their order).
+SaAmg::SpMat filtered(const SaAmg::SpMat& A, const std::vector<int>& ci, const std::vector<int>& cj, int bs,
+                      int radius) {
+  using SpMat = SaAmg::SpMat;
+  using SI = SpMat::StorageIndex;
+  const Eigen::Index n = A.rows();
+  const SI* aop = A.outerIndexPtr();
+  const SI* aip = A.innerIndexPtr();
+  const double* av = A.valuePtr();
+  constexpr int kMaxBs = 8;
+  // per row: position (in A) of the own-block entry of each component, or -1
+  auto own_block = [&](Eigen::Index i, long long* pos) {
+    const long r = static_cast<long>(i / bs);
+    for (int c = 0; c < bs; ++c) pos[c] = -1;
+    for (SI q = aop[i]; q < aop[i + 1]; ++q)
+      if (aip[q] / bs == r) pos[aip[q] % bs] = q;
+  };
+  auto near = [&](Eigen::Index i, SI col) {
+    const long r = static_cast<long>(i / bs), s = static_cast<long>(col / bs);
+    return std::max(std::abs(ci[r] - ci[s]), std::abs(cj[r] - cj[s])) <= radius;
+  };
+  std::vector<long long> cnt(static_cast<std::size_t>(n) + 1, 0);
+#pragma omp parallel for schedule(static)
+  for (Eigen::Index i = 0; i < n; ++i) {
+    long long pos[kMaxBs];
+    own_block(i, pos);
+    long long k = 0;
+    for (SI q = aop[i]; q < aop[i + 1]; ++q) k += near(i, aip[q]) || pos[aip[q] % bs] < 0;
+    cnt[i + 1] = k;
+  }
+  for (Eigen::Index i = 0; i < n; ++i) cnt[i + 1] += cnt[i];
+  SpMat F(n, A.cols());
+  F.resizeNonZeros(static_cast<Eigen::Index>(cnt[n]));
+  SI* fop = F.outerIndexPtr();
+  SI* fip = F.innerIndexPtr();
+  double* fv = F.valuePtr();
+  for (Eigen::Index i = 0; i <= n; ++i) fop[i] = static_cast<SI>(cnt[i]);
+#pragma omp parallel for schedule(static)
+  for (Eigen::Index i = 0; i < n; ++i) {
+    long long pos[kMaxBs], fpos[kMaxBs];
+    double lump[kMaxBs] = {0};
+    own_block(i, pos);
+    long long p = cnt[i];
+    for (SI q = aop[i]; q < aop[i + 1]; ++q) {
+      const int c = aip[q] % bs;
+      if (near(i, aip[q]) || pos[c] < 0) {
+        if (q == pos[c]) fpos[c] = p;
+        fip[p] = aip[q], fv[p] = av[q], ++p;
+      } else {
+        lump[c] += av[q];
+      }
+    }
+    for (int c = 0; c < bs; ++c)
+      if (pos[c] >= 0) fv[fpos[c]] += lump[c];
+  }
+  return F;
+}
+
 }  // namespace
 
 void SaAmg::setup(const SpMat& A, const std::vector<SaAmgNode>& nodes) {
@@ -177,21 +239,28 @@ void SaAmg::setup(const SpMat& A, const std::vector<SaAmgNode>& nodes) {
     L.inv_diag = inverse_diagonal(Af);
     const double rho = spectral_radius(Af, L.inv_diag);
     L.omega = 4.0 / (3.0 * rho);
-    SpMat AP0 = parallel_product(Af, P0);
+    // the operator of the prolongator smoothing (full, or filtered: see SaAmgOptions)
+    SpMat Af_filtered;
+    PERITHERM_VERIFY(bs <= 8, "sa_amg: at most 8 dofs per node");
+    if (o_.filter_radius > 0) Af_filtered = filtered(Af, ci, cj, bs, o_.filter_radius);
+    const SpMat& As = o_.filter_radius > 0 ? Af_filtered : Af;
+    const Eigen::VectorXd inv_diag_s = o_.filter_radius > 0 ? inverse_diagonal(As) : L.inv_diag;
+    const double omega_s = o_.filter_radius > 0 ? 4.0 / (3.0 * spectral_radius(As, inv_diag_s)) : L.omega;
+    SpMat AP0 = parallel_product(As, P0);
     // P = P0 - omega D^-1 A P0, row by row in place of A P0: every entry of
     // P0 sits in A P0's pattern (A_ii P0_ic is one of its terms), so the rows
     // only need scaling and the P0 entries added in.
     L.P = std::move(AP0);
     {
       const Eigen::Index nrow = L.P.rows();
-      const double om = L.omega;
+      const double om = omega_s;
       auto* pop = L.P.outerIndexPtr();
       auto* pip = L.P.innerIndexPtr();
       double* pv = L.P.valuePtr();
       bool missing = false;
 #pragma omp parallel for schedule(static) reduction(|| : missing)
       for (Eigen::Index i = 0; i < nrow; ++i) {
-        const double sc = -om * L.inv_diag[i];
+        const double sc = -om * inv_diag_s[i];
         for (auto q = pop[i]; q < pop[i + 1]; ++q) pv[q] *= sc;
         for (SpMat::InnerIterator it(P0, i); it; ++it) {
           auto* b = pip + pop[i];

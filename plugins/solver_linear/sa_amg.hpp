@@ -15,8 +15,10 @@
 //    aggregate (tentative prolongator P0 = Q, coarse B = R); a mode that is
 //    not independent on an aggregate (one node: no rotation) gets a zero
 //    column, and its coarse row is decoupled (diagonal 1);
-//  - prolongator smoothing P = (I - 4/(3 rho) D^-1 A) P0, rho the spectral
-//    radius of D^-1 A (power iteration, 20 steps, times 1.05);
+//  - prolongator smoothing P = (I - 4/(3 rho) D^-1 A_f) P0, rho the spectral
+//    radius of D^-1 A_f (power iteration, 20 steps, times 1.05), A_f = A or
+//    A filtered to near couplings (filter_radius; the PD stencil couples each
+//    node to ~108 others, which makes P, A P and every coarse level dense);
 //  - Galerkin coarse operators A_c = P^T A P, down to at most max_coarse
 //    unknowns, solved there by sparse Cholesky (Eigen::SimplicialLDLT).
 // Cycle (apply): one V-cycle, nu damped-Jacobi sweeps (weight 4/(3 rho)) before
@@ -33,6 +35,12 @@ struct SaAmgOptions {
   int aggregate = 3;     // a: a x a nodes (or aggregates) per coarse node
   int smoothing = 2;     // nu: Jacobi sweeps before and after the coarse correction
   long max_coarse = 3000;  // unknowns at which the hierarchy stops (direct solve there)
+  // Prolongator smoothing with a filtered operator: only couplings between
+  // nodes (aggregates) at most this far apart in the level's grid index
+  // (Chebyshev distance) are kept, the dropped ones lumped onto the node's own
+  // block (row sums kept: translations stay in its null space). 0: the full
+  // operator. A sparser P makes A P and P^T A P, and every coarse level, cheaper.
+  int filter_radius = 0;
   int max_levels = 10;
 };
 

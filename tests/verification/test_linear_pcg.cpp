@@ -427,9 +427,11 @@ TEST_CASE("linear_pcg: preconditioner benchmark", "[.bench]") {
     const char* name;
     Precond pc;
     Operator op;
+    int amg_filter = 1;
   };
   const Case cases[] = {{"ic assembled", Precond::IncompleteCholesky, Operator::Assembled},
                         {"amg assembled", Precond::Amg, Operator::Assembled},
+                        {"amg_filter0 assembled", Precond::Amg, Operator::Assembled, 0},
                         {"block_jacobi assembled", Precond::BlockJacobi, Operator::Assembled},
                         {"block_jacobi matrix_free", Precond::BlockJacobi, Operator::MatrixFree},
                         {"jacobi assembled", Precond::Jacobi, Operator::Assembled},
@@ -441,6 +443,7 @@ TEST_CASE("linear_pcg: preconditioner benchmark", "[.bench]") {
     LinearPcgOptions o;
     o.preconditioner = cs.pc;
     o.op = cs.op;
+    o.amg_filter = cs.amg_filter;
     LinearPcgSolver s{o};
     std::vector<double> u = u0;
     auto r1 = s.solve(*p.model, u, problem(p));
