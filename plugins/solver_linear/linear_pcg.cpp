@@ -318,18 +318,15 @@ bool LinearPcgSolver::setup(const LinearProblem& pb) {
     std::vector<int> by_shift(static_cast<std::size_t>(nk));
     std::iota(by_shift.begin(), by_shift.end(), 0);
     std::stable_sort(by_shift.begin(), by_shift.end(), [&](int a, int b) { return mf_shift_[a] < mf_shift_[b]; });
-    const std::uint32_t* words = pb.bonds.words().data();
-    const int W = pb.bonds.words_per_node();
     using SI = Eigen::SparseMatrix<double, Eigen::RowMajor>::StorageIndex;
     std::vector<long long> outer(2 * static_cast<std::size_t>(R) + 1, 0);
-    auto intact = [&](std::size_t n, int k) { return ((words[n * W + (k >> 5)] >> (k & 31)) & 1u) != 0; };
 #pragma omp parallel for schedule(static)
     for (long r = 0; r < R; ++r) {
       const std::size_t n = static_cast<std::size_t>(row_node_[r]);
       const bool ax = row_active_[2 * r], ay = row_active_[2 * r + 1];
       long long cx = 1 + (ax && ay), cy = 1 + (ax && ay);
       for (int k : by_shift) {
-        if (!intact(n, k)) continue;
+        if (!pb.bonds.intact(n, k)) continue;
         const long q = node_unknown_[static_cast<std::size_t>(static_cast<long long>(n) + mf_shift_[k])];
         if (q < 0) continue;
         const bool bx = row_active_[2 * q], by = row_active_[2 * q + 1];
@@ -365,7 +362,7 @@ bool LinearPcgSolver::setup(const LinearProblem& pb) {
       };
       for (int k : by_shift) {
         if (!self_done && mf_shift_[k] > 0) self();
-        if (!intact(n, k)) continue;
+        if (!pb.bonds.intact(n, k)) continue;
         const long q = node_unknown_[static_cast<std::size_t>(static_cast<long long>(n) + mf_shift_[k])];
         if (q < 0) continue;  // fixed neighbour: u_j = 0 (or no equation)
         const long qx = 2 * q, qy = 2 * q + 1;
