@@ -38,9 +38,11 @@ std::string q(const std::string& s) { return "'" + s + "'"; }
 const std::vector<std::string> kSmall = {"domain.length=15e-3", "cold_front.start=0", "run.steps=40",
                                          "run.output_every=40", "execution.threads=1"};
 
-Result run_deck(const std::string& name, std::vector<std::string> sets) {
+// `label` names the output folder (default: the deck): two test cases of the
+// same deck need their own, since ctest runs them in parallel (-j2 in CI).
+Result run_deck(const std::string& name, std::vector<std::string> sets, const std::string& label = "") {
   const std::string deck = std::string(PERITHERM_SOURCE_DIR) + "/inputs/hard/" + name + ".yaml";
-  const fs::path out = fs::path(PERITHERM_BINARY_DIR) / "test_out" / "hard" / name;
+  const fs::path out = fs::path(PERITHERM_BINARY_DIR) / "test_out" / "hard" / (label.empty() ? name : label);
   fs::remove_all(out);
   fs::create_directories(out);
   std::string cmd = q(PERITHERM_EXE) + " run " + q(deck) + " -o " + q(out.string());
@@ -117,8 +119,9 @@ TEST_CASE("hard: the detached fragment with linear_pcg amg (singular K) complete
   // The free corner makes K singular (its rigid-body modes): PCG cannot converge on
   // the part of the residual outside K's range and the solve must end through
   // the fallback (ncg), not with a failed coarse factorisation or a NaN.
-  const Result r = run_deck("detached_fragment", with_small({"solver.type=linear_pcg", "solver.preconditioner=amg",
-                                                             "solver.amg_lag=20"}));
+  const Result r = run_deck("detached_fragment",
+                            with_small({"solver.type=linear_pcg", "solver.preconditioner=amg", "solver.amg_lag=20"}),
+                            "detached_fragment_amg");
   require_completed(r);
   CHECK(r.summary.find("solver.unconverged_steps: 0") != std::string::npos);
 }
