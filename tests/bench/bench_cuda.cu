@@ -1,4 +1,4 @@
-// bench_cuda: the CUDA force pass and one NCG iteration on a paper-scale grid
+// bench_cuda: the CUDA force pass, one NCG iteration and one linear_pcg iteration on a paper-scale grid
 // (issue 7; docs/performance.md, "CUDA backend").
 //   bench_cuda [--nx 900 --ny 450] [--small 450 150] [--reps 200] [--iters 200] [--threads T] [--no-cpu]
 // Each force pass is timed with 1, 2 and 4 threads per node (G; * marks the
@@ -235,6 +235,29 @@ int run(int argc, char** argv) {
                   "outside the force passes: %.1f %% (status %s)\n",
                   an.c_str(), tag.c_str(), rep.iterations, per_it, ncg.host_syncs(), it_us,
                   100.0 * (1.0 - per_it * force_dot_us / it_us), rep.status.c_str());
+      if (a != Arithmetic::Fp64) continue;
+      // one iteration of the GPU linear_pcg (block_jacobi): a PCG capped at
+      // `iters` iterations (one correction, no fallback), its set-up and one
+      // force pass included in the time
+      pmb::cuda::CudaPcgOptions po;
+      po.eps_cg = 1e-30;
+      po.max_linear_iterations = iters;
+      po.max_corrections = 1;
+      po.fallback_ncg = false;
+      po.stop_on_failure = false;
+      for (int pass = 0; pass < 2; ++pass) {  // warm-up, then timed
+        phase(std::string("linear_pcg (block_jacobi), ") + std::to_string(iters) + " PCG iterations" +
+              (pass == 0 ? " (warm-up)" : ""));
+        pmb::cuda::CudaLinearPcgSolver pcg(po);
+        std::vector<double> up = u;
+        Log quiet(Log::Quiet);
+        auto pr = pcg.solve(gm, up, 0, &quiet);
+        if (pass == 0) continue;
+        const double pit = 1e6 * pr.seconds / double(std::max(1L, pr.iterations));
+        rows.push_back({std::string("linear_pcg iteration (block_jacobi) G=") + std::to_string(g_auto) + tag, pit, 0, 0, 0});
+        std::printf("linear_pcg%s: %ld PCG iterations, %ld host syncs, %.1f us/iteration (status %s)\n", tag.c_str(),
+                    pr.iterations, pcg.host_syncs(), pit, pr.status.c_str());
+      }
     }
   };
   bench_grid(nx, ny, true);

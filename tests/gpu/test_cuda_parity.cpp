@@ -18,6 +18,7 @@
 #include "core/registry.hpp"
 #include "core/schema.hpp"
 #include "cuda/pmb_cuda.hpp"
+#include "linear_pcg.hpp"
 #include "ncg_solver.hpp"
 #include "pmb_model.hpp"
 #include "run/builtin.hpp"
@@ -347,6 +348,98 @@ TEST_CASE("cuda ncg converges on a grid where the vector kernels have more block
   cpu.force(u, F);
   const double r2 = pmb::det_dot(F, F);
   CHECK(r2 <= 1.001 * rg.tolerance2);
+}
+
+// The GPU linear_pcg (pcg_cuda.cu) against the CPU's (linear_pcg.cpp, the same
+// matrix-free K and block-Jacobi preconditioner), both built from a deck as a
+// run builds them: same stopping rule (Eq. 13b), the same PCG iterations and
+// corrections to rounding, the same solution to what the rule allows; then
+// four steps of bond breaking with both.
+TEST_CASE("cuda linear_pcg matches the CPU linear_pcg", "[cuda][parity]") {
+  if (!have_device()) return;
+  Quench qc, qg;
+  const std::size_t N = qc.N();
+  pmb::PmbModel cpu(qc.g, qc.st, qc.mat);
+  auto setup = qg.setup("cuda");
+  auto cpu_setup = qc.setup("cpu");
+  auto gm = registry().find(PluginKind::Mechanics, "pmb")->mechanics(params(PluginKind::Mechanics, "pmb", "{}"), setup);
+  const auto* es = registry().find(PluginKind::Solver, "linear_pcg");
+  for (const char* pre : {"block_jacobi", "jacobi"}) {
+    const std::string deck = std::string("{preconditioner: ") + pre + ", operator: matrix_free}";
+    for (double eps : {5e-5, 1e-8}) {
+      char e[32];
+      std::snprintf(e, sizeof e, "%.17g", eps);
+      const std::string d = deck.substr(0, deck.size() - 1) + ", eps_cg: " + e + "}";
+      auto cs = es->solver(params(PluginKind::Solver, "linear_pcg", d), cpu_setup);
+      auto gs = es->solver(params(PluginKind::Solver, "linear_pcg", d), setup);
+      auto* gp = dynamic_cast<pmb::cuda::CudaLinearPcgSolver*>(gs.get());
+      REQUIRE(gp != nullptr);  // jacobi / block_jacobi on cuda: the GPU solver
+      cpu.prepare(qc.state(0));
+      gm->prepare(qg.state(0));
+      std::vector<double> uc(2 * N), ug(2 * N);
+      cpu.thermal_expansion_guess(uc);
+      gm->thermal_expansion_guess(ug);
+      auto rc = cs->solve(cpu, uc, qc.state(0));
+      auto rg = gs->solve(*gm, ug, qg.state(0));
+      REQUIRE(rc.converged);
+      REQUIRE(rg.converged);
+      CHECK(rg.residual2 <= rg.tolerance2);
+      CHECK(rg.tolerance2 == Approx(rc.tolerance2).epsilon(1e-15));
+      std::vector<double> du(2 * N);
+      for (std::size_t i = 0; i < 2 * N; ++i) du[i] = ug[i] - uc[i];
+      const double rel = maxabs(du) / maxabs(uc);
+      const auto stc = cs->statistics(), stg = gs->statistics();
+      std::printf("linear_pcg %s eps_cg %.0e: cpu %ld PCG it / %ld F, gpu %ld PCG it / %ld F, %ld host syncs, "
+                  "max|du|/max|u| = %.3e, gpu solve %.3f s\n",
+                  pre, eps, rc.iterations, rc.force_evaluations, rg.iterations, rg.force_evaluations,
+                  gp->host_syncs(), rel, rg.seconds);
+      // Same bound and reasoning as ncg above: both stop inside the Eq. 13b
+      // ball of the same solution (PCG's linear tolerance is half of it).
+      CHECK(rel < 20 * eps);
+      // Same K, preconditioner and start; the products differ in summation
+      // order only: iterations within 10 % (+5), the same corrections.
+      CHECK(std::abs(rg.iterations - rc.iterations) <= 5 + rc.iterations / 10);
+      CHECK(stg.at("linear_corrections") == stc.at("linear_corrections"));
+      CHECK(rg.force_evaluations == rc.force_evaluations);
+    }
+  }
+  // Bond breaking over 4 steps (the ncg case above, with linear_pcg).
+  const std::string d = "{preconditioner: block_jacobi, operator: matrix_free}";
+  auto cs = es->solver(params(PluginKind::Solver, "linear_pcg", d), cpu_setup);
+  auto gs = es->solver(params(PluginKind::Solver, "linear_pcg", d), setup);
+  auto fc = registry().find(PluginKind::Failure, "critical_stretch")->failure(params(PluginKind::Failure, "critical_stretch", "{}"), cpu_setup);
+  auto fg = registry().find(PluginKind::Failure, "critical_stretch")->failure(params(PluginKind::Failure, "critical_stretch", "{}"), setup);
+  std::vector<double> uc(2 * N), ug(2 * N);
+  std::size_t broken_c = 0, broken_g = 0;
+  for (int step = 0; step < 4; ++step) {
+    qc.temperature(step), qg.temperature(step);
+    auto stc = qc.state(step), stg = qg.state(step);
+    cpu.prepare(stc);
+    gm->prepare(stg);
+    if (step == 0) cpu.thermal_expansion_guess(uc), gm->thermal_expansion_guess(ug);
+    for (int pass = 0; pass < 3; ++pass) {
+      auto rc = cs->solve(cpu, uc, stc);
+      auto rg = gs->solve(*gm, ug, stg);
+      REQUIRE(rc.converged);
+      REQUIRE(rg.converged);
+      qc.fields.u = uc;
+      qg.fields.u = ug;
+      compute_damage(qc.g, qc.st, qc.bonds, qc.fields.damage);
+      compute_damage(qg.g, qg.st, qg.bonds, qg.fields.damage);
+      const std::size_t bc = fc->apply(stc), bg = fg->apply(stg);
+      broken_c += bc, broken_g += bg;
+      if (bc == 0 && bg == 0) break;
+      cpu.prepare(stc);
+      gm->prepare(stg);
+    }
+  }
+  std::size_t differ = 0;
+  const auto wc = qc.bonds.words(), wg = qg.bonds.words();
+  for (std::size_t i = 0; i < wc.size(); ++i) differ += std::size_t(__builtin_popcount(wc[i] ^ wg[i]));
+  std::printf("linear_pcg: bonds broken over 4 steps: cpu %zu, gpu %zu, bond halves differing %zu\n", broken_c,
+              broken_g, differ);
+  REQUIRE(broken_c > 0);
+  CHECK(differ <= 2 * (broken_c / 100));  // as for ncg: 1 % of the broken bonds
 }
 
 #else

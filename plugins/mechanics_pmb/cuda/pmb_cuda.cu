@@ -414,6 +414,16 @@ CudaPmbImpl::CudaPmbImpl(const Grid& g, const Stencil& s, const Material& m, Ari
   std::vector<float> flt;
   for (const auto* v : {&h.xx, &h.xy, &h.inv_len, &h.coef}) dbl.insert(dbl.end(), v->begin(), v->end());
   for (const auto* v : {&h.fxx, &h.fxy, &h.flen, &h.finv, &h.fcoef}) flt.insert(flt.end(), v->begin(), v->end());
+  // linear_pcg.cpp's A e e^T, operation for operation
+  std::vector<double> lin(3 * std::size_t(K));
+  for (int k = 0; k < K; ++k) {
+    const auto& o = s.offsets[k];
+    const double A = c * o.micromodulus * o.volume_factor * dV / o.length;
+    const double ex = o.xi_x / o.length, ey = o.xi_y / o.length;
+    lin[k] = A * ex * ex, lin[K + k] = A * ex * ey, lin[2 * K + k] = A * ey * ey;
+  }
+  PT_CUDA(cudaMalloc(&g_lin, sizeof(double) * lin.size()));
+  PT_CUDA(cudaMemcpy(g_lin, lin.data(), sizeof(double) * lin.size(), cudaMemcpyHostToDevice));
   PT_CUDA(cudaMalloc(&g_shift, sizeof(int) * K));
   PT_CUDA(cudaMalloc(&g_dbl, sizeof(double) * dbl.size()));
   PT_CUDA(cudaMalloc(&g_flt, sizeof(float) * flt.size()));
@@ -460,7 +470,7 @@ CudaPmbImpl::~CudaPmbImpl() {
   }
   for (void* p : {(void*)T, (void*)phi, (void*)theta, (void*)fixed, (void*)words, (void*)partials, (void*)evals,
                   (void*)out, (void*)st, (void*)du, (void*)dF, (void*)dd, (void*)g_shift, (void*)g_dbl,
-                  (void*)g_flt})
+                  (void*)g_flt, (void*)g_lin})
     if (p) cudaFree(p);
   if (stream) cudaStreamDestroy(stream);
 }

@@ -11,6 +11,7 @@
 // every vector and scalar on the GPU. See docs/performance.md, "CUDA backend".
 #include <cstddef>
 #include <cstdint>
+#include <map>
 #include <memory>
 #include <span>
 #include <string>
@@ -99,6 +100,47 @@ class CudaNcgSolver final : public Solver {
  private:
   NcgOptions o_;
   long syncs_ = 0;
+};
+
+// The solver `linear_pcg` on the GPU (pcg_cuda.cu): the same method as the
+// CPU's (plugins/solver_linear/linear_pcg.hpp): K = the PMB bond stiffness
+// linearised about the reference configuration, applied matrix-free by a
+// stencil kernel over the intact bonds; PCG with a (block-)Jacobi
+// preconditioner; modified-Newton corrections u <- u + K^{-1} F(u) with the
+// true force F until Eq. 13b holds; the GPU ncg finishes a solve whose
+// correction fails. The options are linear_pcg's (the plugin parses them);
+// here as a plain struct, so that this library does not depend on solver_linear.
+struct CudaPcgOptions {
+  enum Precond { None = 0, Jacobi = 1, BlockJacobi = 2 };
+  double eps_cg = 5e-5;
+  double linear_rtol = 0.5;
+  int preconditioner = BlockJacobi;
+  long max_linear_iterations = 2000;
+  long max_corrections = 10;
+  bool fallback_ncg = true;
+  bool stop_on_failure = true;
+};
+
+class CudaLinearPcgSolver final : public Solver {
+ public:
+  explicit CudaLinearPcgSolver(CudaPcgOptions o);
+  ~CudaLinearPcgSolver() override;
+  SolveReport solve(MechanicsModel& model, std::span<double> u, const RunState& state) override;
+  SolveReport solve(MechanicsModel& model, std::span<double> u, int step = 0, Log* log = nullptr);
+  bool stop_on_failure() const override { return o_.stop_on_failure; }
+  std::map<std::string, double> statistics() const override;
+  const CudaPcgOptions& options() const { return o_; }
+  long host_syncs() const { return syncs_; }        // of the last solve
+  long last_pcg_iterations() const { return last_it_; }
+
+  struct Buffers;  // device vectors, kept between solves (pcg_cuda.cu)
+
+ private:
+  CudaPcgOptions o_;
+  std::unique_ptr<Buffers> b_;
+  long syncs_ = 0, last_it_ = 0;
+  long solves_ = 0, pcg_solves_ = 0, pcg_iterations_ = 0, corrections_ = 0, fallbacks_ = 0;
+  double seconds_ = 0;
 };
 
 }  // namespace peritherm::pmb::cuda

@@ -111,6 +111,10 @@ struct CudaPmbImpl {
   int* g_shift = nullptr;      // K
   double* g_dbl = nullptr;     // 4K: xi_x, xi_y, 1/|xi|, coef
   float* g_flt = nullptr;      // 5K: the same in FP32, and |xi|
+  // The linearised bond stiffness A e e^T per offset (A = c mu vf dV / |xi|,
+  // e = xi / |xi|), computed as linear_pcg.cpp does: 3K doubles xx, xy, yy
+  // (the GPU linear_pcg's matrix-free K, pcg_cuda.cu).
+  double* g_lin = nullptr;
   double* partials = nullptr;  // 2 per block of any reduction kernel: partial_blocks pairs
   int partial_blocks = 0;       // capacity of partials, in blocks (>= blocks() and vec_blocks())
   unsigned int* ticket = nullptr;  // = &st->ticket (not a separate allocation)

@@ -1,0 +1,477 @@
+// CUDA backend of the solver `linear_pcg` (issue 7: the fast solver on the
+// GPU). The same method as plugins/solver_linear/linear_pcg.cpp with the
+// operator matrix_free and a (block-)Jacobi preconditioner:
+//
+//   per solve:   setup     2x2 diagonal blocks of K from the bond bits, the
+//                          dof mask (unknown and with stiffness, as the CPU's
+//                          rows) and the preconditioner's inverse blocks
+//   per correction (modified Newton, at most max_corrections):
+//                force     F = F(u), |F|^2 (the true PMB force, Eq. 12)
+//                PCG       K du = mask F from du = 0, to |r| <= linear_rtol sqrt(tol2)
+//                update    u_keep = u; u += du; F(u), |F|^2; undo when |F| grew
+//   ends at Eq. 13b (|F|^2 <= tol2, as ncg), else the GPU ncg finishes.
+//
+//   per PCG iteration (B = 8 of them in one CUDA graph, guarded by a device
+//   flag, so the host enqueues graph k+1 before it looks at graph k):
+//     matvec   q = K p (stencil over the intact bonds), p.q -> alpha   (1 pass)
+//     update   x += alpha p, r -= alpha q, z = M r, r.r, r.z -> beta   (1 pass)
+//     dir      p = z + beta p                                          (1 pass)
+//
+// Vectors live in the model's layout (u_x of node n at n, u_y at n + N); a dof
+// the CPU has no row for (fixed node, no intact bond, or no stiffness in that
+// direction) has mask 0 and stays 0 in r, z, p, x, q. Dot products are
+// deterministic (fixed-order block sums, block_sum2_last). The summation order
+// over bonds differs from the CPU's matrix-free product, so the iterates agree
+// to rounding, not bit for bit (test_cuda_parity).
+#include <cuda_runtime.h>
+
+#include <chrono>
+#include <cmath>
+#include <sstream>
+#include <vector>
+
+#include "core/error.hpp"
+#include "core/log.hpp"
+#include "pmb_cuda_impl.cuh"
+
+namespace peritherm::pmb::cuda {
+
+namespace {
+
+struct PcgState {
+  double target2;         // stop the PCG at r.r <= target2
+  double rr, rz, pq, alpha, beta;
+  long long it, max_it;
+  int active;             // the PCG is running
+  int ok;                 // it stopped at target2
+  int not_positive;       // p.q <= 0 or not finite (K singular on p: a mechanism)
+  unsigned int ticket;    // of the block reductions (0 between kernels)
+  unsigned long long dmax_bits;  // setup: max diagonal entry (bits of a double >= 0)
+};
+
+struct PcgArgs {
+  int N, W, nw, K;
+  std::uint32_t lastmask;
+  const std::uint32_t* words;
+  const std::uint8_t* fixed;
+  const int* shift;   // K
+  const double* lin;  // 3K: xx, xy, yy
+  PcgState* st;
+  double* partials;
+};
+
+__device__ __forceinline__ std::uint32_t bond_word(const PcgArgs& a, int n, int q) {
+  std::uint32_t w = a.words[static_cast<std::size_t>(n) * a.W + q];
+  return q == a.nw - 1 ? (w & a.lastmask) : w;
+}
+
+// Diagonal 2x2 blocks sum_k A e e^T over the intact bonds of each free node;
+// the largest diagonal entry of a node with bonds into st->dmax_bits.
+__global__ void __launch_bounds__(256) k_diag(PcgArgs a, double* dg, std::uint8_t* has_bonds) {
+  const int n = blockIdx.x * blockDim.x + threadIdx.x;
+  if (n >= a.N) return;
+  double xx = 0, xy = 0, yy = 0;
+  bool any = false;
+  if (!a.fixed[n]) {
+    for (int q = 0; q < a.nw; ++q) {
+      std::uint32_t w = bond_word(a, n, q);
+      while (w) {
+        const int k = 32 * q + __ffs(w) - 1;
+        w &= w - 1;
+        xx += a.lin[k], xy += a.lin[a.K + k], yy += a.lin[2 * a.K + k];
+        any = true;
+      }
+    }
+  }
+  dg[3 * n] = xx, dg[3 * n + 1] = xy, dg[3 * n + 2] = yy;
+  has_bonds[n] = any;
+  if (any) atomicMax(&a.st->dmax_bits, static_cast<unsigned long long>(__double_as_longlong(fmax(xx, yy))));
+}
+
+// Dof mask and the preconditioner's inverse blocks (linear_pcg.cpp's setup:
+// a row whose diagonal is <= 1e-14 dmax has no equation; block_jacobi falls
+// back to Jacobi where the block is (near-)singular).
+__global__ void __launch_bounds__(256) k_precond(PcgArgs a, const double* dg, const std::uint8_t* has_bonds,
+                                                 std::uint8_t* mask, double* inv, int kind) {
+  const int n = blockIdx.x * blockDim.x + threadIdx.x;
+  if (n >= a.N) return;
+  const double dmax = __longlong_as_double(static_cast<long long>(a.st->dmax_bits));
+  const double xx = dg[3 * n], xy = dg[3 * n + 1], yy = dg[3 * n + 2];
+  const bool ax = has_bonds[n] && xx > 1e-14 * dmax, ay = has_bonds[n] && yy > 1e-14 * dmax;
+  mask[n] = ax, mask[n + a.N] = ay;
+  double i0 = ax ? 1.0 / xx : 0.0, i1 = 0.0, i2 = ay ? 1.0 / yy : 0.0;  // jacobi
+  if (kind == CudaPcgOptions::None) i0 = ax ? 1.0 : 0.0, i2 = ay ? 1.0 : 0.0;
+  if (kind == CudaPcgOptions::BlockJacobi) {
+    const double det = xx * yy - xy * xy;
+    if (ax && ay && det > 1e-10 * xx * yy) i0 = yy / det, i1 = -xy / det, i2 = xx / det;
+  }
+  inv[3 * n] = i0, inv[3 * n + 1] = i1, inv[3 * n + 2] = i2;
+}
+
+// r = mask F, x = 0, z = M r, p = z; r.r and r.z; the PCG starts unless r.r <= target2.
+__global__ void __launch_bounds__(256) k_start(PcgArgs a, const double* F, const std::uint8_t* mask,
+                                               const double* inv, double* x, double* r, double* z, double* p) {
+  const int N = a.N;
+  double p0 = 0, p1 = 0;
+  for (int n = blockIdx.x * blockDim.x + threadIdx.x; n < N; n += gridDim.x * blockDim.x) {
+    const double rx = mask[n] ? F[n] : 0.0, ry = mask[n + N] ? F[n + N] : 0.0;
+    const double zx = inv[3 * n] * rx + inv[3 * n + 1] * ry, zy = inv[3 * n + 1] * rx + inv[3 * n + 2] * ry;
+    x[n] = 0, x[n + N] = 0;
+    r[n] = rx, r[n + N] = ry;
+    z[n] = zx, z[n + N] = zy;
+    p[n] = zx, p[n + N] = zy;
+    p0 += rx * rx + ry * ry;
+    p1 += rx * zx + ry * zy;
+  }
+  PcgState* st = a.st;
+  block_sum2_last(p0, p1, a.partials, &st->ticket, [=](double rr, double rz) {
+    st->rr = rr, st->rz = rz, st->it = 0, st->not_positive = 0;
+    st->ok = rr <= st->target2;
+    st->active = !st->ok && st->max_it > 0 && isfinite(rr);
+  });
+}
+
+// q = K p over the intact bonds (G lanes per node split its bonds; the stencil
+// staged in shared memory), masked; p.q -> alpha = r.z / p.q.
+template <int G>
+__global__ void __launch_bounds__(256) k_matvec(PcgArgs a, const std::uint8_t* mask, const double* p, double* q) {
+  if (!a.st->active) return;  // grid-uniform: the flag changes only in a last block's epilogue
+  extern __shared__ double sh[];
+  const int K = a.K;
+  for (int i = threadIdx.x; i < 3 * K; i += blockDim.x) sh[i] = a.lin[i];
+  int* s_shift = reinterpret_cast<int*>(sh + 3 * K);
+  for (int i = threadIdx.x; i < K; i += blockDim.x) s_shift[i] = a.shift[i];
+  __syncthreads();
+  const int N = a.N;
+  const int t = blockIdx.x * blockDim.x + threadIdx.x;
+  const int n = t / G, sub = t % G;
+  double qx = 0, qy = 0, px = 0, py = 0;
+  const bool row = n < N && (mask[n] | mask[n + N]);
+  if (row) {
+    px = p[n], py = p[n + N];
+    for (int w = 0; w < a.nw; ++w) {
+      const std::uint32_t bits = bond_word(a, n, w);
+      const int kb = 32 * w, ke = min(32, K - kb);
+#pragma unroll 4
+      for (int b = sub; b < ke; b += G) {
+        if (!((bits >> b) & 1u)) continue;
+        const int k = kb + b;
+        const int nb = n + s_shift[k];
+        const double dx = px - __ldg(p + nb), dy = py - __ldg(p + nb + N);
+        const double xx = sh[k], xy = sh[K + k], yy = sh[2 * K + k];
+        qx = fma(xx, dx, fma(xy, dy, qx));
+        qy = fma(xy, dx, fma(yy, dy, qy));
+      }
+    }
+  }
+  if constexpr (G > 1) {
+#pragma unroll
+    for (int o = G / 2; o > 0; o >>= 1) {
+      qx += __shfl_down_sync(0xffffffffu, qx, o, G);
+      qy += __shfl_down_sync(0xffffffffu, qy, o, G);
+    }
+  }
+  double p0 = 0;
+  if (n < N && sub == 0) {
+    qx = mask[n] ? qx : 0.0;
+    qy = mask[n + N] ? qy : 0.0;
+    q[n] = qx, q[n + N] = qy;
+    p0 = px * qx + py * qy;
+  }
+  PcgState* st = a.st;
+  block_sum2_last(p0, 0.0, a.partials, &st->ticket, [=](double pq, double) {
+    st->pq = pq;
+    if (!(pq > 0) || !isfinite(pq)) {  // K not positive on p (singular part) or NaN: as the CPU, stop
+      st->active = 0, st->ok = 0, st->not_positive = 1;
+      return;
+    }
+    st->alpha = st->rz / pq;
+  });
+}
+
+// x += alpha p, r -= alpha q, z = M r; r.r, r.z -> stop at target2 or max_it, else beta.
+__global__ void __launch_bounds__(256) k_update(PcgArgs a, const double* inv, const double* p, const double* q,
+                                                double* x, double* r, double* z) {
+  PcgState* st = a.st;
+  if (!st->active) return;
+  const int N = a.N;
+  const double al = st->alpha;
+  double p0 = 0, p1 = 0;
+  for (int n = blockIdx.x * blockDim.x + threadIdx.x; n < N; n += gridDim.x * blockDim.x) {
+    x[n] = fma(al, p[n], x[n]), x[n + N] = fma(al, p[n + N], x[n + N]);
+    const double rx = fma(-al, q[n], r[n]), ry = fma(-al, q[n + N], r[n + N]);
+    r[n] = rx, r[n + N] = ry;
+    const double zx = inv[3 * n] * rx + inv[3 * n + 1] * ry, zy = inv[3 * n + 1] * rx + inv[3 * n + 2] * ry;
+    z[n] = zx, z[n + N] = zy;
+    p0 += rx * rx + ry * ry;
+    p1 += rx * zx + ry * zy;
+  }
+  block_sum2_last(p0, p1, a.partials, &st->ticket, [=](double rr, double rz_new) {
+    ++st->it;
+    st->rr = rr;
+    if (rr <= st->target2) {
+      st->active = 0, st->ok = 1;
+    } else if (st->it >= st->max_it || !isfinite(rr)) {
+      st->active = 0, st->ok = 0;
+    } else {
+      st->beta = rz_new / st->rz;
+      st->rz = rz_new;
+    }
+  });
+}
+
+__global__ void __launch_bounds__(256) k_dir(PcgArgs a, const double* z, double* p) {
+  if (!a.st->active) return;
+  const double be = a.st->beta;
+  for (int i = blockIdx.x * blockDim.x + threadIdx.x; i < 2 * a.N; i += gridDim.x * blockDim.x)
+    p[i] = fma(be, p[i], z[i]);
+}
+
+__global__ void k_add(double* u, const double* x, int n) {
+  for (int i = blockIdx.x * blockDim.x + threadIdx.x; i < n; i += gridDim.x * blockDim.x) u[i] += x[i];
+}
+
+}  // namespace
+
+struct CudaLinearPcgSolver::Buffers {
+  int N = 0;
+  double *u = nullptr, *F = nullptr, *x = nullptr, *r = nullptr, *z = nullptr, *p = nullptr, *q = nullptr,
+         *keep = nullptr, *dg = nullptr, *inv = nullptr;
+  std::uint8_t *mask = nullptr, *has_bonds = nullptr;
+  PcgState* st = nullptr;
+  PcgState* host = nullptr;  // pinned, 2 slots
+  explicit Buffers(int n) : N(n) {
+    const std::size_t v = sizeof(double) * 2 * std::size_t(n);
+    for (double** b : {&u, &F, &x, &r, &z, &p, &q, &keep}) PT_CUDA(cudaMalloc(b, v));
+    PT_CUDA(cudaMalloc(&dg, sizeof(double) * 3 * std::size_t(n)));
+    PT_CUDA(cudaMalloc(&inv, sizeof(double) * 3 * std::size_t(n)));
+    PT_CUDA(cudaMalloc(&mask, 2 * std::size_t(n)));
+    PT_CUDA(cudaMalloc(&has_bonds, std::size_t(n)));
+    PT_CUDA(cudaMalloc(&st, sizeof(PcgState)));
+    PT_CUDA(cudaMemset(st, 0, sizeof(PcgState)));
+    PT_CUDA(cudaMallocHost(&host, 2 * sizeof(PcgState)));
+  }
+  ~Buffers() {
+    for (void* b : {(void*)u, (void*)F, (void*)x, (void*)r, (void*)z, (void*)p, (void*)q, (void*)keep, (void*)dg,
+                    (void*)inv, (void*)mask, (void*)has_bonds, (void*)st})
+      if (b) cudaFree(b);
+    if (host) cudaFreeHost(host);
+  }
+  Buffers(const Buffers&) = delete;
+  Buffers& operator=(const Buffers&) = delete;
+};
+
+CudaLinearPcgSolver::CudaLinearPcgSolver(CudaPcgOptions o) : o_(o) {
+  if (o_.preconditioner < CudaPcgOptions::None || o_.preconditioner > CudaPcgOptions::BlockJacobi)
+    throw RunError("linear_pcg (cuda): unknown preconditioner code " + std::to_string(o_.preconditioner));
+}
+CudaLinearPcgSolver::~CudaLinearPcgSolver() = default;
+
+std::map<std::string, double> CudaLinearPcgSolver::statistics() const {
+  return {{"linear_pcg_solves", double(pcg_solves_)},   {"linear_corrections", double(corrections_)},
+          {"linear_fallbacks", double(fallbacks_)},     {"linear_pcg_iterations", double(pcg_iterations_)},
+          {"linear_solve_seconds", seconds_},          {"linear_solves", double(solves_)}};
+}
+
+SolveReport CudaLinearPcgSolver::solve(MechanicsModel& model, std::span<double> u, const RunState& state) {
+  return solve(model, u, state.step.step, &state.log);
+}
+
+SolveReport CudaLinearPcgSolver::solve(MechanicsModel& model, std::span<double> u_host, int step, Log* log) {
+  using Clock = std::chrono::steady_clock;
+  const auto t0 = Clock::now();
+  auto* cm = dynamic_cast<CudaPmbModel*>(&model);
+  if (!cm) throw RunError("solver linear_pcg (cuda backend) needs the mechanics model pmb on the cuda backend");
+  CudaPmbImpl& I = cm->impl();
+  const std::size_t n2 = model.dofs();
+  PERITHERM_VERIFY(u_host.size() == n2, "linear_pcg (cuda): u has the wrong size");
+  const int N = I.N;
+  if (!b_ || b_->N != N) b_ = std::make_unique<Buffers>(N);
+  Buffers& B = *b_;
+  cudaStream_t sm = I.stream;
+  SolveReport rep;
+  syncs_ = 0;
+  ++solves_;
+  const long ev0 = model.force_evaluations();
+  const long it0 = pcg_iterations_;
+  const long co0 = corrections_;
+  // Eq. 13b exactly as ncg and the CPU linear_pcg: N_DOF = 2 x non-fixed nodes.
+  const double tol2 = residual_tolerance2(model, static_cast<double>(cm->free_dofs()), o_.eps_cg);
+  const double lin2 = o_.linear_rtol * o_.linear_rtol * tol2;
+  rep.tolerance2 = tol2;
+
+  auto finish = [&](const std::string& status, double res2) {
+    rep.status = status;
+    rep.converged = status == "converged";
+    rep.residual2 = res2;
+    rep.iterations = pcg_iterations_ - it0;
+    rep.force_evaluations = model.force_evaluations() - ev0;
+    rep.seconds = std::chrono::duration<double>(Clock::now() - t0).count();
+    seconds_ += rep.seconds;
+    last_it_ = rep.iterations;
+    if (log) {
+      std::ostringstream os;
+      os << "linear_pcg (cuda): step " << step << ": " << status << ", " << rep.iterations << " PCG iterations, "
+         << (corrections_ - co0) << " corrections, " << rep.force_evaluations << " force evaluations, |F|^2 = "
+         << res2 << " (tolerance " << tol2 << "), " << syncs_ << " host syncs";
+      if (rep.converged)
+        log->debug(os.str());
+      else
+        log->warn(os.str());
+    }
+    return rep;
+  };
+  for (double v : u_host)
+    if (!std::isfinite(v)) return finish("non_finite", NAN);
+
+  I.upload_constants();
+  PcgArgs a{N, I.W, I.nw, I.K, I.lastmask, I.words, I.fixed, I.g_shift, I.g_lin, B.st, I.partials};
+  const int nb = (N + 255) / 256;
+  const int vg = std::min(nb, CudaPmbImpl::kVecBlocksMax);
+  PERITHERM_VERIFY(vg <= I.partial_blocks, "linear_pcg (cuda): vector kernels have more blocks than the reduction buffer");
+  const int G = I.group;
+  const int mb = static_cast<int>((static_cast<long long>(N) * G + 255) / 256);
+  PERITHERM_VERIFY(mb <= I.partial_blocks, "linear_pcg (cuda): matvec has more blocks than the reduction buffer");
+  const std::size_t shm = std::size_t(I.K) * (3 * sizeof(double) + sizeof(int));
+
+  // ---- setup: diagonal blocks, mask, preconditioner (bonds may have changed since the last solve)
+  PcgState init{};
+  init.target2 = lin2;
+  init.max_it = o_.max_linear_iterations;
+  PT_CUDA(cudaMemcpyAsync(B.st, &init, sizeof(PcgState), cudaMemcpyHostToDevice, sm));
+  k_diag<<<nb, 256, 0, sm>>>(a, B.dg, B.has_bonds);
+  k_precond<<<nb, 256, 0, sm>>>(a, B.dg, B.has_bonds, B.mask, B.inv, o_.preconditioner);
+  PT_CUDA(cudaGetLastError());
+  PT_CUDA(cudaMemcpyAsync(B.u, u_host.data(), sizeof(double) * n2, cudaMemcpyHostToDevice, sm));
+
+  // |F(u)|^2 on the device, read back (the residual of Eq. 13b)
+  auto residual = [&]() {
+    I.launch_force(B.u, B.F, nullptr, kDotFF, kStore);
+    double rr = 0;
+    PT_CUDA(cudaMemcpyAsync(&rr, I.out, sizeof(double), cudaMemcpyDeviceToHost, sm));
+    PT_CUDA(cudaStreamSynchronize(sm));
+    ++syncs_;
+    return rr;
+  };
+
+  // One graph per slot: B iterations (matvec, update, dir), then the state to pinned slot s.
+  constexpr int kIterPerGraph = 8;
+  cudaGraphExec_t graph[2] = {nullptr, nullptr};
+  struct GraphGuard {
+    cudaGraphExec_t* g;
+    ~GraphGuard() {
+      for (int s = 0; s < 2; ++s)
+        if (g[s]) cudaGraphExecDestroy(g[s]);
+    }
+  } gg{graph};
+  for (int s = 0; s < 2; ++s) {
+    cudaGraph_t g;
+    PT_CUDA(cudaStreamBeginCapture(sm, cudaStreamCaptureModeThreadLocal));
+    for (int j = 0; j < kIterPerGraph; ++j) {
+      if (G == 1) k_matvec<1><<<mb, 256, shm, sm>>>(a, B.mask, B.p, B.q);
+      else if (G == 2) k_matvec<2><<<mb, 256, shm, sm>>>(a, B.mask, B.p, B.q);
+      else k_matvec<4><<<mb, 256, shm, sm>>>(a, B.mask, B.p, B.q);
+      k_update<<<vg, 256, 0, sm>>>(a, B.inv, B.p, B.q, B.x, B.r, B.z);
+      k_dir<<<vg, 256, 0, sm>>>(a, B.z, B.p);
+    }
+    PT_CUDA(cudaMemcpyAsync(&B.host[s], B.st, sizeof(PcgState), cudaMemcpyDeviceToHost, sm));
+    PT_CUDA(cudaStreamEndCapture(sm, &g));
+    const cudaError_t e = cudaGraphInstantiate(&graph[s], g, 0);
+    cudaGraphDestroy(g);
+    PT_CUDA(e);
+  }
+  cudaEvent_t ev[2] = {nullptr, nullptr};
+  struct EventGuard {
+    cudaEvent_t* e;
+    ~EventGuard() {
+      for (int i = 0; i < 2; ++i)
+        if (e[i]) cudaEventDestroy(e[i]);
+    }
+  } eg{ev};
+  PT_CUDA(cudaEventCreateWithFlags(&ev[0], cudaEventDisableTiming));
+  PT_CUDA(cudaEventCreateWithFlags(&ev[1], cudaEventDisableTiming));
+
+  auto internal = [&](const std::string& what, const PcgState& s) {
+    cudaStreamSynchronize(sm);
+    cudaGetLastError();
+    std::ostringstream os;
+    os << "CUDA backend: internal error in linear_pcg (step " << step << "): " << what << " (PCG iteration " << s.it
+       << ", active " << s.active << ", ticket " << s.ticket << ")";
+    throw RunError(os.str());
+  };
+  // PCG on K du = mask F from du = 0 (F in B.F): returns whether it reached target2.
+  auto pcg = [&]() {
+    k_start<<<vg, 256, 0, sm>>>(a, B.F, B.mask, B.inv, B.x, B.r, B.z, B.p);
+    PT_CUDA(cudaGetLastError());
+    PT_CUDA(cudaMemcpyAsync(&B.host[1], B.st, sizeof(PcgState), cudaMemcpyDeviceToHost, sm));
+    PT_CUDA(cudaStreamSynchronize(sm));
+    ++syncs_;
+    PcgState last = B.host[1];
+    if (last.ticket != 0) internal("the first reduction did not complete", last);
+    // a legal solve ends within max_it iterations: max_it / B + 2 graphs (one queued ahead)
+    const long max_graphs = o_.max_linear_iterations / kIterPerGraph + 3;
+    if (last.active) {
+      long k = 0;
+      PT_CUDA(cudaGraphLaunch(graph[0], sm));
+      PT_CUDA(cudaEventRecord(ev[0], sm));
+      for (;;) {
+        const int s = static_cast<int>(k & 1);
+        PT_CUDA(cudaGraphLaunch(graph[1 - s], sm));  // queue graph k+1 before waiting for graph k
+        PT_CUDA(cudaEventRecord(ev[1 - s], sm));
+        PT_CUDA(cudaEventSynchronize(ev[s]));
+        ++syncs_;
+        const PcgState prev = last;
+        last = B.host[s];
+        if (last.ticket != 0) internal("a reduction did not complete (its last block never ran)", last);
+        if (last.active && last.it != prev.it + kIterPerGraph) internal("the PCG did not advance", last);
+        if (!last.active) break;
+        if (++k > max_graphs) internal("the PCG did not stop after max_linear_iterations", last);
+      }
+      PT_CUDA(cudaStreamSynchronize(sm));
+    }
+    ++pcg_solves_;
+    pcg_iterations_ += last.it;
+    return last.ok != 0;
+  };
+
+  // Modified Newton with the reference stiffness K, as the CPU (linear_pcg.cpp).
+  double res2 = residual();
+  if (!std::isfinite(res2)) return finish("non_finite", res2);
+  long k = 0;
+  std::string why;
+  while (res2 > tol2 && k < o_.max_corrections) {
+    if (!pcg()) {
+      why = "PCG did not converge";
+      break;
+    }
+    PT_CUDA(cudaMemcpyAsync(B.keep, B.u, sizeof(double) * n2, cudaMemcpyDeviceToDevice, sm));
+    k_add<<<std::min<int>((int(n2) + 255) / 256, CudaPmbImpl::kVecBlocksMax), 256, 0, sm>>>(B.u, B.x, int(n2));
+    PT_CUDA(cudaGetLastError());
+    ++k;
+    ++corrections_;
+    const double r2 = residual();
+    if (!std::isfinite(r2) || r2 >= res2) {
+      PT_CUDA(cudaMemcpyAsync(B.u, B.keep, sizeof(double) * n2, cudaMemcpyDeviceToDevice, sm));
+      why = std::isfinite(r2) ? "a correction did not reduce |F|" : "a correction gave a non-finite force";
+      break;
+    }
+    res2 = r2;
+  }
+  PT_CUDA(cudaMemcpyAsync(u_host.data(), B.u, sizeof(double) * n2, cudaMemcpyDeviceToHost, sm));
+  PT_CUDA(cudaStreamSynchronize(sm));
+  if (res2 <= tol2) return finish("converged", res2);
+  if (why.empty()) why = "max_corrections reached";
+  if (!o_.fallback_ncg) return finish(why == "max_corrections reached" ? "max_iterations" : "diverged", res2);
+  // Fallback: the faithful solver (the GPU ncg) from the best iterate, same Eq. 13b.
+  ++fallbacks_;
+  if (log) log->info("linear_pcg (cuda): step " + std::to_string(step) + ": " + why + "; finishing this solve with ncg");
+  NcgOptions no;
+  no.eps_cg = o_.eps_cg;
+  no.stop_on_failure = o_.stop_on_failure;
+  CudaNcgSolver ncg{no};
+  const SolveReport nr = ncg.solve(model, u_host, step, log);
+  pcg_iterations_ += nr.iterations;  // reported iterations include ncg's, as on the CPU
+  return finish(nr.converged ? "converged" : nr.status, nr.residual2);
+}
+
+}  // namespace peritherm::pmb::cuda
