@@ -97,7 +97,9 @@ Schema linear_pcg_schema() {
                "PCG preconditioner: ic = incomplete Cholesky of K (Eigen::IncompleteCholesky, natural "
                "interleaved node order), amg = one V-cycle of smoothed-aggregation multigrid (geometric "
                "aggregates, rigid-body modes; scalable: iterations nearly independent of the grid), block_jacobi = inverse 2x2 diagonal block "
-               "per node, jacobi = inverse diagonal, none = plain CG. docs/performance.md compares them");
+               "per node, jacobi = inverse diagonal, none = plain CG. docs/performance.md compares them. With "
+               "execution.backend cuda, block_jacobi / jacobi / none run the whole solve on the GPU "
+               "(matrix-free); ic and amg run their PCG on the CPU");
   s.add_choice("operator", "assembled", {"assembled", "matrix_free"},
                "how K is applied: assembled = Eigen sparse matrix (CSR) built from the stencil and the "
                "bond bits; matrix_free = stencil loop over the bond bits (no matrix; not with "
