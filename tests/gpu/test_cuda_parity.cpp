@@ -127,6 +127,49 @@ void error_scales(const Quench& q, const std::vector<double>& u, std::vector<dou
     }
 }
 
+// Four steps of the quench with bond breaking (critical_stretch; each step
+// re-solved until no bond breaks, at most 3 passes): the CPU model and solver
+// on qc, the CUDA ones on qg. Counts the bonds each broke and the bond halves
+// whose bits differ at the end.
+struct BreakCounts {
+  std::size_t cpu = 0, gpu = 0, differ = 0;
+};
+BreakCounts break_four_steps(Quench& qc, Quench& qg, pmb::PmbModel& cpu, MechanicsModel& gm, Solver& cs,
+                             Solver& gs) {
+  auto cpu_setup = qc.setup("cpu"), gpu_setup = qg.setup("cuda");
+  const auto* ef = registry().find(PluginKind::Failure, "critical_stretch");
+  auto fc = ef->failure(params(PluginKind::Failure, "critical_stretch", "{}"), cpu_setup);
+  auto fg = ef->failure(params(PluginKind::Failure, "critical_stretch", "{}"), gpu_setup);
+  const std::size_t N = qc.N();
+  std::vector<double> uc(2 * N), ug(2 * N);
+  BreakCounts b;
+  for (int step = 0; step < 4; ++step) {
+    qc.temperature(step), qg.temperature(step);
+    auto stc = qc.state(step), stg = qg.state(step);
+    cpu.prepare(stc);
+    gm.prepare(stg);
+    if (step == 0) cpu.thermal_expansion_guess(uc), gm.thermal_expansion_guess(ug);
+    for (int pass = 0; pass < 3; ++pass) {
+      auto rc = cs.solve(cpu, uc, stc);
+      auto rg = gs.solve(gm, ug, stg);
+      REQUIRE(rc.converged);
+      REQUIRE(rg.converged);
+      qc.fields.u = uc;
+      qg.fields.u = ug;
+      compute_damage(qc.g, qc.st, qc.bonds, qc.fields.damage);
+      compute_damage(qg.g, qg.st, qg.bonds, qg.fields.damage);
+      const std::size_t bc = fc->apply(stc), bg = fg->apply(stg);
+      b.cpu += bc, b.gpu += bg;
+      if (bc == 0 && bg == 0) break;
+      cpu.prepare(stc);
+      gm.prepare(stg);
+    }
+  }
+  const auto wc = qc.bonds.words(), wg = qg.bonds.words();
+  for (std::size_t i = 0; i < wc.size(); ++i) b.differ += std::size_t(__builtin_popcount(wc[i] ^ wg[i]));
+  return b;
+}
+
 }  // namespace
 
 TEST_CASE("cuda pmb force matches the CPU kernel", "[cuda][parity]") {
@@ -255,49 +298,19 @@ TEST_CASE("cuda ncg matches the CPU ncg", "[cuda][parity]") {
 TEST_CASE("cuda and cpu break the same bonds over a few steps", "[cuda][parity]") {
   if (!have_device()) return;
   Quench qc, qg;  // independent states: CPU run and CUDA run
-  const std::size_t N = qc.N();
   pmb::PmbModel cpu(qc.g, qc.st, qc.mat);
   auto setup = qg.setup("cuda");
   auto gm = registry().find(PluginKind::Mechanics, "pmb")->mechanics(params(PluginKind::Mechanics, "pmb", "{}"), setup);
   auto gs = registry().find(PluginKind::Solver, "ncg")->solver(params(PluginKind::Solver, "ncg", "{}"), setup);
   REQUIRE(dynamic_cast<pmb::cuda::CudaNcgSolver*>(gs.get()) != nullptr);
   pmb::NcgSolver cs{pmb::NcgOptions{}};
-  auto cpu_setup = qc.setup("cpu");
-  auto fc = registry().find(PluginKind::Failure, "critical_stretch")->failure(params(PluginKind::Failure, "critical_stretch", "{}"), cpu_setup);
-  auto fg = registry().find(PluginKind::Failure, "critical_stretch")->failure(params(PluginKind::Failure, "critical_stretch", "{}"), setup);
-  std::vector<double> uc(2 * N), ug(2 * N);
-  std::size_t broken_c = 0, broken_g = 0;
-  for (int step = 0; step < 4; ++step) {
-    qc.temperature(step), qg.temperature(step);
-    auto stc = qc.state(step), stg = qg.state(step);
-    cpu.prepare(stc);
-    gm->prepare(stg);
-    if (step == 0) cpu.thermal_expansion_guess(uc), gm->thermal_expansion_guess(ug);
-    for (int pass = 0; pass < 3; ++pass) {  // re-solve until no bond breaks (at most 3 passes)
-      auto rc = cs.solve(cpu, uc, stc);
-      auto rg = gs->solve(*gm, ug, stg);
-      REQUIRE(rc.converged);
-      REQUIRE(rg.converged);
-      qc.fields.u = uc;
-      qg.fields.u = ug;
-      compute_damage(qc.g, qc.st, qc.bonds, qc.fields.damage);
-      compute_damage(qg.g, qg.st, qg.bonds, qg.fields.damage);
-      const std::size_t bc = fc->apply(stc), bg = fg->apply(stg);
-      broken_c += bc, broken_g += bg;
-      if (bc == 0 && bg == 0) break;
-      cpu.prepare(stc);
-      gm->prepare(stg);
-    }
-  }
-  std::size_t differ = 0;
-  const auto wc = qc.bonds.words(), wg = qg.bonds.words();
-  for (std::size_t i = 0; i < wc.size(); ++i) differ += std::size_t(__builtin_popcount(wc[i] ^ wg[i]));
-  std::printf("bonds broken over 4 steps: cpu %zu, gpu %zu, bond halves differing %zu\n", broken_c, broken_g, differ);
-  REQUIRE(broken_c > 0);  // the deck must exercise failure
+  const BreakCounts b = break_four_steps(qc, qg, cpu, *gm, cs, *gs);
+  std::printf("bonds broken over 4 steps: cpu %zu, gpu %zu, bond halves differing %zu\n", b.cpu, b.gpu, b.differ);
+  REQUIRE(b.cpu > 0);  // the deck must exercise failure
   // A bond breaks where s - alpha dT >= s0; the two solutions differ by ~1e-4
   // of u (eps_cg = 5e-5), which moves a stretch by ~1e-4 of itself: only a bond
   // within that band of s0 can differ. Allow 1 % of the broken bonds (halves: x2).
-  CHECK(differ <= 2 * (broken_c / 100));
+  CHECK(b.differ <= 2 * (b.cpu / 100));
 }
 
 // Regression test for the hang of 2026 (docs/performance.md, "Diagnosis"): the
@@ -405,41 +418,14 @@ TEST_CASE("cuda linear_pcg matches the CPU linear_pcg", "[cuda][parity]") {
   }
   // Bond breaking over 4 steps (the ncg case above, with linear_pcg).
   const std::string d = "{preconditioner: block_jacobi, operator: matrix_free}";
+  // (the solves above changed neither bonds nor fields: the same quench states)
   auto cs = es->solver(params(PluginKind::Solver, "linear_pcg", d), cpu_setup);
   auto gs = es->solver(params(PluginKind::Solver, "linear_pcg", d), setup);
-  auto fc = registry().find(PluginKind::Failure, "critical_stretch")->failure(params(PluginKind::Failure, "critical_stretch", "{}"), cpu_setup);
-  auto fg = registry().find(PluginKind::Failure, "critical_stretch")->failure(params(PluginKind::Failure, "critical_stretch", "{}"), setup);
-  std::vector<double> uc(2 * N), ug(2 * N);
-  std::size_t broken_c = 0, broken_g = 0;
-  for (int step = 0; step < 4; ++step) {
-    qc.temperature(step), qg.temperature(step);
-    auto stc = qc.state(step), stg = qg.state(step);
-    cpu.prepare(stc);
-    gm->prepare(stg);
-    if (step == 0) cpu.thermal_expansion_guess(uc), gm->thermal_expansion_guess(ug);
-    for (int pass = 0; pass < 3; ++pass) {
-      auto rc = cs->solve(cpu, uc, stc);
-      auto rg = gs->solve(*gm, ug, stg);
-      REQUIRE(rc.converged);
-      REQUIRE(rg.converged);
-      qc.fields.u = uc;
-      qg.fields.u = ug;
-      compute_damage(qc.g, qc.st, qc.bonds, qc.fields.damage);
-      compute_damage(qg.g, qg.st, qg.bonds, qg.fields.damage);
-      const std::size_t bc = fc->apply(stc), bg = fg->apply(stg);
-      broken_c += bc, broken_g += bg;
-      if (bc == 0 && bg == 0) break;
-      cpu.prepare(stc);
-      gm->prepare(stg);
-    }
-  }
-  std::size_t differ = 0;
-  const auto wc = qc.bonds.words(), wg = qg.bonds.words();
-  for (std::size_t i = 0; i < wc.size(); ++i) differ += std::size_t(__builtin_popcount(wc[i] ^ wg[i]));
-  std::printf("linear_pcg: bonds broken over 4 steps: cpu %zu, gpu %zu, bond halves differing %zu\n", broken_c,
-              broken_g, differ);
-  REQUIRE(broken_c > 0);
-  CHECK(differ <= 2 * (broken_c / 100));  // as for ncg: 1 % of the broken bonds
+  const BreakCounts b = break_four_steps(qc, qg, cpu, *gm, *cs, *gs);
+  std::printf("linear_pcg: bonds broken over 4 steps: cpu %zu, gpu %zu, bond halves differing %zu\n", b.cpu, b.gpu,
+              b.differ);
+  REQUIRE(b.cpu > 0);
+  CHECK(b.differ <= 2 * (b.cpu / 100));  // as for ncg: 1 % of the broken bonds
 }
 
 #else

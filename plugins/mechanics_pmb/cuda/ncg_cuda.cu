@@ -254,33 +254,8 @@ SolveReport CudaNcgSolver::solve(MechanicsModel& model, std::span<double> u_host
   };
 
   // One graph per parity of the iteration (the r / s buffers alternate).
-  cudaGraphExec_t graph[2] = {nullptr, nullptr};
-  struct GraphGuard {
-    cudaGraphExec_t* g;
-    ~GraphGuard() {
-      for (int p = 0; p < 2; ++p)
-        if (g[p]) cudaGraphExecDestroy(g[p]);
-    }
-  } gg{graph};
-  for (int p = 0; p < 2; ++p) {
-    cudaGraph_t g;
-    PT_CUDA(cudaStreamBeginCapture(sm, cudaStreamCaptureModeThreadLocal));
-    enqueue_iteration(p, &hs.h[p]);
-    PT_CUDA(cudaStreamEndCapture(sm, &g));
-    const cudaError_t e = cudaGraphInstantiate(&graph[p], g, 0);
-    cudaGraphDestroy(g);
-    PT_CUDA(e);
-  }
-  cudaEvent_t ev[2] = {nullptr, nullptr};
-  struct EventGuard {
-    cudaEvent_t* e;
-    ~EventGuard() {
-      for (int i = 0; i < 2; ++i)
-        if (e[i]) cudaEventDestroy(e[i]);
-    }
-  } eg{ev};
-  PT_CUDA(cudaEventCreateWithFlags(&ev[0], cudaEventDisableTiming));
-  PT_CUDA(cudaEventCreateWithFlags(&ev[1], cudaEventDisableTiming));
+  GraphPair gp;
+  gp.build(sm, [&](int p) { enqueue_iteration(p, &hs.h[p]); });
 
   // ---- Safeguards: the host loop below can neither spin forever nor stop silently.
   // (a) Every state the host reads must show the reductions complete
@@ -334,16 +309,14 @@ SolveReport CudaNcgSolver::solve(MechanicsModel& model, std::span<double> u_host
   if (!last.active && last.status == 0) fail("the initial force pass did not set up the solve", last);
   if (last.active) {
     long k = 0;  // iteration index of the graph launched first and not yet checked
-    PT_CUDA(cudaGraphLaunch(graph[0], sm));
-    PT_CUDA(cudaEventRecord(ev[0], sm));
+    gp.launch(0, sm);
     rounds += S + 2;
     for (;;) {
       const int p = static_cast<int>(k & 1);
       // queue iteration k+1 before waiting for iteration k
-      PT_CUDA(cudaGraphLaunch(graph[1 - p], sm));
-      PT_CUDA(cudaEventRecord(ev[1 - p], sm));
+      gp.launch(1 - p, sm);
       rounds += S + 2;
-      PT_CUDA(cudaEventSynchronize(ev[p]));
+      gp.wait(p);
       ++syncs_;
       const NcgState prev = last;  // iteration k-1 done: active, not stalled
       last = hs.h[p];
@@ -387,8 +360,7 @@ SolveReport CudaNcgSolver::solve(MechanicsModel& model, std::span<double> u_host
           break;
         }
         // resume the pipeline with iteration k+1
-        PT_CUDA(cudaGraphLaunch(graph[1 - p], sm));
-        PT_CUDA(cudaEventRecord(ev[1 - p], sm));
+        gp.launch(1 - p, sm);
         rounds += S + 2;
       }
       if (rounds >= max_rounds) {

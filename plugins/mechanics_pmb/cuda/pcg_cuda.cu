@@ -356,17 +356,8 @@ SolveReport CudaLinearPcgSolver::solve(MechanicsModel& model, std::span<double> 
 
   // One graph per slot: B iterations (matvec, update, dir), then the state to pinned slot s.
   constexpr int kIterPerGraph = 8;
-  cudaGraphExec_t graph[2] = {nullptr, nullptr};
-  struct GraphGuard {
-    cudaGraphExec_t* g;
-    ~GraphGuard() {
-      for (int s = 0; s < 2; ++s)
-        if (g[s]) cudaGraphExecDestroy(g[s]);
-    }
-  } gg{graph};
-  for (int s = 0; s < 2; ++s) {
-    cudaGraph_t g;
-    PT_CUDA(cudaStreamBeginCapture(sm, cudaStreamCaptureModeThreadLocal));
+  GraphPair gp;
+  gp.build(sm, [&](int s) {
     for (int j = 0; j < kIterPerGraph; ++j) {
       if (G == 1) k_matvec<1><<<mb, 256, shm, sm>>>(a, B.mask, B.p, B.q);
       else if (G == 2) k_matvec<2><<<mb, 256, shm, sm>>>(a, B.mask, B.p, B.q);
@@ -375,21 +366,7 @@ SolveReport CudaLinearPcgSolver::solve(MechanicsModel& model, std::span<double> 
       k_dir<<<vg, 256, 0, sm>>>(a, B.z, B.p);
     }
     PT_CUDA(cudaMemcpyAsync(&B.host[s], B.st, sizeof(PcgState), cudaMemcpyDeviceToHost, sm));
-    PT_CUDA(cudaStreamEndCapture(sm, &g));
-    const cudaError_t e = cudaGraphInstantiate(&graph[s], g, 0);
-    cudaGraphDestroy(g);
-    PT_CUDA(e);
-  }
-  cudaEvent_t ev[2] = {nullptr, nullptr};
-  struct EventGuard {
-    cudaEvent_t* e;
-    ~EventGuard() {
-      for (int i = 0; i < 2; ++i)
-        if (e[i]) cudaEventDestroy(e[i]);
-    }
-  } eg{ev};
-  PT_CUDA(cudaEventCreateWithFlags(&ev[0], cudaEventDisableTiming));
-  PT_CUDA(cudaEventCreateWithFlags(&ev[1], cudaEventDisableTiming));
+  });
 
   auto internal = [&](const std::string& what, const PcgState& s) {
     cudaStreamSynchronize(sm);
@@ -412,13 +389,11 @@ SolveReport CudaLinearPcgSolver::solve(MechanicsModel& model, std::span<double> 
     const long max_graphs = o_.max_linear_iterations / kIterPerGraph + 3;
     if (last.active) {
       long k = 0;
-      PT_CUDA(cudaGraphLaunch(graph[0], sm));
-      PT_CUDA(cudaEventRecord(ev[0], sm));
+      gp.launch(0, sm);
       for (;;) {
         const int s = static_cast<int>(k & 1);
-        PT_CUDA(cudaGraphLaunch(graph[1 - s], sm));  // queue graph k+1 before waiting for graph k
-        PT_CUDA(cudaEventRecord(ev[1 - s], sm));
-        PT_CUDA(cudaEventSynchronize(ev[s]));
+        gp.launch(1 - s, sm);  // queue graph k+1 before waiting for graph k
+        gp.wait(s);
         ++syncs_;
         const PcgState prev = last;
         last = B.host[s];

@@ -94,6 +94,43 @@ __device__ __forceinline__ void block_sum2_last(double p0, double p1, double* pa
 }
 #endif
 
+// Two CUDA graphs captured from the same enqueue function (slot 0 and 1) and an
+// event per slot, destroyed with the object: the pipelined host loops of
+// ncg_cuda.cu and pcg_cuda.cu launch slot 1 - s and record its event before
+// they wait for slot s.
+struct GraphPair {
+  cudaGraphExec_t graph[2] = {nullptr, nullptr};
+  cudaEvent_t ev[2] = {nullptr, nullptr};
+  GraphPair() = default;
+  GraphPair(const GraphPair&) = delete;
+  GraphPair& operator=(const GraphPair&) = delete;
+  ~GraphPair() {
+    for (int s = 0; s < 2; ++s) {
+      if (graph[s]) cudaGraphExecDestroy(graph[s]);
+      if (ev[s]) cudaEventDestroy(ev[s]);
+    }
+  }
+  // enqueue(slot) puts one graph's work on `stream` (captured, not run).
+  template <class Enqueue>
+  void build(cudaStream_t stream, Enqueue enqueue) {
+    for (int s = 0; s < 2; ++s) {
+      cudaGraph_t g;
+      PT_CUDA(cudaStreamBeginCapture(stream, cudaStreamCaptureModeThreadLocal));
+      enqueue(s);
+      PT_CUDA(cudaStreamEndCapture(stream, &g));
+      const cudaError_t e = cudaGraphInstantiate(&graph[s], g, 0);
+      cudaGraphDestroy(g);
+      PT_CUDA(e);
+      PT_CUDA(cudaEventCreateWithFlags(&ev[s], cudaEventDisableTiming));
+    }
+  }
+  void launch(int s, cudaStream_t stream) {
+    PT_CUDA(cudaGraphLaunch(graph[s], stream));
+    PT_CUDA(cudaEventRecord(ev[s], stream));
+  }
+  void wait(int s) { PT_CUDA(cudaEventSynchronize(ev[s])); }
+};
+
 struct CudaPmbImpl {
   int N = 0, nx = 0, K = 0, W = 0, nw = 0;
   std::uint32_t lastmask = 0;
