@@ -147,7 +147,7 @@ Schema linear_pcg_schema() {
   return s;
 }
 
-LinearPcgSolver::LinearPcgSolver(const Params& p, const Setup& s) {
+LinearPcgSolver::LinearPcgSolver(const Params& p, const Setup&) {
   o_.eps_cg = p.real("eps_cg");
   o_.linear_rtol = p.real("linear_rtol");
   o_.preconditioner = parse_precond(p.string("preconditioner"));
@@ -169,9 +169,7 @@ LinearPcgSolver::LinearPcgSolver(const Params& p, const Setup& s) {
             "preconditioner " + p.string("preconditioner") +
                 " needs the assembled matrix; use operator: assembled, or preconditioner "
             "block_jacobi / jacobi / none with operator: matrix_free");
-  if (s.backend != "cpu")
-    s.log.warn("solver.linear_pcg: backend '" + s.backend +
-               "': the linear solve runs on the CPU; force evaluations use the mechanics model's backend");
+  // backend cuda: register.cpp decides where the solve runs and says so
 }
 
 LinearPcgSolver::LinearPcgSolver(LinearPcgOptions o) : o_(o) {

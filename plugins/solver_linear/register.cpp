@@ -38,7 +38,7 @@ void register_solver_linear(Registry& reg) {
         s.log.info("solver.linear_pcg: on the GPU (matrix-free K, " + p.string("preconditioner") + ")");
         return std::make_unique<pmb::cuda::CudaLinearPcgSolver>(g);
       }
-      s.log.info("solver.linear_pcg: " +
+      s.log.warn("solver.linear_pcg: " +
                  std::string(o.polish ? "preconditioner " + p.string("preconditioner") : std::string("polish: false")) +
                  " runs on the CPU (only none / jacobi / block_jacobi with polish run on the GPU); the force "
                  "passes run on the GPU");

@@ -1,0 +1,26 @@
+# Peritherm run summary (SI units)
+crack.type: "branched"
+crack.wavelength: .nan
+crack.amplitude: .nan
+crack.tip_x: 0.02735
+crack.branches: 2
+crack.tip_y: 8.66886455779e-19
+crack.tip_z: 0.00785
+crack.tip_z_equilibrium: 0.00787333333333
+run.status: "completed"
+run.steps: 1600
+run.wall_seconds: 179.601312116
+solver.ncg_iterations: 890630
+solver.force_evaluations: 3206
+solver.unconverged_steps: 0
+bonds.broken: 144539
+grid.nodes: 405000
+grid.dx: 3.33333333333e-05
+solver.linear_corrections: 1605
+solver.linear_fallbacks: 0
+solver.linear_pcg_iterations: 890630
+solver.linear_pcg_solves: 1605
+solver.linear_solve_seconds: 85.79556284
+solver.linear_solves: 1601
+thermal.speed_high: 5e-05
+thermal.speed_low: 5e-05

@@ -1,0 +1,20 @@
+# Peritherm run summary (SI units)
+crack.type: "branched"
+crack.wavelength: .nan
+crack.amplitude: .nan
+crack.tip_x: 0.00741666666667
+crack.branches: 2
+crack.tip_y: 0.000301507839338
+crack.tip_z: 0.00741666666667
+crack.tip_z_equilibrium: 0.00703833333333
+run.status: "completed"
+run.steps: 300
+run.wall_seconds: 70.972658068
+solver.ncg_iterations: 137172
+solver.force_evaluations: 549977
+solver.unconverged_steps: 0
+bonds.broken: 50512
+grid.nodes: 405000
+grid.dx: 3.33333333333e-05
+thermal.speed_high: 5e-05
+thermal.speed_low: 5e-05

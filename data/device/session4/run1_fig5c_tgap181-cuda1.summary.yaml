@@ -1,0 +1,24 @@
+# Peritherm run summary (SI units)
+crack.type: "branched"
+crack.wavelength: .nan
+crack.amplitude: .nan
+crack.tip_x: 0.0204333333333
+crack.branches: 2
+crack.tip_y: 0.00146633423681
+crack.tip_z: 0.000933333333333
+crack.tip_z_equilibrium: 0.000938333333333
+run.status: "completed"
+run.steps: 1600
+run.wall_seconds: 35.583681694
+solver.ncg_iterations: 558381
+solver.force_evaluations: 3212
+solver.unconverged_steps: 0
+bonds.broken: 83718
+grid.nodes: 67500
+grid.dx: 6.66666666667e-05
+solver.linear_corrections: 1611
+solver.linear_fallbacks: 0
+solver.linear_pcg_iterations: 558381
+solver.linear_pcg_solves: 1611
+solver.linear_solve_seconds: 16.396973076
+solver.linear_solves: 1601

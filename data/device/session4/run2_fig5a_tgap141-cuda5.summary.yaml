@@ -1,0 +1,24 @@
+# Peritherm run summary (SI units)
+crack.type: "irregular"
+crack.wavelength: .nan
+crack.amplitude: .nan
+crack.tip_x: 0.0207
+crack.branches: 1
+crack.tip_y: 6.58086722147e-05
+crack.tip_z: 0.0012
+crack.tip_z_equilibrium: 0.00116333333333
+run.status: "completed"
+run.steps: 1600
+run.wall_seconds: 32.580692019
+solver.ncg_iterations: 452118
+solver.force_evaluations: 3203
+solver.unconverged_steps: 0
+bonds.broken: 44002
+grid.nodes: 67500
+grid.dx: 6.66666666667e-05
+solver.linear_corrections: 1602
+solver.linear_fallbacks: 0
+solver.linear_pcg_iterations: 452118
+solver.linear_pcg_solves: 1602
+solver.linear_solve_seconds: 13.469019142
+solver.linear_solves: 1601

@@ -1,0 +1,24 @@
+# Peritherm run summary (SI units)
+crack.type: "oscillating"
+crack.wavelength: 0.00313732897904
+crack.amplitude: 0.000415728301972
+crack.tip_x: 0.0208333333333
+crack.branches: 1
+crack.tip_y: 0.000263346395686
+crack.tip_z: 0.00133333333333
+crack.tip_z_equilibrium: 0.00128333333333
+run.status: "completed"
+run.steps: 1600
+run.wall_seconds: 40.698802633
+solver.ncg_iterations: 691245
+solver.force_evaluations: 3202
+solver.unconverged_steps: 0
+bonds.broken: 51655
+grid.nodes: 67500
+grid.dx: 6.66666666667e-05
+solver.linear_corrections: 1601
+solver.linear_fallbacks: 0
+solver.linear_pcg_iterations: 691245
+solver.linear_pcg_solves: 1601
+solver.linear_solve_seconds: 19.918909779
+solver.linear_solves: 1601

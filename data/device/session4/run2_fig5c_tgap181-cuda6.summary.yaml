@@ -1,0 +1,24 @@
+# Peritherm run summary (SI units)
+crack.type: "irregular"
+crack.wavelength: .nan
+crack.amplitude: .nan
+crack.tip_x: 0.0208333333333
+crack.branches: 1
+crack.tip_y: 0.000366666666667
+crack.tip_z: 0.00133333333333
+crack.tip_z_equilibrium: 0.00127
+run.status: "completed"
+run.steps: 1600
+run.wall_seconds: 39.684771828
+solver.ncg_iterations: 679089
+solver.force_evaluations: 3203
+solver.unconverged_steps: 0
+bonds.broken: 50508
+grid.nodes: 67500
+grid.dx: 6.66666666667e-05
+solver.linear_corrections: 1602
+solver.linear_fallbacks: 0
+solver.linear_pcg_iterations: 679089
+solver.linear_pcg_solves: 1602
+solver.linear_solve_seconds: 19.575048526
+solver.linear_solves: 1601

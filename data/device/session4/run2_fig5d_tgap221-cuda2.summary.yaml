@@ -1,0 +1,24 @@
+# Peritherm run summary (SI units)
+crack.type: "branched"
+crack.wavelength: .nan
+crack.amplitude: .nan
+crack.tip_x: 0.0207666666667
+crack.branches: 2
+crack.tip_y: 0.0012015257822
+crack.tip_z: 0.00126666666667
+crack.tip_z_equilibrium: 0.00133833333333
+run.status: "completed"
+run.steps: 1600
+run.wall_seconds: 43.499974037
+solver.ncg_iterations: 748621
+solver.force_evaluations: 3279
+solver.unconverged_steps: 0
+bonds.broken: 89998
+grid.nodes: 67500
+grid.dx: 6.66666666667e-05
+solver.linear_corrections: 1678
+solver.linear_fallbacks: 0
+solver.linear_pcg_iterations: 748621
+solver.linear_pcg_solves: 1678
+solver.linear_solve_seconds: 21.433790927
+solver.linear_solves: 1601

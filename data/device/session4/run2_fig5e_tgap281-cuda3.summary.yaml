@@ -1,0 +1,24 @@
+# Peritherm run summary (SI units)
+crack.type: "branched"
+crack.wavelength: .nan
+crack.amplitude: .nan
+crack.tip_x: 0.0211
+crack.branches: 3
+crack.tip_y: -0.000333333333333
+crack.tip_z: 0.0016
+crack.tip_z_equilibrium: 0.001565
+run.status: "completed"
+run.steps: 1600
+run.wall_seconds: 40.393390077
+solver.ncg_iterations: 659083
+solver.force_evaluations: 3358
+solver.unconverged_steps: 0
+bonds.broken: 128805
+grid.nodes: 67500
+grid.dx: 6.66666666667e-05
+solver.linear_corrections: 1757
+solver.linear_fallbacks: 0
+solver.linear_pcg_iterations: 659083
+solver.linear_pcg_solves: 1757
+solver.linear_solve_seconds: 19.006188921
+solver.linear_solves: 1601

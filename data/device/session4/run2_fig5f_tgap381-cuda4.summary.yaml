@@ -1,0 +1,24 @@
+# Peritherm run summary (SI units)
+crack.type: "branched"
+crack.wavelength: .nan
+crack.amplitude: .nan
+crack.tip_x: 0.0213
+crack.branches: 3
+crack.tip_y: -6.66666666667e-05
+crack.tip_z: 0.0018
+crack.tip_z_equilibrium: 0.00182333333333
+run.status: "completed"
+run.steps: 1600
+run.wall_seconds: 37.828811207
+solver.ncg_iterations: 635706
+solver.force_evaluations: 4106
+solver.unconverged_steps: 0
+bonds.broken: 133555
+grid.nodes: 67500
+grid.dx: 6.66666666667e-05
+solver.linear_corrections: 2505
+solver.linear_fallbacks: 0
+solver.linear_pcg_iterations: 635706
+solver.linear_pcg_solves: 2505
+solver.linear_solve_seconds: 18.347316833
+solver.linear_solves: 1601
