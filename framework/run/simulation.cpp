@@ -125,12 +125,19 @@ void Simulation::do_step(int k, RunState& state) {
   const double t0 = now_seconds();
   const std::size_t N = grid_.size();
   state.step = step_info(k);
+  double tp = t0;
+  auto lap = [&](double& acc) {  // adds the time since the last lap to acc
+    const double t = now_seconds();
+    acc += t - tp;
+    tp = t;
+  };
   thermal_->evaluate(state.step, fields_.T);
   for (std::size_t n = 0; n < N; ++n)
     if (!std::isfinite(fields_.T[n]))
       throw RunError("step " + std::to_string(k) + ": the thermal field gave a non-finite temperature at node " +
                      std::to_string(n) + " (x = " + fmt(grid_.xn(n)) + " m, y = " + fmt(grid_.yn(n)) + " m)");
   set_active_region(state.step);
+  lap(times_.thermal);
   model_->prepare(state);
 
   // Initial guess: unrestricted thermal expansion at step 0; then the previous
@@ -158,7 +165,9 @@ void Simulation::do_step(int k, RunState& state) {
   rec.front = state.step.front;
   const bool stop_on_fail = solver_->stop_on_failure();  // the solver's on_failure option
   auto solve = [&]() {
+    lap(times_.prepare);  // the model's prepare and the guess before each solve
     SolveReport r = solver_->solve(*model_, fields_.u, state);
+    lap(times_.solve);
     rec.iterations += r.iterations;
     rec.force_evaluations += r.force_evaluations;
     rec.residual2 = r.residual2;
@@ -199,6 +208,7 @@ void Simulation::do_step(int k, RunState& state) {
     }
     rec.bonds_broken += broken;
     rec.rounds = round + 1;
+    lap(times_.failure);
     if (!resolve || broken == 0) break;
     if (round + 1 >= max_rounds) {
       log_.warn("step " + std::to_string(k) + ": bonds still breaking after run.max_rounds = " +
@@ -210,6 +220,7 @@ void Simulation::do_step(int k, RunState& state) {
   }
   for (auto& a : analysis_) a->on_step(state);
   fields_.u_prev = fields_.u;
+  lap(times_.analysis);
   rec.seconds = now_seconds() - t0;
   records_.push_back(rec);
 }
@@ -304,6 +315,11 @@ void Simulation::write_summary(const std::string& status, double wall) {
   summary_.set("grid.nodes", static_cast<long long>(grid_.size()));
   summary_.set("grid.dx", grid_.dx);
   for (const auto& [k, v] : solver_->statistics()) summary_.set("solver." + k, v);
+  const std::pair<const char*, double> phases[] = {
+      {"thermal", times_.thermal}, {"prepare", times_.prepare},   {"solve", times_.solve},
+      {"failure", times_.failure}, {"analysis", times_.analysis}, {"output", times_.output},
+      {"checkpoint", times_.checkpoint}};
+  for (const auto& [name, sec] : phases) summary_.set(std::string("time.") + name + "_seconds", sec);
   for (const auto& [k, v] : thermal_->statistics())
     summary_.set(k.rfind("thermal.", 0) == 0 ? k : "thermal." + k, v);
 }
@@ -350,6 +366,7 @@ int Simulation::run(const RunOptions& opt) {
       do_step(k, state);
       last_done_ = k;
       const StepRecord& r = records_.back();
+      const double t_out = now_seconds();
       if (output_) {
         output_->add_step_statistics(k, {{"front", r.front},
                                          {"ncg_iterations", double(r.iterations)},
@@ -361,12 +378,15 @@ int Simulation::run(const RunOptions& opt) {
                                          {"seconds", r.seconds}});
         if ((out_every > 0 && k % out_every == 0) || k == steps_) output_->write_step(state, out_fields, out_bonds);
       }
+      const double t_ck = now_seconds();
+      times_.output += t_ck - t_out;
       const bool stop_here = (opt.stop_after && k == *opt.stop_after) || interrupt_requested.load();
       if ((ck_every > 0 && k % ck_every == 0) || (ck_minutes > 0 && now_seconds() - last_ck > 60 * ck_minutes) ||
           stop_here) {
         save_checkpoint(k, wall_before_ + (now_seconds() - t_start));
         if (output_) output_->flush();
         last_ck = now_seconds();
+        times_.checkpoint += last_ck - t_ck;
       }
       progress.update(k, "iters " + std::to_string(r.iterations) + " broken " + std::to_string(r.bonds_broken));
       if (stop_here && k < steps_) {

@@ -96,6 +96,11 @@ class Simulation {
   std::vector<std::unique_ptr<FailureCriterion>> failure_;
   std::vector<std::unique_ptr<Analysis>> analysis_;
   std::vector<StepRecord> records_;
+  // Wall seconds per phase of the step cycle since the process started (the
+  // summary's time.* keys): where a run's time goes beside the solver.
+  struct PhaseTimes {
+    double thermal = 0, prepare = 0, solve = 0, failure = 0, analysis = 0, output = 0, checkpoint = 0;
+  } times_;
   Summary summary_;
   std::string out_dir_;
   std::unique_ptr<OutputWriter> output_;

@@ -51,10 +51,11 @@ std::string read_text(const fs::path& p) {
   return ss.str();
 }
 
+// The summary less its wall times (run.wall_seconds and the time.* phases).
 std::string without_wall_time(const std::string& summary) {
   std::stringstream in(summary), out;
   for (std::string l; std::getline(in, l);)
-    if (l.rfind("run.wall_seconds", 0) != 0) out << l << "\n";
+    if (l.rfind("run.wall_seconds", 0) != 0 && l.rfind("time.", 0) != 0) out << l << "\n";
   return out.str();
 }
 
@@ -164,6 +165,17 @@ TEST_CASE("the summary has the documented keys", "[driver]") {
     CHECK(s.summary().has(key));
   CHECK(s.summary().number("run.steps") == 4);
   CHECK(s.summary().number("solver.force_evaluations") > 0);
+  // the phase times: each >= 0, the solve's > 0, and together no more than the
+  // run's wall time (they are disjoint laps of the same clock inside it)
+  double sum = 0;
+  for (const char* ph : {"thermal", "prepare", "solve", "failure", "analysis", "output", "checkpoint"}) {
+    const std::string key = std::string("time.") + ph + "_seconds";
+    REQUIRE(s.summary().has(key));
+    CHECK(s.summary().number(key) >= 0);
+    sum += s.summary().number(key);
+  }
+  CHECK(s.summary().number("time.solve_seconds") > 0);
+  CHECK(sum <= s.summary().number("run.wall_seconds"));
 }
 
 TEST_CASE("active_region.freeze_release: verify ends each step in the whole-plate equilibrium", "[driver]") {
