@@ -101,11 +101,11 @@ echo
 echo "================ summary ($(nvidia-smi --query-gpu=name --format=csv,noheader 2>/dev/null | head -1))"
 printf '%-8s %6s %10s\n' step rc seconds
 for i in "${!T_NAME[@]}"; do printf '%-8s %6s %10.1f\n' "${T_NAME[$i]}" "${T_RC[$i]}" "${T_SEC[$i]}"; done
-[ -f "$OUT/parity.log" ] && echo "--- parity" && grep -E "^(device|force|ncg|bonds)|test cases|assertions|skipped" "$OUT/parity.log" | head -20
+[ -f "$OUT/parity.log" ] && echo "--- parity" && grep -E "^(device|force|ncg|bonds|linear_pcg)|test cases|assertions|skipped" "$OUT/parity.log" | head -30
 [ -f "$OUT/bench.log" ] && echo "--- bench" && sed -n '/^what /,$p' "$OUT/bench.log"
 for label in ${LABELS[@]+"${LABELS[@]}"}; do
   echo "--- deck $label:"
-  grep -h -E '^(crack|run|solver|bonds)\.' "$OUT/$label"/*summary*.yaml 2>/dev/null
+  grep -h -E '^(crack|run|solver|bonds|time)\.' "$OUT/$label"/*summary*.yaml 2>/dev/null
 done
 tar czf "$RESULT_OUT/device-results.tgz" -C "$OUT" . && echo "packed: device-results.tgz ($(du -h "$RESULT_OUT/device-results.tgz" | cut -f1))"
 ls "$RESULT_OUT"
