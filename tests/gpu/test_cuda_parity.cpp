@@ -127,6 +127,20 @@ void error_scales(const Quench& q, const std::vector<double>& u, std::vector<dou
     }
 }
 
+// Both solves converged under the same Eq. 13b tolerance; returns
+// max|u_gpu - u_cpu| / max|u_cpu|.
+double converged_alike(const SolveReport& rc, const SolveReport& rg, const std::vector<double>& uc,
+                       const std::vector<double>& ug) {
+  REQUIRE(rc.converged);
+  REQUIRE(rg.converged);
+  CHECK(rg.residual2 <= rg.tolerance2);
+  CHECK(rg.tolerance2 == Approx(rc.tolerance2).epsilon(1e-15));
+  REQUIRE(uc.size() == ug.size());
+  std::vector<double> du(uc.size());
+  for (std::size_t i = 0; i < uc.size(); ++i) du[i] = ug[i] - uc[i];
+  return maxabs(du) / maxabs(uc);
+}
+
 // Four steps of the quench with bond breaking (critical_stretch; each step
 // re-solved until no bond breaks, at most 3 passes): the CPU model and solver
 // on qc, the CUDA ones on qg. Counts the bonds each broke and the bond halves
@@ -269,13 +283,7 @@ TEST_CASE("cuda ncg matches the CPU ncg", "[cuda][parity]") {
     pmb::cuda::CudaNcgSolver sg(o);
     auto rc = sc.solve(cpu, uc);
     auto rg = sg.solve(*gm, ug);
-    REQUIRE(rc.converged);
-    REQUIRE(rg.converged);
-    CHECK(rg.residual2 <= rg.tolerance2);
-    CHECK(rg.tolerance2 == Approx(rc.tolerance2).epsilon(1e-15));
-    std::vector<double> du(2 * N);
-    for (std::size_t i = 0; i < 2 * N; ++i) du[i] = ug[i] - uc[i];
-    const double rel = maxabs(du) / maxabs(uc);
+    const double rel = converged_alike(rc, rg, uc, ug);
     std::printf("ncg eps_cg %.0e: cpu %ld it / %ld F, gpu %ld it / %ld F, %ld host syncs, max|du|/max|u| = %.3e, "
                 "gpu solve %.3f s\n",
                 eps, rc.iterations, rc.force_evaluations, rg.iterations, rg.force_evaluations, sg.host_syncs(), rel,
@@ -394,13 +402,7 @@ TEST_CASE("cuda linear_pcg matches the CPU linear_pcg", "[cuda][parity]") {
       gm->thermal_expansion_guess(ug);
       auto rc = cs->solve(cpu, uc, qc.state(0));
       auto rg = gs->solve(*gm, ug, qg.state(0));
-      REQUIRE(rc.converged);
-      REQUIRE(rg.converged);
-      CHECK(rg.residual2 <= rg.tolerance2);
-      CHECK(rg.tolerance2 == Approx(rc.tolerance2).epsilon(1e-15));
-      std::vector<double> du(2 * N);
-      for (std::size_t i = 0; i < 2 * N; ++i) du[i] = ug[i] - uc[i];
-      const double rel = maxabs(du) / maxabs(uc);
+      const double rel = converged_alike(rc, rg, uc, ug);
       const auto stc = cs->statistics(), stg = gs->statistics();
       std::printf("linear_pcg %s eps_cg %.0e: cpu %ld PCG it / %ld F, gpu %ld PCG it / %ld F, %ld host syncs, "
                   "max|du|/max|u| = %.3e, gpu solve %.3f s\n",
