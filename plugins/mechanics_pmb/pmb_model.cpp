@@ -285,6 +285,19 @@ void PmbModel::thermal_expansion_guess(std::span<double> u) {
   }
 }
 
+LinearBondStiffness linear_bond_stiffness(const Stencil& st, double c, double dV) {
+  const int nk = st.force_count;
+  LinearBondStiffness s;
+  s.xx.resize(nk), s.xy.resize(nk), s.yy.resize(nk);
+  for (int k = 0; k < nk; ++k) {
+    const auto& o = st.offsets[k];
+    const double A = c * o.micromodulus * o.volume_factor * dV / o.length;
+    const double ex = o.xi_x / o.length, ey = o.xi_y / o.length;
+    s.xx[k] = A * ex * ex, s.xy[k] = A * ex * ey, s.yy[k] = A * ey * ey;
+  }
+  return s;
+}
+
 double det_dot(std::span<const double> a, std::span<const double> b) {
   PERITHERM_VERIFY(a.size() == b.size(), "det_dot: sizes differ");
   constexpr std::size_t B = 8192;

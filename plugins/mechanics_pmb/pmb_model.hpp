@@ -87,6 +87,15 @@ class PmbModel final : public MechanicsModel {
   std::vector<double> row_partial_;
 };
 
+// The PMB bond force linearised about the reference configuration: per
+// force-carrying offset k, the bond stiffness A_k e_k e_k^T with
+// A_k = c mu_k vf_k dV / |xi_k| and e_k = xi_k / |xi_k|, as three arrays of
+// force_count entries (the K of linear_pcg, on the CPU and on the GPU).
+struct LinearBondStiffness {
+  std::vector<double> xx, xy, yy;
+};
+LinearBondStiffness linear_bond_stiffness(const Stencil& st, double c, double dV);
+
 // Deterministic dot product (fixed blocks summed in order; the result does
 // not depend on the thread count).
 double det_dot(std::span<const double> a, std::span<const double> b);

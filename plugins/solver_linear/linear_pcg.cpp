@@ -13,6 +13,7 @@
 #include "core/error.hpp"
 #include "core/schema.hpp"
 #include "ncg_solver.hpp"
+#include "pmb_model.hpp"
 #include "sa_amg.hpp"
 
 namespace peritherm::linear {
@@ -253,14 +254,11 @@ bool LinearPcgSolver::setup(const LinearProblem& pb) {
   const double dV = g.node_volume();
   const int nk = st.force_count;
   // Per force offset: A e e^T with A = c mu vf dV / |xi| (the bond's axial stiffness).
-  mf_xx_.resize(nk), mf_xy_.resize(nk), mf_yy_.resize(nk), mf_shift_.resize(nk);
-  for (int k = 0; k < nk; ++k) {
-    const auto& o = st.offsets[k];
-    const double A = c_ * o.micromodulus * o.volume_factor * dV / o.length;
-    const double ex = o.xi_x / o.length, ey = o.xi_y / o.length;
-    mf_xx_[k] = A * ex * ex, mf_xy_[k] = A * ex * ey, mf_yy_[k] = A * ey * ey;
-    mf_shift_[k] = static_cast<long long>(o.dj) * g.nx + o.di;
-  }
+  pmb::LinearBondStiffness ks = pmb::linear_bond_stiffness(st, c_, dV);
+  mf_xx_ = std::move(ks.xx), mf_xy_ = std::move(ks.xy), mf_yy_ = std::move(ks.yy);
+  mf_shift_.resize(nk);
+  for (int k = 0; k < nk; ++k)
+    mf_shift_[k] = static_cast<long long>(st.offsets[k].dj) * g.nx + st.offsets[k].di;
   mf_words_ = (nk + 31) / 32;
   const int rem = nk - 32 * (mf_words_ - 1);
   mf_lastmask_ = rem >= 32 ? 0xffffffffu : ((1u << rem) - 1u);

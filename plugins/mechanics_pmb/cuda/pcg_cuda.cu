@@ -40,7 +40,7 @@ namespace {
 
 struct PcgState {
   double target2;         // stop the PCG at r.r <= target2
-  double rr, rz, pq, alpha, beta;
+  double rr, rz, alpha, beta;
   long long it, max_it;
   int active;             // the PCG is running
   int ok;                 // it stopped at target2
@@ -180,7 +180,6 @@ __global__ void __launch_bounds__(256) k_matvec(PcgArgs a, const std::uint8_t* m
   }
   PcgState* st = a.st;
   block_sum2_last(p0, 0.0, a.partials, &st->ticket, [=](double pq, double) {
-    st->pq = pq;
     if (!(pq > 0) || !isfinite(pq)) {  // K not positive on p (singular part) or NaN: as the CPU, stop
       st->active = 0, st->ok = 0, st->not_positive = 1;
       return;
@@ -308,7 +307,6 @@ SolveReport CudaLinearPcgSolver::solve(MechanicsModel& model, std::span<double> 
     rep.force_evaluations = model.force_evaluations() - ev0;
     rep.seconds = std::chrono::duration<double>(Clock::now() - t0).count();
     seconds_ += rep.seconds;
-    last_it_ = rep.iterations;
     if (log) {
       std::ostringstream os;
       os << "linear_pcg (cuda): step " << step << ": " << status << ", " << rep.iterations << " PCG iterations, "

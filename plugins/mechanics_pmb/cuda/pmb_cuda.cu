@@ -414,14 +414,10 @@ CudaPmbImpl::CudaPmbImpl(const Grid& g, const Stencil& s, const Material& m, Ari
   std::vector<float> flt;
   for (const auto* v : {&h.xx, &h.xy, &h.inv_len, &h.coef}) dbl.insert(dbl.end(), v->begin(), v->end());
   for (const auto* v : {&h.fxx, &h.fxy, &h.flen, &h.finv, &h.fcoef}) flt.insert(flt.end(), v->begin(), v->end());
-  // linear_pcg.cpp's A e e^T, operation for operation
-  std::vector<double> lin(3 * std::size_t(K));
-  for (int k = 0; k < K; ++k) {
-    const auto& o = s.offsets[k];
-    const double A = c * o.micromodulus * o.volume_factor * dV / o.length;
-    const double ex = o.xi_x / o.length, ey = o.xi_y / o.length;
-    lin[k] = A * ex * ex, lin[K + k] = A * ex * ey, lin[2 * K + k] = A * ey * ey;
-  }
+  // the linearised bond stiffness of linear_pcg (the same values as the CPU's)
+  const LinearBondStiffness ks = linear_bond_stiffness(s, c, dV);
+  std::vector<double> lin;
+  for (const auto* v : {&ks.xx, &ks.xy, &ks.yy}) lin.insert(lin.end(), v->begin(), v->end());
   PT_CUDA(cudaMalloc(&g_lin, sizeof(double) * lin.size()));
   PT_CUDA(cudaMemcpy(g_lin, lin.data(), sizeof(double) * lin.size(), cudaMemcpyHostToDevice));
   PT_CUDA(cudaMalloc(&g_shift, sizeof(int) * K));

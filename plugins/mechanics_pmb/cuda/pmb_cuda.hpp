@@ -131,14 +131,13 @@ class CudaLinearPcgSolver final : public Solver {
   std::map<std::string, double> statistics() const override;
   const CudaPcgOptions& options() const { return o_; }
   long host_syncs() const { return syncs_; }        // of the last solve
-  long last_pcg_iterations() const { return last_it_; }
 
   struct Buffers;  // device vectors, kept between solves (pcg_cuda.cu)
 
  private:
   CudaPcgOptions o_;
   std::unique_ptr<Buffers> b_;
-  long syncs_ = 0, last_it_ = 0;
+  long syncs_ = 0;
   long solves_ = 0, pcg_solves_ = 0, pcg_iterations_ = 0, corrections_ = 0, fallbacks_ = 0;
   double seconds_ = 0;
 };
