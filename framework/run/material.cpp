@@ -13,6 +13,9 @@ Schema material_schema() {
   fe.add_real("G0_min", 1.6, Dimension::EnergyPerArea, "Eq. A2: high-temperature limit").positive();
   fe.add_real("beta", 1.0 / 14.0, Dimension::InvTemperature, "Eq. A2 fitting parameter").positive();
   fe.add_real("T0", 303.15, Dimension::Temperature, "Eq. A2 lower temperature limit (30 degC)").positive();
+  fe.add_choice("below_T0", "clamp", {"clamp", "extrapolate"},
+                "Eq. A2 below T0: clamp (G0 = G0_max, the fit's range ends at T0) or extrapolate "
+                "(the formula as printed: G0 > G0_max in the cold bath)");
 
   Schema s("material", "material properties (Table 1; soda-lime glass by default)");
   s.add_real("youngs_modulus", 72e9, Dimension::Pressure, "Young's modulus E (Table 1)").positive();
@@ -48,6 +51,7 @@ Material material_from(const Params& p) {
   m.fracture_energy.G0_min = fe.real("G0_min");
   m.fracture_energy.beta = fe.real("beta");
   m.fracture_energy.T0 = fe.real("T0");
+  m.fracture_energy.clamp_below_T0 = fe.string("below_T0") == "clamp";
   if (m.fracture_energy.G0_min > m.fracture_energy.G0_max)
     fe.error("G0_min", "G0_min must not exceed G0_max");
   return m;

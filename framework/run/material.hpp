@@ -15,10 +15,14 @@ struct FractureEnergy {
   double G0_max = 3.8, G0_min = 1.6;  // J/m^2
   double beta = 1.0 / 14.0; // 1/K
   double T0 = 303.15;       // K (30 degC)
+  // Below T0 Eq. A2 exceeds G0_max (6.1 J/m^2 at a 20 degC bath); the fit holds above T0,
+  // so by default G0 is held at G0_max there (docs/validation.md, "Pre-registered").
+  bool clamp_below_T0 = true;
 
   double at(double T) const {
     if (!temperature_dependent) return G0;
-    return G0_min + (G0_max - G0_min) * std::exp(-beta * (T - T0));  // Eq. A2
+    const double dT = clamp_below_T0 && T < T0 ? 0.0 : T - T0;
+    return G0_min + (G0_max - G0_min) * std::exp(-beta * dT);  // Eq. A2
   }
   // Largest G0 over temperature (used for the solver scales of Eq. 13/14).
   double reference() const { return temperature_dependent ? G0_max : G0; }

@@ -42,6 +42,22 @@ TEST_CASE("Eq. A2 limits: G0(T0) = G0_max, G0(T -> inf) -> G0_min", "[thermal][A
   CHECK(fe.reference() == 3.8);
 }
 
+TEST_CASE("Eq. A2 below T0: clamped at G0_max by default, the printed formula on request", "[thermal][A2]") {
+  Material m = material("{fracture_energy: {model: temperature_dependent}}");
+  const FractureEnergy& fe = m.fracture_energy;
+  CHECK(fe.clamp_below_T0);
+  // 20 degC bath, 10 K below T0: clamped to G0_max exactly
+  CHECK(fe.at(293.15) == 3.8);
+  CHECK(fe.at(fe.T0 - 100) == 3.8);
+  // and continuous at T0 from above (exp(-beta 1e-9) = 1 - 7e-11)
+  CHECK(fe.at(fe.T0 + 1e-9) == Approx(3.8).epsilon(1e-9));
+  Material x = material("{fracture_energy: {model: temperature_dependent, below_T0: extrapolate}}");
+  // the formula as printed: 1.6 + 2.2 exp(10/14) = 6.09 J/m^2 at 20 degC
+  CHECK(x.fracture_energy.at(293.15) == Approx(1.6 + 2.2 * std::exp(10.0 / 14.0)).epsilon(1e-14));
+  CHECK(x.fracture_energy.at(293.15) > 6.0);
+  CHECK_THROWS_AS(material("{fracture_energy: {model: temperature_dependent, below_T0: cap}}"), InputError);
+}
+
 TEST_CASE("Eq. A2 with deck units, and the constant model", "[thermal][A2]") {
   Material m = material("{fracture_energy: {model: temperature_dependent, T0: 40 degC, G0_max: 4, G0_min: 2, beta: 0.1}}");
   CHECK(m.fracture_energy.at(313.15) == Approx(4.0).epsilon(1e-14));
