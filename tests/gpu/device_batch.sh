@@ -1,0 +1,92 @@
+#!/usr/bin/env bash
+# On the GPU machine: run a list of decks on the cuda backend, JOBS at a time on
+# the one GPU (several cases per GPU, issue "GPU step cycle" item 8), each under
+# `timeout`, with the GPU's utilisation sampled every 2 s. Binaries as for
+# device_run.sh (build-cuda-carry/ from tests/gpu/prepare_device_build.sh).
+#   JOBS=4 BATCH_BUDGET=540 bash tests/gpu/device_batch.sh JOBFILE
+# JOBFILE: one case a line, `label deck [run arguments...]` (# starts a comment);
+# every case gets `--set execution.backend=cuda` first, so its own --set wins.
+# What comes back ($OUT, default ./device-out): NAME.tgz with every case's log,
+# summary and resolved deck, the GPU samples and a table (NAME = JOBFILE's base
+# name), and NAME-h5.tgz with the result files when they fit in 15 MiB
+# (ask for small ones: --set run.output_every=0 --set 'output.fields=[damage]').
+# The batch ends within BATCH_BUDGET seconds (default 540): a case that would
+# start with less than 30 s left is skipped, and each case's limit is what is
+# left (less 15 s for packing), JOB_TIMEOUT at most (default 420).
+set -uo pipefail
+[ $# -eq 1 ] && [ -f "$1" ] || { echo "usage: JOBS=N bash tests/gpu/device_batch.sh JOBFILE" >&2; exit 2; }
+JOBFILE=$1
+NAME=$(basename "$JOBFILE" .txt)
+ROOT=$(pwd)
+BUILD=${BUILD:-}
+if [ -z "$BUILD" ]; then
+  if [ -d build-cuda-carry ]; then BUILD=build-cuda-carry; else BUILD=build-cuda; fi
+fi
+export LD_LIBRARY_PATH="$ROOT/$BUILD/libs${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH}"
+APP="$ROOT/$BUILD/bin/peritherm"
+JOBS=${JOBS:-1}
+BACKEND=${BACKEND:-cuda}   # BACKEND=cpu: the same batch on a CPU build (for testing this script)
+BATCH_BUDGET=${BATCH_BUDGET:-540}
+JOB_TIMEOUT=${JOB_TIMEOUT:-420}
+RESULT_OUT=${OUT:-$ROOT/device-out}
+WORK=${WORK_OUT:-/tmp/peritherm-batch}/$NAME
+RUNS=${RUN_DIR:-/tmp/peritherm-batch-runs}/$NAME
+rm -rf "$WORK" "$RUNS"; mkdir -p "$WORK" "$RUNS" "$RESULT_OUT"
+T0=$SECONDS
+echo "=== batch $NAME: JOBS=$JOBS BATCH_BUDGET=${BATCH_BUDGET}s on $(nvidia-smi --query-gpu=name --format=csv,noheader 2>/dev/null | head -1)"
+nvidia-smi --query-gpu=timestamp,utilization.gpu,memory.used --format=csv -l 2 > "$WORK/gpu_samples.csv" 2>/dev/null &
+SMI=$!
+nvidia-smi --query-compute-apps=timestamp,pid,used_memory --format=csv -l 5 > "$WORK/gpu_apps.csv" 2>/dev/null &
+SMI2=$!
+
+run_case() {  # label deck args...
+  local label=$1 deck=$2; shift 2
+  local left=$((BATCH_BUDGET - (SECONDS - T0) - 15))
+  if [ "$left" -lt 30 ]; then echo "$label skipped (${left}s left)" > "$WORK/$label.log"; echo "skip" > "$WORK/$label.rc"; return; fi
+  local tmo=$JOB_TIMEOUT; [ "$left" -lt "$tmo" ] && tmo=$left
+  local t=$(date +%s.%N)
+  echo "--- start $label ($(date +%T), limit ${tmo}s)"
+  timeout -k 10 "$tmo" "$APP" run "$deck" --set execution.backend="$BACKEND" "$@" -o "$RUNS/$label" > "$WORK/$label.log" 2>&1
+  local rc=$?
+  echo "$rc" > "$WORK/$label.rc"
+  awk -v a="$t" -v b="$(date +%s.%N)" 'BEGIN{printf "%.1f\n", b-a}' > "$WORK/$label.wall"
+  cp "$RUNS/$label"/*.summary.yaml "$WORK/$label.summary.yaml" 2>/dev/null
+  cp "$RUNS/$label"/*.resolved.yaml "$WORK/$label.resolved.yaml" 2>/dev/null
+  echo "--- end $label rc=$rc $(cat "$WORK/$label.wall") s"
+}
+
+declare -a LABELS
+running=0
+while read -r line; do
+  line=${line%%#*}
+  [ -z "${line// /}" ] && continue
+  # shellcheck disable=SC2206
+  words=($line)
+  LABELS+=("${words[0]}")
+  run_case "${words[@]}" &
+  running=$((running + 1))
+  if [ "$running" -ge "$JOBS" ]; then wait -n; running=$((running - 1)); fi
+done < "$JOBFILE"
+wait $(jobs -p | grep -v -e "^$SMI$" -e "^$SMI2$") 2>/dev/null
+kill "$SMI" "$SMI2" 2>/dev/null; wait "$SMI" "$SMI2" 2>/dev/null
+BATCH_WALL=$((SECONDS - T0))
+
+{
+  echo "batch $NAME  JOBS=$JOBS  wall ${BATCH_WALL}s  $(nvidia-smi --query-gpu=name --format=csv,noheader 2>/dev/null | head -1)"
+  printf '%-22s %5s %8s  %s\n' case rc wall_s "crack.type / tip / bonds / solve s"
+  for l in "${LABELS[@]}"; do
+    s="$WORK/$l.summary.yaml"
+    info=""
+    [ -f "$s" ] && info=$(grep -h -E '^(crack\.(type|class|wavelength|amplitude|tip_x|branches)|bonds\.broken|run\.status|time\.solve_seconds):' "$s" | sed 's/^crack\.//' | tr '\n' ' ')
+    printf '%-22s %5s %8s  %s\n' "$l" "$(cat "$WORK/$l.rc" 2>/dev/null)" "$(cat "$WORK/$l.wall" 2>/dev/null)" "$info"
+  done
+  awk -F', ' 'NR>1 {gsub(/ %/,"",$2); u+=$2; n++} END {if (n) printf "GPU utilisation: mean %.0f %% over %d samples\n", u/n, n}' "$WORK/gpu_samples.csv" 2>/dev/null
+} | tee "$WORK/table.txt"
+tar czf "$RESULT_OUT/$NAME.tgz" -C "$WORK" . && echo "packed $NAME.tgz ($(du -h "$RESULT_OUT/$NAME.tgz" | cut -f1))"
+( cd "$RUNS" && find . -name '*.h5' -o -name '*.h5.partial' | tar czf "$WORK/h5.tgz" -T - ) 2>/dev/null
+if [ -f "$WORK/h5.tgz" ] && [ "$(stat -c %s "$WORK/h5.tgz")" -le 15700000 ]; then
+  mv "$WORK/h5.tgz" "$RESULT_OUT/$NAME-h5.tgz" && echo "packed $NAME-h5.tgz ($(du -h "$RESULT_OUT/$NAME-h5.tgz" | cut -f1))"
+else
+  echo "result files not brought back: $(du -h "$WORK/h5.tgz" 2>/dev/null | cut -f1) > 15 MiB"
+fi
+exit 0
