@@ -55,7 +55,7 @@ run_case() {  # label deck args...
   echo "--- end $label rc=$rc $(cat "$WORK/$label.wall") s"
 }
 
-declare -a LABELS
+declare -a LABELS PIDS
 running=0
 while read -r line; do
   line=${line%%#*}
@@ -64,10 +64,12 @@ while read -r line; do
   words=($line)
   LABELS+=("${words[0]}")
   run_case "${words[@]}" &
+  PIDS+=($!)
   running=$((running + 1))
   if [ "$running" -ge "$JOBS" ]; then wait -n; running=$((running - 1)); fi
 done < "$JOBFILE"
-wait $(jobs -p | grep -v -e "^$SMI$" -e "^$SMI2$") 2>/dev/null
+# wait for the cases only (a bare `wait` would also wait for the samplers, which never end)
+for p in "${PIDS[@]}"; do wait "$p" 2>/dev/null; done
 kill "$SMI" "$SMI2" 2>/dev/null; wait "$SMI" "$SMI2" 2>/dev/null
 BATCH_WALL=$((SECONDS - T0))
 
