@@ -10,7 +10,15 @@ file(GLOB_RECURSE kernel_sources CONFIGURE_DEPENDS
   ${CMAKE_CURRENT_SOURCE_DIR}/run/*.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/io/*.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/backend/*.cpp)
-add_library(peritherm SHARED ${kernel_sources})
+# build_info.cpp: the source commit, regenerated at every build (only rewritten when it changed)
+set(PERITHERM_BUILD_INFO_CPP ${CMAKE_CURRENT_BINARY_DIR}/build_info.cpp)
+add_custom_target(peritherm_build_info
+  COMMAND ${CMAKE_COMMAND} -DSRC=${PROJECT_SOURCE_DIR} -DOUT=${PERITHERM_BUILD_INFO_CPP}
+          -P ${PROJECT_SOURCE_DIR}/cmake/BuildInfo.cmake
+  BYPRODUCTS ${PERITHERM_BUILD_INFO_CPP}
+  COMMENT "build info (source commit)")
+add_library(peritherm SHARED ${kernel_sources} ${PERITHERM_BUILD_INFO_CPP})
+add_dependencies(peritherm peritherm_build_info)
 add_library(Peritherm::peritherm ALIAS peritherm)
 # The public headers use C++20 (std::span, ...): propagate it to everything
 # that links Peritherm::peritherm, including out-of-tree plugins built

@@ -72,6 +72,9 @@ struct Setup {
   std::string backend = "cpu";  // execution.backend
   std::string precision = "fp64";
   int threads = 0;
+  // Facts a plugin reports about where the run happens (e.g. "execution.device": the GPU's
+  // name); the kernel writes them into the run summary. May be null.
+  std::map<std::string, std::string>* run_info = nullptr;
 };
 
 // The state of the run handed to plugins during the step cycle.

@@ -7,6 +7,7 @@
 #include <filesystem>
 #include <sstream>
 
+#include "core/build_info.hpp"
 #include "core/error.hpp"
 #include "core/version.hpp"
 #include "io/checkpoint.hpp"
@@ -61,7 +62,8 @@ Simulation::Simulation(Deck deck, Registry& reg, Log& log)
   }
 
   Setup setup{grid_, stencil_, material_, front_, deck_.dir, log_, steps_,
-              deck_.execution.string("backend"), deck_.execution.string("precision"), threads};
+              deck_.execution.string("backend"), deck_.execution.string("precision"), threads,
+              &run_info_};
   thermal_ = deck_.thermal.entry->thermal(deck_.thermal.params, setup);
   model_ = deck_.mechanics.entry->mechanics(deck_.mechanics.params, setup);
   solver_ = deck_.solver.entry->solver(deck_.solver.params, setup);
@@ -322,6 +324,37 @@ void Simulation::write_summary(const std::string& status, double wall) {
   for (const auto& [name, sec] : phases) summary_.set(std::string("time.") + name + "_seconds", sec);
   for (const auto& [k, v] : thermal_->statistics())
     summary_.set(k.rfind("thermal.", 0) == 0 ? k : "thermal." + k, v);
+  describe_run();
+}
+
+// What a kept summary alone must say about what it measured: the deck, the solver, where it
+// ran, the build, and the scene's horizon, width and speed.
+void Simulation::describe_run() {
+  summary_.set("deck.file", fs::absolute(deck_.file).lexically_normal().string());
+  summary_.set("deck.name", deck_.name);
+  summary_.set("solver.type", deck_.solver.type);
+  if (deck_.solver.params.has("preconditioner"))
+    summary_.set("solver.preconditioner", deck_.solver.params.string("preconditioner"));
+  summary_.set("mechanics.type", deck_.mechanics.type);
+  summary_.set("thermal.type", deck_.thermal.type);
+  summary_.set("execution.backend", deck_.execution.string("backend"));
+  summary_.set("execution.precision", deck_.execution.string("precision"));
+  summary_.set("execution.threads", static_cast<long long>(omp_get_max_threads()));
+  summary_.set("execution.device", run_info_.count("execution.device") ? run_info_.at("execution.device")
+                                                                        : std::string("cpu"));
+  for (const auto& [k, v] : run_info_)
+    if (k != "execution.device") summary_.set(k, v);
+  summary_.set("build.version", PERITHERM_VERSION_STRING);
+  summary_.set("build.commit", build_commit());
+  summary_.set("domain.horizon", deck_.domain.real("horizon"));
+  summary_.set("domain.m", static_cast<long long>(deck_.domain.integer("m")));
+  summary_.set("domain.width", deck_.domain.real("width"));
+  summary_.set("domain.length", deck_.domain.real("length"));
+  summary_.set("cold_front.speed", front_.speed);
+  summary_.set("cold_front.increment", front_.increment);
+  summary_.set("material.thermal_expansion", material_.thermal_expansion);
+  summary_.set("material.eq10_modulus", material_.eq10_bulk_2d ? "bulk_2d" : "youngs");
+  if (deck_.thermal.params.has("T_gap")) summary_.set("thermal.T_gap", deck_.thermal.params.real("T_gap"));
 }
 
 int Simulation::run(const RunOptions& opt) {

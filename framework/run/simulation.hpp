@@ -10,6 +10,7 @@
 //     (run.resolve)     re-solve and re-check until no bond breaks (capped)
 //     analysis, output every N steps, checkpoints every N steps / minutes
 #include <atomic>
+#include <map>
 #include <memory>
 #include <optional>
 #include <string>
@@ -77,6 +78,7 @@ class Simulation {
   void save_checkpoint(int k, double wall_so_far);
   int load_checkpoint();
   void write_summary(const std::string& status, double wall);
+  void describe_run();
 
   Deck deck_;
   Registry& reg_;
@@ -88,6 +90,7 @@ class Simulation {
   ColdFront front_;
   Fields fields_;
   std::vector<double> guess_prev_, guess_cur_;
+  std::map<std::string, std::string> run_info_;  // filled by plugins through Setup::run_info
   std::vector<std::uint8_t> inactive_;  // ahead of the front, held at u = 0 (subset of fields_.fixed)
   double T_ref_ = 0;
   std::unique_ptr<ThermalField> thermal_;

@@ -85,7 +85,7 @@ BATCH_WALL=$((SECONDS - T0))
   awk -F', ' 'NR>1 {gsub(/ %/,"",$2); u+=$2; n++} END {if (n) printf "GPU utilisation: mean %.0f %% over %d samples\n", u/n, n}' "$WORK/gpu_samples.csv" 2>/dev/null
 } | tee "$WORK/table.txt"
 tar czf "$RESULT_OUT/$NAME.tgz" -C "$WORK" . && echo "packed $NAME.tgz ($(du -h "$RESULT_OUT/$NAME.tgz" | cut -f1))"
-( cd "$RUNS" && find . -name '*.h5' -o -name '*.h5.partial' | tar czf "$WORK/h5.tgz" -T - ) 2>/dev/null
+( cd "$RUNS" && find . \( -name '*.h5' -o -name '*.h5.partial' \) ! -name '*.checkpoint.h5*' | tar czf "$WORK/h5.tgz" -T - ) 2>/dev/null
 if [ -f "$WORK/h5.tgz" ] && [ "$(stat -c %s "$WORK/h5.tgz")" -le 15700000 ]; then
   mv "$WORK/h5.tgz" "$RESULT_OUT/$NAME-h5.tgz" && echo "packed $NAME-h5.tgz ($(du -h "$RESULT_OUT/$NAME-h5.tgz" | cut -f1))"
 else

@@ -176,7 +176,19 @@ TEST_CASE("the summary has the documented keys", "[driver]") {
   }
   CHECK(s.summary().number("time.solve_seconds") > 0);
   CHECK(sum <= s.summary().number("run.wall_seconds"));
+  // self-describing: a kept summary alone says what it measured and with what
+  CHECK(s.summary().text("solver.type") == "\"ncg\"");
+  CHECK(s.summary().text("execution.backend") == "\"cpu\"");
+  CHECK(s.summary().text("execution.device") == "\"cpu\"");
+  CHECK(s.summary().text("material.eq10_modulus") == "\"youngs\"");
+  CHECK(s.summary().number("domain.horizon") == Approx(0.8e-3).epsilon(1e-12));
+  CHECK(s.summary().number("domain.width") == Approx(4e-3).epsilon(1e-12));
+  CHECK(s.summary().number("thermal.T_gap") == Approx(300).epsilon(1e-12));
+  CHECK(s.summary().has("deck.file"));
+  REQUIRE(s.summary().has("build.commit"));
+  CHECK(s.summary().text("build.commit").size() > 2);
 }
+
 
 TEST_CASE("active_region.freeze_release: verify ends each step in the whole-plate equilibrium", "[driver]") {
   // The restricted solve (nodes 1 mm behind the front frozen) is followed by

@@ -581,6 +581,10 @@ CudaPmbModel::CudaPmbModel(const Params& p, const Setup& s)
   } catch (const RunError& e) {
     p.error("cuda_threads_per_node", e.what());
   }
+  if (s.run_info) {
+    (*s.run_info)["execution.device"] = device_name();
+    (*s.run_info)["execution.cuda_arithmetic"] = arithmetic_name(arith_);
+  }
   s.log.info(std::string("mechanics.pmb: CUDA backend on ") + device_name() + ", arithmetic " +
              arithmetic_name(arith_) + ", " + std::to_string(impl_->group) + " thread(s) per node" +
              (g == "auto" ? " (auto)" : ""));
