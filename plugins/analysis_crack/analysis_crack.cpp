@@ -14,8 +14,9 @@ namespace peritherm::crack {
 
 Schema crack_schema() {
   Schema s("crack",
-           "crack-tip history every step; at the end the crack path, type (none | straight | oscillating | "
-           "branched | irregular), wavelength, amplitude and branch count from the damage field "
+           "crack-tip history every step; at the end the crack path, class (no_growth | straight | "
+           "dying_oscillation | stable_oscillation | branched | hybrid | multiple_branching | irregular), "
+           "wavelength, amplitude and its trend, branches and separate (edge) cracks from the damage field "
            "(docs/analysis.md)");
   s.add_real("threshold", 0.35, Dimension::None,
              "damage D (Eq. 11) at or above which a node is on the crack: a node on a clean crack face has lost "
@@ -26,26 +27,40 @@ Schema crack_schema() {
       .range(0, std::nullopt);
   s.add_optional_real("ignore_length", Dimension::Length,
                       "columns with x < x0 + ignore_length are not analysed (default notch_length + horizon)");
+  s.add_optional_real("notch_tip_y", Dimension::Length,
+                      "y of the pre-crack tip: the crack system holding the damaged node nearest (notch tip x, this) "
+                      "is the main crack (default the plate's centre line)");
   s.add_real("min_advance_horizons", 2.0, Dimension::None,
-             "type none when the tip advanced less than this many horizons past the notch tip")
+             "class no_growth when the tip advanced less than this many horizons past the notch tip (the notch's own "
+             "damage zone reaches about one horizon ahead of it)")
       .range(0, std::nullopt);
-  s.add_real("straight_amplitude_horizons", 1.0, Dimension::None,
-             "amplitude threshold a_thr = max(this * delta, straight_amplitude_fraction * w): a main path whose "
-             "half peak-to-peak deviation is below a_thr is straight")
-      .range(0, std::nullopt);
-  s.add_real("straight_amplitude_fraction", 0.02, Dimension::None, "see straight_amplitude_horizons (of the plate width w)")
+  s.add_real("straight_amplitude_fraction", 0.02, Dimension::None,
+             "amplitude threshold a_thr = max(this * w, straight_amplitude_cells * dx): a main path whose half "
+             "peak-to-peak deviation is below a_thr is straight; an oscillation's half-waves must reach a_thr")
       .range(0, 1);
+  s.add_real("straight_amplitude_cells", 3.0, Dimension::None,
+             "floor of a_thr in grid cells (the damage band is 2-4 nodes thick; its centre wanders by about one cell)")
+      .range(0, std::nullopt);
   s.add_real("min_wavelengths", 1.5, Dimension::None,
-             "oscillating needs at least 2 * this half-waves with |extremum| >= a_thr")
+             "an oscillation needs at least 2 * this half-waves with |extremum| >= a_thr")
       .range(0.5, std::nullopt);
   s.add_real("single_branch_fraction", 0.9, Dimension::None,
-             "oscillating needs one crack cluster per column over this fraction of the main path")
+             "an unbranched oscillation needs one crack cluster per column over this fraction of the main path")
       .range(0, 1);
-  s.add_real("branch_length_horizons", 3.0, Dimension::None,
-             "branched when >= 2 separate crack clusters exist in every column over this many horizons of x")
+  s.add_real("dying_ratio", 0.5, Dimension::None,
+             "dying_oscillation: amplitude over the last wavelength / first complete half-wave <= this and below "
+             "a_thr; stable_oscillation: > this and >= a_thr")
+      .range(0, 1);
+  s.add_real("branch_length_fraction", 0.1, Dimension::None,
+             "branched when >= 2 separate crack clusters of the main crack exist in every column over "
+             "max(this * w, branch_length_cells * dx) of x")
+      .range(0, 1);
+  s.add_real("branch_length_cells", 18.0, Dimension::None,
+             "floor of the branch length in grid cells (the two-cluster stretch at a kink or junction is shorter)")
       .range(0, std::nullopt);
   s.add_real("min_piece_horizons", 1.0, Dimension::None,
-             "connected damage pieces shorter (in x) than this many horizons are ignored as noise")
+             "connected damage pieces (and separate cracks) shorter than this many horizons are ignored as noise: "
+             "one broken bond damages nodes over about a horizon")
       .range(0, std::nullopt);
   s.add_int("gap_columns", 1, "a crack path may skip this many grid columns without damage").range(0, 8);
   s.add_int("link_cells", 1, "clusters of neighbouring columns link when their rows overlap within this many cells")
@@ -61,12 +76,15 @@ CrackAnalysis::CrackAnalysis(const Params& p, const Setup& s) {
     if (*ig < 0) p.error("ignore_length", "must be >= 0");
     opt_.x_min = s.grid.x0 + *ig;
   }
+  if (auto ny = p.optional_real("notch_tip_y")) opt_.notch_tip_y = *ny;
   opt_.min_advance_horizons = p.real("min_advance_horizons");
-  opt_.straight_amplitude_horizons = p.real("straight_amplitude_horizons");
   opt_.straight_amplitude_fraction = p.real("straight_amplitude_fraction");
+  opt_.straight_amplitude_cells = p.real("straight_amplitude_cells");
   opt_.min_wavelengths = p.real("min_wavelengths");
   opt_.single_branch_fraction = p.real("single_branch_fraction");
-  opt_.branch_length_horizons = p.real("branch_length_horizons");
+  opt_.dying_ratio = p.real("dying_ratio");
+  opt_.branch_length_fraction = p.real("branch_length_fraction");
+  opt_.branch_length_cells = p.real("branch_length_cells");
   opt_.min_piece_horizons = p.real("min_piece_horizons");
   opt_.gap_columns = static_cast<int>(p.integer("gap_columns"));
   opt_.link_cells = static_cast<int>(p.integer("link_cells"));
@@ -111,7 +129,8 @@ void CrackAnalysis::finish(const RunState& state, Summary& summary) {
 void CrackAnalysis::finish_summary(Summary& summary) const {
   if (!path_) return;
   const CrackPath& c = *path_;
-  const bool osc = c.type == "oscillating";
+  // wavelength and amplitude are those of an oscillation the class names
+  const bool osc = c.cls == "dying_oscillation" || c.cls == "stable_oscillation" || c.cls == "hybrid";
   summary.set("crack.type", c.type);
   summary.set("crack.wavelength", osc ? c.wavelength : nan);
   summary.set("crack.amplitude", osc ? c.amplitude : nan);
@@ -120,6 +139,27 @@ void CrackAnalysis::finish_summary(Summary& summary) const {
   summary.set("crack.tip_y", c.tip_y);
   summary.set("crack.tip_z", history_.empty() ? nan : history_.back().tip_z);
   summary.set("crack.tip_z_equilibrium", equilibrium_tip_z());
+  summary.set("crack.class", c.cls);
+  summary.set("crack.class_reason", c.reason);
+  summary.set("crack.amplitude_threshold", c.amplitude_threshold);
+  summary.set("crack.half_waves", static_cast<long long>(c.half_waves));
+  summary.set("crack.amplitude_start", c.oscillation.amplitude_start);
+  summary.set("crack.amplitude_end", c.oscillation.amplitude_end);
+  summary.set("crack.amplitude_trend", c.oscillation.amplitude_trend);
+  summary.set("crack.decay_length", c.oscillation.decay_length);
+  summary.set("crack.branch_x", c.branch_x);
+  summary.set("crack.edge_cracks", static_cast<long long>(c.edge_cracks));
+  summary.set("crack.separate_cracks", static_cast<long long>(c.separate.size()));
+  std::string origins;
+  std::vector<double> sx, sy;
+  for (const SeparateCrack& e : c.separate) {
+    origins += (origins.empty() ? "" : ",") + e.origin;
+    sx.push_back(e.x);
+    sy.push_back(e.y);
+  }
+  summary.set("crack.separate_origin", origins);
+  summary.set("crack.separate_x", sx);
+  summary.set("crack.separate_y", sy);
 }
 
 namespace {
@@ -158,9 +198,12 @@ void CrackAnalysis::write_output(H5File& f) const {
   f.attr("/crack", "horizon", opt_.horizon);
   f.attr("/crack", "notch_tip_x", opt_.notch_tip_x);
   f.attr("/crack", "x_min", opt_.x_min);
+  f.attr("/crack", "notch_tip_y", opt_.notch_tip_y);
   if (!path_) return;
   const CrackPath& c = *path_;
   f.attr("/crack", "type", c.type);
+  f.attr("/crack", "class", c.cls);
+  f.attr("/crack", "edge_cracks", static_cast<long long>(c.edge_cracks));
   f.attr("/crack", "branches", static_cast<long long>(c.branches));
   f.attr("/crack", "wavelength", c.wavelength);
   f.attr("/crack", "amplitude", c.amplitude);
