@@ -1,8 +1,15 @@
 #pragma once
 // Subcommands implemented in their own files.
+#include <optional>
+#include <string>
+
 namespace peritherm {
 // peritherm plot RESULT.h5 [--step K] [-o DIR]   (plot.cpp)
 int plot_command(int argc, char** argv);
 // peritherm sweep DECK --grid key=v1,v2,... [-j N] [-o DIR]   (sweep.cpp)
 int sweep_command(int argc, char** argv);
+// peritherm analyze RESULT.h5 [--step K] [--threshold D]   (analyze.cpp)
+int analyze_command(int argc, char** argv);
+// Its work: the classification YAML; throws RunError.
+std::string analyze_result(const std::string& result_h5, std::optional<int> step, std::optional<double> threshold);
 }  // namespace peritherm

@@ -5,6 +5,7 @@
 //   peritherm describe [TYPE]               list plugin types / one type's parameters
 //   peritherm field DECK --step K [-o F.csv] temperature along the centre line
 //   peritherm plot RESULT.h5 [--step K] [-o DIR]
+//   peritherm analyze RESULT.h5 [--step K] [--threshold D]   crack class as YAML
 //   peritherm sweep DECK --grid key=v1,v2 [--grid ...] [-j N] [-o DIR]
 //   peritherm --version
 //
@@ -37,6 +38,7 @@ const char* kUsage =
     "  describe [TYPE]                   list plugin types, or one type's parameters\n"
     "  field DECK --step K [-o FILE.csv] x and T along the plate centre line at step K\n"
     "  plot RESULT.h5 [--step K] [-o DIR] damage map, velocity LIC, crack-tip history (PNG)\n"
+    "  analyze RESULT.h5 [--step K] [--threshold D]  re-classify the crack of a results file (YAML)\n"
     "  sweep DECK --grid key=v1,v2,... [--grid ...] [-j N] [-o DIR]\n"
     "  --version\n"
     "exit codes: 0 success, 1 run failure, 2 bad input\n";
@@ -216,6 +218,7 @@ int main(int argc, char** argv) {
     register_builtin_plugins(reg);
     if (cmd == "describe") return cmd_describe(reg, argc, argv);
     if (cmd == "plot") return plot_command(argc - 1, argv + 1);
+    if (cmd == "analyze") return analyze_command(argc - 1, argv + 1);
     if (cmd == "sweep") return sweep_command(argc - 1, argv + 1);
     Args a = parse(argc, argv, 2);
     Log log(a.level);

@@ -95,6 +95,7 @@ std::vector<std::string> plot_result(const std::string& path, std::optional<int>
     if (f.has_attr("/crack", "horizon")) opt.horizon = f.attr_double("/crack", "horizon");
     if (f.has_attr("/crack", "threshold")) opt.threshold = f.attr_double("/crack", "threshold");
     if (f.has_attr("/crack", "notch_tip_x")) opt.notch_tip_x = f.attr_double("/crack", "notch_tip_x");
+    if (f.has_attr("/crack", "notch_tip_y")) opt.notch_tip_y = f.attr_double("/crack", "notch_tip_y");
     if (f.has_attr("/crack", "x_min")) opt.x_min = f.attr_double("/crack", "x_min");
   }
 
@@ -116,9 +117,10 @@ std::vector<std::string> plot_result(const std::string& path, std::optional<int>
     }
     Image img = render_damage(g, damage, curves, scale);
     img = with_colorbar(img, Colormap::Damage, "D=0", "1", "CRACK PATH: BLUE");
-    std::string title = "DAMAGE, STEP " + std::to_string(k) + ": " + c.type;
-    if (c.type == "oscillating") title += ", WAVELENGTH " + fmt_mm(c.wavelength) + ", AMPLITUDE " + fmt_mm(c.amplitude);
+    std::string title = "DAMAGE, STEP " + std::to_string(k) + ": " + c.cls;
+    if (std::isfinite(c.wavelength) && (c.type == "oscillating" || c.cls == "hybrid")) title += ", WAVELENGTH " + fmt_mm(c.wavelength) + ", AMPLITUDE " + fmt_mm(c.amplitude);
     if (c.branches > 1) title += ", " + std::to_string(c.branches) + " BRANCHES";
+    if (c.edge_cracks > 0) title += ", " + std::to_string(c.edge_cracks) + " EDGE CRACKS";
     title += ", TIP X " + fmt_mm(c.tip_x);
     img = with_title(img, title);
     write_png(img, out("damage.png"));
