@@ -73,12 +73,13 @@ std::string analyze_result(const std::string& path, std::optional<int> step, std
 
   char head[512];
   std::snprintf(head, sizeof head,
-                "# peritherm analyze (SI units; docs/analysis.md, \"Classes\")\nfile: \"%s\"\nstep: %d\n"
+                "step: %d\n"
                 "options: {source: %s, threshold: %.6g, horizon: %.6g, notch_tip_x: %.6g, notch_tip_y: %.6g, "
                 "x_min: %.6g}\ngrid: {nx: %d, ny: %d, dx: %.6g, width: %.6g}\n",
-                path.c_str(), std::stoi(sname), source == "defaults" ? "defaults" : "\"/crack attributes\"",
+                std::stoi(sname), source == "defaults" ? "defaults" : "\"/crack attributes\"",
                 opt.threshold, opt.horizon, opt.notch_tip_x, opt.notch_tip_y, opt.x_min, g.nx, g.ny, g.dx, g.width());
-  return head + crack::to_yaml(c);
+  return "# peritherm analyze (SI units; docs/analysis.md, \"Classes\")\nfile: \"" + path + "\"\n" + head +
+         crack::to_yaml(c);
 }
 
 int analyze_command(int argc, char** argv) {

@@ -685,7 +685,7 @@ std::string to_yaml(const CrackPath& c) {
   line("decay_length", num(o.decay_length));
   if (o.waves.empty()) line("extrema", "[]");
   else {
-    s += "extrema:  # [x, y - mean] of each half-wave of the measured chain\n";
+    s += "extrema:  # [x, y - mean] of each half-wave of the measured path\n";
     for (const HalfWave& w : o.waves) s += "  - [" + num(w.x) + ", " + num(w.sign * w.amplitude) + "]\n";
   }
   line("damaged_nodes", std::to_string(c.damaged_nodes));
