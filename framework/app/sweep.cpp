@@ -203,7 +203,9 @@ int sweep_command(int argc, char** argv) {
   const fs::path csv = fs::path(out) / "sweep.csv";
   std::ofstream f(csv.string() + ".tmp");
   for (const auto& a : axes) f << a.key << ",";
-  f << "crack.type,crack.wavelength,crack.amplitude,crack.tip_x,crack.branches,run.wall_seconds,run.status\n";
+  // crack.class and crack.edge_cracks last, so the earlier columns keep their places
+  f << "crack.type,crack.wavelength,crack.amplitude,crack.tip_x,crack.branches,run.wall_seconds,run.status,"
+       "crack.class,crack.edge_cracks\n";
   std::vector<SweepPoint> points;
   for (const auto& c : cases) {
     auto sum = read_summary(summary_path(case_dir(c)));
@@ -217,7 +219,7 @@ int sweep_command(int argc, char** argv) {
     }
     f << g("crack.type") << "," << g("crack.wavelength") << "," << g("crack.amplitude") << "," << g("crack.tip_x")
       << "," << g("crack.branches") << "," << g("run.wall_seconds") << "," << (status.empty() ? "missing" : status)
-      << "\n";
+      << "," << g("crack.class") << "," << g("crack.edge_cracks") << "\n";
     SweepPoint p;
     p.values = c;
     p.type = g("crack.type");
