@@ -25,6 +25,8 @@
 
 #include "app/commands.hpp"
 #include "core/error.hpp"
+#include "input/deck.hpp"
+#include "run/builtin.hpp"
 #include "io/sweep_plot.hpp"
 
 extern char** environ;
@@ -66,6 +68,7 @@ int sweep_command(int argc, char** argv) {
   std::string deck, out;
   std::vector<Axis> axes;
   std::vector<std::string> sets;
+  std::vector<std::string> grid_specs;  // as given, for validate_sweep_grid
   int jobs = 1;
   for (int i = 1; i < argc; ++i) {
     std::string s = argv[i];
@@ -78,6 +81,7 @@ int sweep_command(int argc, char** argv) {
     };
     if (s == "--grid") {
       std::string g = need();
+      grid_specs.push_back(g);
       auto eq = g.find('=');
       if (eq == std::string::npos || eq == 0 || eq + 1 == g.size()) {
         std::fprintf(stderr, "error: --grid expects key.path=v1,v2,... got '%s'\n", g.c_str());
@@ -119,6 +123,16 @@ int sweep_command(int argc, char** argv) {
   }
   if (!fs::exists(deck)) {
     std::fprintf(stderr, "error: %s: cannot open deck file\n", deck.c_str());
+    return 2;
+  }
+  // Every grid value against the schema before the first case starts (exit 2).
+  try {
+    Registry reg;
+    register_builtin_plugins(reg);
+    validate_sweep_grid(deck, sets, grid_specs, reg);
+  } catch (const InputError& e) {
+    for (const auto& d : e.items()) std::fprintf(stderr, "error: %s\n", d.str().c_str());
+    std::fprintf(stderr, "%zu error(s); no case was run\n", e.items().size());
     return 2;
   }
   if (out.empty()) out = (fs::path("out") / (fs::path(deck).stem().string() + "_sweep")).string();

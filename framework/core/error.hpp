@@ -55,6 +55,20 @@ class RunError : public std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
+// A parameter read that the schema does not allow: a key the schema does not
+// declare (p.real("flor")) or a read of the wrong type (p.integer of a real).
+// Thrown by Params; it is the reading code's error (usually a plugin's), and
+// the kernel reports it naming the plugin and its library (exit 2).
+class ParameterError : public RunError {
+ public:
+  ParameterError(std::string path, std::string message)
+      : RunError(message), path_(std::move(path)) {}
+  const std::string& path() const { return path_; }
+
+ private:
+  std::string path_;
+};
+
 // Always-on invariant check (like MFEM_VERIFY): a violated invariant is a bug
 // or an impossible state; it throws RunError with the location.
 #define PERITHERM_VERIFY(cond, msg)                                                  \

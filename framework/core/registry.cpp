@@ -1,11 +1,98 @@
 #include "core/registry.hpp"
 
 #include <dlfcn.h>
+#include <signal.h>
 #include <sys/stat.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <csetjmp>
+#include <cstdlib>
+#include <cstring>
+#include <filesystem>
 
 #include "core/error.hpp"
 
 namespace peritherm {
+
+namespace {
+
+// --- guarding a plugin's registration --------------------------------------
+// The registration is the plugin's code running inside the kernel before any
+// deck is checked. Exceptions are caught by load_library; a crash signal is
+// turned into an error with sigsetjmp/siglongjmp (best effort: the jump skips
+// the destructors of the frames it leaves, so the caller must not keep using
+// the library -- load_library drops its entries and the deck is rejected); a
+// call of exit() ends the program with status 2 and a message instead of a
+// silent status 0.
+sigjmp_buf g_jump;
+volatile sig_atomic_t g_guard_active = 0;
+volatile sig_atomic_t g_caught_signal = 0;
+std::string g_registering;  // "LIBRARY (deck position)" while a registration runs
+
+void on_crash(int sig) {
+  if (g_guard_active) {
+    g_caught_signal = sig;
+    g_guard_active = 0;
+    siglongjmp(g_jump, 1);
+  }
+  ::signal(sig, SIG_DFL);
+  ::raise(sig);
+}
+
+void on_exit_during_registration() {
+  if (g_registering.empty()) return;
+  const std::string msg = "error: " + g_registering +
+                          ": the plugin's registration called exit(); nothing was run\n";
+  ssize_t ignored = ::write(2, msg.data(), msg.size());
+  (void)ignored;
+  ::_exit(2);
+}
+
+std::string guarded_registration(void (*reg)(Registry&), Registry& self, const std::string& path,
+                                 const SourceMark& mark) {
+  static bool atexit_installed = false;
+  if (!atexit_installed) {
+    std::atexit(on_exit_during_registration);
+    atexit_installed = true;
+  }
+  static char altstack[1 << 16];
+  stack_t ss{}, old_ss{};
+  ss.ss_sp = altstack;
+  ss.ss_size = sizeof altstack;
+  ::sigaltstack(&ss, &old_ss);
+  const int sigs[] = {SIGSEGV, SIGBUS, SIGFPE, SIGILL, SIGABRT};
+  struct sigaction sa {}, old[5];
+  sa.sa_handler = on_crash;
+  sa.sa_flags = SA_ONSTACK | SA_NODEFER;
+  sigemptyset(&sa.sa_mask);
+  for (int i = 0; i < 5; ++i) ::sigaction(sigs[i], &sa, &old[i]);
+  auto restore = [&] {
+    g_guard_active = 0;
+    g_registering.clear();
+    for (int i = 0; i < 5; ++i) ::sigaction(sigs[i], &old[i], nullptr);
+    ::sigaltstack(&old_ss, nullptr);
+  };
+  g_registering = "plugin library '" + path + "' (" + mark.str() + ")";
+  g_caught_signal = 0;
+  if (sigsetjmp(g_jump, 1) != 0) {
+    const int sig = g_caught_signal;
+    restore();
+    return std::string("the registration crashed (signal ") + std::to_string(sig) + ", " + strsignal(sig) +
+           "); fix or rebuild the plugin";
+  }
+  g_guard_active = 1;
+  try {
+    reg(self);
+  } catch (...) {
+    restore();
+    throw;
+  }
+  restore();
+  return {};
+}
+
+}  // namespace
 
 const char* kind_name(PluginKind k) {
   switch (k) {
@@ -45,6 +132,12 @@ void Registry::add(PluginKind k, Schema s, Entry e) {
 void Registry::add_thermal(Schema s, Factory<ThermalField> f) {
   Entry e;
   e.thermal = std::move(f);
+  add(PluginKind::Thermal, std::move(s), std::move(e));
+}
+void Registry::add_thermal(Schema s, Factory<ThermalField> f, bool step_only) {
+  Entry e;
+  e.thermal = std::move(f);
+  e.thermal_step_only = step_only;
   add(PluginKind::Thermal, std::move(s), std::move(e));
 }
 void Registry::add_mechanics(Schema s, Factory<MechanicsModel> f) {
@@ -93,10 +186,16 @@ std::vector<const Registry::Entry*> Registry::find_any(const std::string& name) 
   return v;
 }
 
-void Registry::load_library(const std::string& path, const SourceMark& mark) {
+void Registry::load_library(const std::string& given_path, const SourceMark& mark) {
   struct stat st;
-  if (::stat(path.c_str(), &st) != 0)
-    throw InputError(mark, "plugins", "plugin library '" + path + "' not found");
+  if (::stat(given_path.c_str(), &st) != 0)
+    throw InputError(mark, "plugins", "plugin library '" + given_path + "' not found");
+  std::string path = given_path;
+  {
+    std::error_code ec;
+    auto abs = std::filesystem::absolute(given_path, ec);
+    if (!ec) path = abs.lexically_normal().string();
+  }
   void* h = ::dlopen(path.c_str(), RTLD_NOW | RTLD_LOCAL);
   if (!h) {
     const char* e = ::dlerror();
@@ -123,13 +222,43 @@ void Registry::load_library(const std::string& path, const SourceMark& mark) {
   }
   const std::string saved = origin_;
   origin_ = path;
+  std::string failure;
+  std::vector<std::pair<int, std::string>> before;
+  for (const auto& [key, e] : entries_) before.push_back(key);
+  // Drops what a failed registration added (and nothing registered before it).
+  auto drop_new = [&] {
+    for (auto it = entries_.begin(); it != entries_.end();)
+      it = std::find(before.begin(), before.end(), it->first) == before.end() ? entries_.erase(it) : std::next(it);
+  };
   try {
-    reg(*this);
+    failure = guarded_registration(reg, *this, path, mark);
+  } catch (const InputError& e) {
+    origin_ = saved;
+    drop_new();
+    // Keep the registration's own message (a duplicate name, a bad schema),
+    // placed at the deck's plugins entry and naming the library.
+    std::vector<Diagnostic> items;
+    for (const auto& it : e.items())
+      items.push_back({mark, "plugins", "plugin library '" + path + "': registration failed: " + it.message});
+    throw InputError(items);
+  } catch (const std::exception& e) {
+    origin_ = saved;
+    drop_new();
+    throw InputError(mark, "plugins",
+                     "plugin library '" + path + "': registration failed: " + e.what());
   } catch (...) {
     origin_ = saved;
-    throw;
+    drop_new();
+    throw InputError(mark, "plugins",
+                     "plugin library '" + path + "': registration failed with an exception of unknown type");
   }
   origin_ = saved;
+  if (!failure.empty()) {
+    // A crash inside the registration: the library's state (and maybe the
+    // registry's) is unknown; report it and keep nothing of it.
+    drop_new();
+    throw InputError(mark, "plugins", "plugin library '" + path + "': " + failure);
+  }
   handles_.push_back(h);  // kept open for the life of the process
 }
 

@@ -37,9 +37,15 @@ class Registry {
     Factory<Solver> solver;
     Factory<FailureCriterion> failure;
     Factory<Analysis> analysis;
+    // Thermal fields: evaluate(step) depends on the step alone (no state), so
+    // the kernel may evaluate it at any step in any order -- it does at the
+    // first and the last step to check the temperatures before the run.
+    bool thermal_step_only = false;
   };
 
   void add_thermal(Schema s, Factory<ThermalField> f);
+  // As above, for a field whose evaluate(step) depends on the step alone.
+  void add_thermal(Schema s, Factory<ThermalField> f, bool step_only);
   void add_mechanics(Schema s, Factory<MechanicsModel> f);
   void add_solver(Schema s, Factory<Solver> f);
   void add_failure(Schema s, Factory<FailureCriterion> f);
@@ -52,8 +58,13 @@ class Registry {
   std::vector<const Entry*> find_any(const std::string& name) const;
 
   // Load a shared-library plugin: dlopen, check the ABI, call its entry.
-  // Errors (missing file, missing symbol, ABI mismatch, duplicate names)
-  // throw InputError at `mark`.
+  // Errors (missing file, missing symbol, ABI mismatch, duplicate names, an
+  // exception thrown by the registration) throw InputError at `mark`, naming
+  // the library. A crash (SIGSEGV, SIGBUS, SIGFPE, SIGILL, SIGABRT) inside the
+  // registration is caught the same way, on a best-effort basis (the process
+  // must stop soon after: docs/plugins.md); exit() called by the registration
+  // ends the program with exit status 2 and a message naming the library.
+  // Entries from the library record its absolute path as their origin.
   void load_library(const std::string& path, const SourceMark& mark);
 
   void set_origin(std::string o) { origin_ = std::move(o); }

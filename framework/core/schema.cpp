@@ -204,18 +204,48 @@ std::string did_you_mean(const std::string& key, const std::vector<std::string>&
   return (bestd <= limit) ? best : std::string();
 }
 
-static SourceMark mark_of(const YAML::Node& n, const std::string& file) {
+namespace {
+struct OriginTable {
+  std::vector<std::pair<YAML::Node, SourceMark>> nodes;
+};
+thread_local OriginTable* g_origins = nullptr;
+}  // namespace
+
+OverrideOrigins::OverrideOrigins() : saved_(g_origins) { g_origins = new OriginTable; }
+OverrideOrigins::~OverrideOrigins() {
+  delete static_cast<OriginTable*>(g_origins);
+  g_origins = static_cast<OriginTable*>(saved_);
+}
+
+void OverrideOrigins::add(const YAML::Node& n, const SourceMark& origin) {
+  if (!g_origins || !n.IsDefined()) return;
+  g_origins->nodes.emplace_back(n, origin);
+  if (n.IsSequence()) {
+    for (std::size_t i = 0; i < n.size(); ++i) add(n[i], origin);
+  } else if (n.IsMap()) {
+    for (auto it = n.begin(); it != n.end(); ++it) {
+      add(it->first, origin);
+      add(it->second, origin);
+    }
+  }
+}
+
+SourceMark source_mark(const YAML::Node& n, const std::string& file) {
   SourceMark m;
   m.file = file;
-  if (n.IsDefined()) {
-    auto mk = n.Mark();
-    if (mk.line >= 0) {
-      m.line = mk.line + 1;
-      m.column = mk.column + 1;
-    }
+  if (!n.IsDefined()) return m;
+  if (g_origins)
+    for (const auto& [node, origin] : g_origins->nodes)
+      if (node.is(n)) return origin;
+  auto mk = n.Mark();
+  if (mk.line >= 0) {
+    m.line = mk.line + 1;
+    m.column = mk.column + 1;
   }
   return m;
 }
+
+static SourceMark mark_of(const YAML::Node& n, const std::string& file) { return source_mark(n, file); }
 
 static bool parse_int(const std::string& s, long long* out) {
   const char* b = s.data();
@@ -251,6 +281,12 @@ Params Schema::validate(const YAML::Node& node, const std::string& prefix, const
   Params out;
   out.set_path(prefix);
   out.set_mark(mark_of(node, file));
+  {
+    std::vector<std::string> declared;
+    for (const auto& p : params_) declared.push_back(p.name);
+    for (const auto& e : extra_keys) declared.push_back(e);
+    out.set_declared(std::move(declared));
+  }
   auto kp = [&](const std::string& k) { return prefix.empty() ? k : prefix + "." + k; };
   const SourceMark self = mark_of(node, file);
 
@@ -279,6 +315,11 @@ Params Schema::validate(const YAML::Node& node, const std::string& prefix, const
       }
       if (std::find(extra_keys.begin(), extra_keys.end(), key) != extra_keys.end()) {
         given[key] = it->second;
+        continue;
+      }
+      if (key == "<<") {
+        diag.add(mark_of(k, file), kp(key),
+                 "YAML merge keys ('<<: *anchor') are not supported by the deck reader: write the keys out");
         continue;
       }
       if (!find(key)) {
@@ -530,52 +571,75 @@ const Value* Params::value(const std::string& key) const {
 }
 const Value& Params::at(const std::string& key) const {
   auto it = values_.find(key);
-  PERITHERM_VERIFY(it != values_.end(), "parameter '" + path(key) + "' read but not present");
+  if (it == values_.end())
+    throw ParameterError(path(key), "parameter '" + path(key) + "' read but not present" +
+                                        (sections_.count(key) || lists_.count(key) ? " (it is a section)" : ""));
   return it->second;
 }
+static const char* held_type(const Value& v) {
+  switch (v.index()) {
+    case 0: return "a bool";
+    case 1: return "an int";
+    case 2: return "a real";
+    case 3: return "a string";
+    case 4: return "a list of reals";
+    default: return "a list of strings";
+  }
+}
+#define PERITHERM_PARAM_TYPE(cond, key, what)                                                      \
+  do {                                                                                             \
+    if (!(cond))                                                                                   \
+      throw ParameterError(path(key), "parameter '" + path(key) + "' read as " what " but it is " + \
+                                          held_type(v));                                           \
+  } while (0)
 double Params::real(const std::string& key) const {
   const Value& v = at(key);
   if (auto* i = std::get_if<long long>(&v)) return static_cast<double>(*i);
-  PERITHERM_VERIFY(std::holds_alternative<double>(v), "parameter '" + path(key) + "' is not real");
+  PERITHERM_PARAM_TYPE(std::holds_alternative<double>(v), key, "a real");
   return std::get<double>(v);
 }
 long long Params::integer(const std::string& key) const {
   const Value& v = at(key);
-  PERITHERM_VERIFY(std::holds_alternative<long long>(v), "parameter '" + path(key) + "' is not int");
+  PERITHERM_PARAM_TYPE(std::holds_alternative<long long>(v), key, "an int");
   return std::get<long long>(v);
 }
 bool Params::boolean(const std::string& key) const {
   const Value& v = at(key);
-  PERITHERM_VERIFY(std::holds_alternative<bool>(v), "parameter '" + path(key) + "' is not bool");
+  PERITHERM_PARAM_TYPE(std::holds_alternative<bool>(v), key, "a bool");
   return std::get<bool>(v);
 }
 const std::string& Params::string(const std::string& key) const {
   const Value& v = at(key);
-  PERITHERM_VERIFY(std::holds_alternative<std::string>(v), "parameter '" + path(key) + "' is not a string");
+  PERITHERM_PARAM_TYPE(std::holds_alternative<std::string>(v), key, "a string");
   return std::get<std::string>(v);
 }
 const std::vector<double>& Params::reals(const std::string& key) const {
   const Value& v = at(key);
-  PERITHERM_VERIFY(std::holds_alternative<std::vector<double>>(v), "parameter '" + path(key) + "' is not a list");
+  PERITHERM_PARAM_TYPE(std::holds_alternative<std::vector<double>>(v), key, "a list of reals");
   return std::get<std::vector<double>>(v);
 }
 const std::vector<std::string>& Params::strings(const std::string& key) const {
   const Value& v = at(key);
-  PERITHERM_VERIFY(std::holds_alternative<std::vector<std::string>>(v),
-                   "parameter '" + path(key) + "' is not a list of strings");
+  PERITHERM_PARAM_TYPE(std::holds_alternative<std::vector<std::string>>(v), key, "a list of strings");
   return std::get<std::vector<std::string>>(v);
 }
+#undef PERITHERM_PARAM_TYPE
 const Params& Params::section(const std::string& key) const {
   auto it = sections_.find(key);
-  PERITHERM_VERIFY(it != sections_.end(), "section '" + path(key) + "' not present");
+  if (it == sections_.end()) throw ParameterError(path(key), "section '" + path(key) + "' read but not present");
   return it->second;
 }
 const std::vector<Params>& Params::sections(const std::string& key) const {
   auto it = lists_.find(key);
-  PERITHERM_VERIFY(it != lists_.end(), "section list '" + path(key) + "' not present");
+  if (it == lists_.end()) throw ParameterError(path(key), "section list '" + path(key) + "' read but not present");
   return it->second;
 }
+void Params::set_declared(std::vector<std::string> keys) {
+  declared_ = std::make_shared<const std::vector<std::string>>(std::move(keys));
+}
 std::optional<double> Params::optional_real(const std::string& key) const {
+  if (declared_ && std::find(declared_->begin(), declared_->end(), key) == declared_->end())
+    throw ParameterError(path(key), "parameter '" + path(key) + "' read but not declared by the schema");
   if (!values_.count(key)) return std::nullopt;
   return real(key);
 }

@@ -144,6 +144,9 @@ class Params {
   void set_sections(const std::string& key, std::vector<Params> p, SourceMark m = {});
   void set_path(std::string p) { path_ = std::move(p); }
   void set_mark(SourceMark m) { self_ = std::move(m); }
+  // The keys the schema declares: optional_real of any other key is a
+  // ParameterError (the reader misspelt it), not "absent".
+  void set_declared(std::vector<std::string> keys);
   const Value* value(const std::string& key) const;
 
  private:
@@ -156,6 +159,28 @@ class Params {
   std::map<std::string, std::vector<Params>> lists_;
   std::map<std::string, SourceMark> marks_;
   std::map<std::string, bool> given_;
+  std::shared_ptr<const std::vector<std::string>> declared_;
+};
+
+// Where a YAML node was written: file:line:column in the deck, or, for a node
+// that an override (--set) put into the tree, that override (registered with
+// OverrideOrigins while the deck is validated).
+SourceMark source_mark(const YAML::Node& n, const std::string& file);
+
+// While an object of this class lives (one per deck load), nodes added with
+// add() -- an override's value and everything inside it -- report `origin`
+// (e.g. "--set thermal.T_gap=abc") as their position instead of the line and
+// column of the text they were parsed from.
+class OverrideOrigins {
+ public:
+  OverrideOrigins();
+  ~OverrideOrigins();
+  OverrideOrigins(const OverrideOrigins&) = delete;
+  OverrideOrigins& operator=(const OverrideOrigins&) = delete;
+  static void add(const YAML::Node& n, const SourceMark& origin);
+
+ private:
+  void* saved_;
 };
 
 // Closest candidate by edit distance, for "did you mean" (empty if none close).

@@ -2,7 +2,7 @@
 // Version and plugin ABI. A shared-library plugin must report the ABI it was
 // built against; the kernel refuses a mismatch.
 #define PERITHERM_VERSION_STRING "0.1.0"
-#define PERITHERM_ABI_VERSION 2  // 2: Solver::statistics
+#define PERITHERM_ABI_VERSION 3  // 2: Solver::statistics; 3: Params keeps its declared keys, Registry::Entry::thermal_step_only
 
 #if defined(__GNUC__)
 #define PERITHERM_EXPORT __attribute__((visibility("default")))

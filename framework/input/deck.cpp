@@ -2,11 +2,15 @@
 
 #include <yaml-cpp/yaml.h>
 
+#include <algorithm>
+#include <charconv>
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
 
 #include "core/error.hpp"
+#include "io/output.hpp"
 #include "run/material.hpp"
 
 namespace peritherm {
@@ -99,20 +103,13 @@ std::vector<std::pair<std::string, Schema>> kernel_sections() {
           {"execution", execution_schema()}};
 }
 
-static SourceMark mark_of(const YAML::Node& n, const std::string& file) {
-  SourceMark m;
-  m.file = file;
-  if (n.IsDefined()) {
-    auto mk = n.Mark();
-    if (mk.line >= 0) m.line = mk.line + 1, m.column = mk.column + 1;
-  }
-  return m;
-}
+static SourceMark mark_of(const YAML::Node& n, const std::string& file) { return source_mark(n, file); }
 
-// --set a.b.c=value (numeric components index lists).
+// --set a.b.c=value (numeric components index lists). Every node the override
+// puts into the tree reports the --set argument as its position.
 static void apply_override(YAML::Node& root, const std::string& spec, Diagnostics& diag) {
   const auto eq = spec.find('=');
-  SourceMark cli{"--set", -1, -1};
+  const SourceMark cli{"--set " + spec, -1, -1};
   if (eq == std::string::npos || eq == 0) {
     diag.add(cli, spec, "expected --set key.path=value");
     return;
@@ -121,21 +118,43 @@ static void apply_override(YAML::Node& root, const std::string& spec, Diagnostic
   std::vector<std::string> parts;
   std::stringstream ss(keypath);
   for (std::string p; std::getline(ss, p, '.');) parts.push_back(p);
+  if (parts.empty() || keypath.back() == '.' ||
+      std::any_of(parts.begin(), parts.end(), [](const std::string& p) { return p.empty(); })) {
+    diag.add(cli, keypath, "empty component in the key path (expected a.b.c=value)");
+    return;
+  }
   YAML::Node val;
   try {
-    val = YAML::Load(value);
+    std::vector<YAML::Node> docs = YAML::LoadAll(value);
+    if (docs.size() > 1) {
+      diag.add(cli, keypath, "the value holds more than one YAML document");
+      return;
+    }
+    val = docs.empty() ? YAML::Node(YAML::NodeType::Null) : docs[0];
   } catch (const YAML::Exception&) {
     val = YAML::Node(value);
   }
+  OverrideOrigins::add(val, cli);
   // A numeric path component indexes a list: 1 = index (in *idx), 0 = a map
-  // key, -1 = past the end (reported).
+  // key, -1 = past the end or not a representable index (reported).
   auto list_index = [&](const YAML::Node& node, const std::string& p, std::size_t* idx) {
     const bool numeric = !p.empty() && std::all_of(p.begin(), p.end(), ::isdigit);
     if (!numeric || !node.IsSequence()) return 0;
-    *idx = std::stoul(p);
+    const auto r = std::from_chars(p.data(), p.data() + p.size(), *idx);
+    if (r.ec != std::errc() || r.ptr != p.data() + p.size()) {
+      diag.add(cli, keypath, "index " + p + " is not a valid list index (the list has " +
+                                 std::to_string(node.size()) + " entries)");
+      return -1;
+    }
     if (*idx < node.size()) return 1;
-    diag.add(cli, keypath, "index " + p + " is past the end of the list");
+    diag.add(cli, keypath, "index " + p + " is past the end of the list (it has " + std::to_string(node.size()) +
+                               " entries)");
     return -1;
+  };
+  // The key node of `key` in map `m` (created by operator[]) reports the override too.
+  auto mark_key = [&](const YAML::Node& m, const std::string& key) {
+    for (auto it = m.begin(); it != m.end(); ++it)
+      if (it->first.IsScalar() && it->first.Scalar() == key) OverrideOrigins::add(it->first, cli);
   };
   YAML::Node cur = root;
   for (std::size_t i = 0; i + 1 < parts.size(); ++i) {
@@ -151,16 +170,26 @@ static void apply_override(YAML::Node& root, const std::string& spec, Diagnostic
       diag.add(cli, keypath, "'" + p + "' is not inside a section");
       return;
     }
-    if (!cur[p].IsDefined() || cur[p].IsNull()) cur[p] = YAML::Node(YAML::NodeType::Map);
+    if (!cur[p].IsDefined() || cur[p].IsNull()) {
+      YAML::Node fresh(YAML::NodeType::Map);
+      OverrideOrigins::add(fresh, cli);
+      cur[p] = fresh;
+      mark_key(cur, p);
+    }
     cur.reset(cur[p]);
   }
   const std::string& p = parts.back();
   std::size_t idx = 0;
   const int li = list_index(cur, p, &idx);
   if (li < 0) return;
-  if (li == 1) cur[idx] = val;
-  else if (cur.IsMap() || cur.IsNull() || !cur.IsDefined()) cur[p] = val;
-  else diag.add(cli, keypath, "'" + keypath.substr(0, keypath.rfind('.')) + "' is a value, not a section");
+  if (li == 1) {
+    cur[idx] = val;
+  } else if (cur.IsMap() || cur.IsNull() || !cur.IsDefined()) {
+    cur[p] = val;
+    mark_key(cur, p);
+  } else {
+    diag.add(cli, keypath, "'" + keypath.substr(0, keypath.rfind('.')) + "' is a value, not a section");
+  }
 }
 
 static PluginSection plugin_section(PluginKind kind, const YAML::Node& node, const std::string& path,
@@ -170,14 +199,19 @@ static PluginSection plugin_section(PluginKind kind, const YAML::Node& node, con
   ps.kind = kind;
   const SourceMark m = mark_of(node, file);
   std::string type = default_type;
+  // The type's node, when written. (Assigning a missing key's node to a
+  // YAML::Node throws yaml-cpp's InvalidNode: a section without 'type' used to
+  // end as "invalid node; ..." without a position.)
   YAML::Node tnode;
+  bool has_type = false;
   if (node.IsDefined() && !node.IsNull()) {
     if (!node.IsMap()) {
       diag.add(m, path, std::string("expected a map with a 'type' key naming a ") + kind_name(kind));
       return ps;
     }
-    tnode = node["type"];
-    if (tnode.IsDefined()) {
+    if (node["type"].IsDefined()) {
+      tnode.reset(node["type"]);
+      has_type = true;
       if (!tnode.IsScalar()) {
         diag.add(mark_of(tnode, file), path + ".type", "expected a plugin type name");
         return ps;
@@ -202,11 +236,11 @@ static PluginSection plugin_section(PluginKind kind, const YAML::Node& node, con
     std::string msg = std::string("unknown ") + kind_name(kind) + " type '" + type + "' (known: " + known + ")";
     std::string dym = did_you_mean(type, reg.names(kind));
     if (!dym.empty()) msg += "; did you mean '" + dym + "'?";
-    diag.add(tnode.IsDefined() ? mark_of(tnode, file) : m, path + ".type", msg);
+    diag.add(has_type ? mark_of(tnode, file) : m, path + ".type", msg);
     return ps;
   }
   ps.params = ps.entry->schema.validate(node, path, file, diag, {"type"});
-  ps.params.set_first("type", type, tnode.IsDefined() ? mark_of(tnode, file) : m, tnode.IsDefined());
+  ps.params.set_first("type", type, has_type ? mark_of(tnode, file) : m, has_type);
   return ps;
 }
 
@@ -225,6 +259,77 @@ static std::vector<PluginSection> plugin_list(PluginKind kind, const YAML::Node&
   return out;
 }
 
+// Values far outside any material this model is meant for: most often a
+// forgotten unit (a plain number is SI: "youngs_modulus: 72" is 72 Pa). A
+// warning, not an error: the deck may mean it.
+static std::string g3(double v) {
+  std::ostringstream os;
+  os.precision(3);
+  os << v;
+  return os.str();
+}
+
+static std::string g6(double v) {
+  std::ostringstream os;
+  os.precision(6);
+  os << v;
+  return os.str();
+}
+
+static void temperature_warnings(const Schema& s, const Params& p, std::vector<std::string>& w) {
+  for (const auto& spec : s.params()) {
+    if (spec.type == ParamType::Section && spec.sub && p.has(spec.name)) {
+      temperature_warnings(*spec.sub, p.section(spec.name), w);
+      continue;
+    }
+    if (spec.type != ParamType::Real || spec.dim != Dimension::Temperature || !p.given(spec.name)) continue;
+    const double T = p.real(spec.name);
+    if (T < 100.0)
+      w.push_back("implausible value: " + p.path(spec.name) + " = " + g3(T) +
+                  " K is below 100 K; a plain number is read in kelvin: for degrees Celsius write '" + g3(T) +
+                  " degC' (was a unit forgotten?)");
+  }
+}
+
+static void plausibility_warnings(const Deck& d, std::vector<std::string>& w) {
+  struct Range {
+    const char* key;
+    double lo, hi;
+    const char* unit;
+    const char* typical;
+  };
+  static const Range material[] = {
+      {"youngs_modulus", 1e6, 2e12, "Pa", "soda-lime glass: 72 GPa; write e.g. '72 GPa'"},
+      {"density", 10, 3e4, "kg/m^3", "glass: 2440 kg/m^3"},
+      {"conductivity", 1e-3, 1e4, "W/(m K)", "glass: 1 W/(m K)"},
+      {"heat_capacity", 10, 1e5, "J/(kg K)", "glass: 840 J/(kg K)"},
+  };
+  static const Range fracture[] = {
+      {"G0", 1e-2, 1e6, "J/m^2", "glass: 3.8 J/m^2"},
+      {"G0_max", 1e-2, 1e6, "J/m^2", "glass: 3.8 J/m^2"},
+      {"G0_min", 1e-2, 1e6, "J/m^2", "glass: 1.6 J/m^2"},
+  };
+  auto check = [&](const Params& p, const Range& r) {
+    if (!p.given(r.key)) return;
+    const double v = p.real(r.key);
+    if (v >= r.lo && v <= r.hi) return;
+    const bool low = v < r.lo;
+    w.push_back("implausible value: " + p.path(r.key) + " = " + g3(v) + " " + r.unit + " is " +
+                (low ? "below " : "above ") + g3(low ? r.lo : r.hi) + " " + r.unit +
+                ", far outside any material this model is meant for (" + r.typical +
+                "); a plain number is read in " + r.unit + ": was a unit forgotten?");
+  };
+  for (const auto& r : material) check(d.material, r);
+  if (d.material.has("fracture_energy"))
+    for (const auto& r : fracture) check(d.material.section("fracture_energy"), r);
+  temperature_warnings(material_schema(), d.material, w);
+  for (const PluginSection* ps : {&d.thermal, &d.mechanics, &d.solver})
+    if (ps->entry) temperature_warnings(ps->entry->schema, ps->params, w);
+  for (const auto* list : {&d.failure, &d.analysis})
+    for (const auto& ps : *list)
+      if (ps.entry) temperature_warnings(ps.entry->schema, ps.params, w);
+}
+
 static Deck load_tree(YAML::Node root, const std::string& file, const std::string& dir,
                       const std::string& name, const std::vector<std::string>& overrides, Registry& reg) {
   Diagnostics diag;
@@ -234,6 +339,7 @@ static Deck load_tree(YAML::Node root, const std::string& file, const std::strin
   if (!root.IsMap()) {
     throw InputError(mark_of(root, file), "", "the deck must be a map of sections (domain:, thermal:, ...)");
   }
+  OverrideOrigins origins;  // --set values report the --set argument as their position
   for (const auto& o : overrides) apply_override(root, o, diag);
   diag.raise_if_any();
 
@@ -259,6 +365,11 @@ static Deck load_tree(YAML::Node root, const std::string& file, const std::strin
       continue;
     }
     seen[key] = mark_of(it->first, file).line;
+    if (key == "<<") {
+      diag.add(mark_of(it->first, file), key,
+               "YAML merge keys ('<<: *anchor') are not supported by the deck reader: write the sections out");
+      continue;
+    }
     if (std::find(known.begin(), known.end(), key) == known.end()) {
       std::string msg = "unknown section '" + key + "'";
       std::string dym = did_you_mean(key, known);
@@ -284,7 +395,11 @@ static Deck load_tree(YAML::Node root, const std::string& file, const std::strin
         }
         try {
           reg.load_library(p, mark_of(pl[i], file));
-          d.plugin_libs.push_back(p);
+          // The resolved deck names the library by its absolute path, so that
+          // it loads again from wherever the resolved deck is read.
+          std::error_code ec;
+          fs::path abs = fs::absolute(p, ec);
+          d.plugin_libs.push_back(ec ? p : abs.lexically_normal().string());
         } catch (const InputError& e) {
           for (const auto& it : e.items()) diag.add(it.mark, it.path, it.message);
         }
@@ -322,23 +437,67 @@ static Deck load_tree(YAML::Node root, const std::string& file, const std::strin
   d.analysis = plugin_list(PluginKind::Analysis, root["analysis"], "analysis", file, reg, diag);
   diag.raise_if_any();
 
+  // Output field names: the same list the writer accepts, at each entry's position.
+  if (YAML::Node on = root["output"]; on.IsMap() && on["fields"].IsSequence()) {
+    const auto& known = OutputWriter::known_fields();
+    const YAML::Node fl = on["fields"];
+    std::vector<std::string> seen_fields;
+    for (std::size_t i = 0; i < fl.size(); ++i) {
+      if (!fl[i].IsScalar()) continue;  // reported by the schema
+      const std::string f = fl[i].Scalar();
+      const std::string path = "output.fields[" + std::to_string(i) + "]";
+      if (std::find(known.begin(), known.end(), f) == known.end()) {
+        std::string k;
+        for (const auto& n : known) k += (k.empty() ? "" : ", ") + n;
+        std::string msg = "unknown output field '" + f + "' (known: " + k + ")";
+        const std::string dym = did_you_mean(f, known);
+        if (!dym.empty()) msg += "; did you mean '" + dym + "'?";
+        diag.add(mark_of(fl[i], file), path, msg);
+      } else if (std::find(seen_fields.begin(), seen_fields.end(), f) != seen_fields.end()) {
+        diag.add(mark_of(fl[i], file), path, "output field '" + f + "' is listed twice");
+      }
+      seen_fields.push_back(f);
+    }
+  }
+
   // Cross-section checks that need several sections.
   const double h = d.domain.real("horizon");
   const int m = static_cast<int>(d.domain.integer("m"));
   const double dx = h / m;
-  const double nodes = std::round(d.domain.real("length") / dx) * std::round(d.domain.real("width") / dx);
-  if (nodes > static_cast<double>(d.domain.integer("max_nodes")))
+  const double length = d.domain.real("length"), width0 = d.domain.real("width");
+  const double cols = std::round(length / dx), rows = std::round(width0 / dx);
+  const double nodes = cols * rows;
+  // Sizes in floating point: a plate of 1e9 m overflows any integer node count.
+  auto count_str = [](double v) {
+    if (std::isfinite(v) && v < 1e15) return std::to_string(static_cast<long long>(v));
+    std::ostringstream os;
+    os.precision(3);
+    os << v;
+    return os.str();
+  };
+  constexpr double kMaxCells = 2147483647.0;  // nx and ny are ints
+  bool grid_ok = true;
+  if (!(nodes <= static_cast<double>(d.domain.integer("max_nodes")))) {
     diag.add(d.domain.mark("horizon"), "domain.horizon",
-             "the grid would have " + std::to_string(static_cast<long long>(nodes)) +
-                 " nodes, more than domain.max_nodes = " + std::to_string(d.domain.integer("max_nodes")) +
+             "the grid would have " + count_str(nodes) + " nodes (" + count_str(cols) + " x " + count_str(rows) +
+                 "), more than domain.max_nodes = " + std::to_string(d.domain.integer("max_nodes")) +
                  " (check the units of length, width and horizon)");
-  if (nodes < 1 || d.domain.real("width") < dx || d.domain.real("length") < dx)
+    grid_ok = false;
+  } else if (cols > kMaxCells || rows > kMaxCells) {
+    diag.add(d.domain.mark("horizon"), "domain.horizon",
+             "the grid would have " + count_str(cols) + " x " + count_str(rows) +
+                 " nodes: more than 2147483647 along one side (check the units of length, width and horizon)");
+    grid_ok = false;
+  }
+  if (nodes < 1 || d.domain.real("width") < dx || d.domain.real("length") < dx) {
     diag.add(d.domain.mark("horizon"), "domain.horizon", "the plate is smaller than one grid spacing");
+    grid_ok = false;
+  }
+  const double x0 = d.domain.real("x0"), plate_end = x0 + length, half_w = 0.5 * width0;
   if (d.active_region.string("mode") == "front") {
     const double x_end = d.cold_front.real("start") +
                          d.cold_front.real("increment") * static_cast<double>(d.run.integer("steps")) +
                          d.active_region.real("inactive_beyond");
-    const double plate_end = d.domain.real("x0") + d.domain.real("length");
     if (x_end >= plate_end - dx)
       diag.add(d.cold_front.mark("start"), "cold_front.start",
                "the inactive region would vanish before the last step: front end " +
@@ -347,6 +506,82 @@ static Deck load_tree(YAML::Node root, const std::string& file, const std::strin
                    std::to_string(plate_end) +
                    " m, leaving no fixed node (rigid-body modes); start the front further left, "
                    "shorten the run or lower active_region.inactive_beyond");
+  }
+  // Something to solve at the first and the last step: the same node test as
+  // Simulation::set_active_region (inactive: x > front + inactive_beyond in
+  // mode front; frozen: x < front - freeze_behind), over the node columns.
+  if (grid_ok && cols <= 1e8) {
+    const bool front_mode = d.active_region.string("mode") == "front";
+    const double ib = d.active_region.real("inactive_beyond"), fb = d.active_region.real("freeze_behind");
+    const int nx = static_cast<int>(cols);
+    const long long steps = d.run.integer("steps");
+    auto active_columns = [&](double front) {
+      long long n = 0;
+      for (int i = 0; i < nx; ++i) {
+        const double x = x0 + (i + 0.5) * dx;
+        const bool ina = front_mode && x > front + ib;
+        const bool frz = !ina && fb > 0 && x < front - fb;
+        n += (ina || frz) ? 0 : 1;
+      }
+      return n;
+    };
+    const double f0 = d.cold_front.real("start"), f1 = f0 + d.cold_front.real("increment") * double(steps);
+    const double first_x = x0 + 0.5 * dx, last_x = x0 + (nx - 0.5) * dx;
+    bool reported = false;
+    for (const auto& [step, f] : {std::pair<long long, double>{0, f0}, {steps, f1}}) {
+      if (reported || active_columns(f) > 0) continue;
+      reported = true;
+      std::string why;
+      if (front_mode && first_x > f + ib)
+        why = "front + active_region.inactive_beyond = " + g6(f + ib) +
+              " m is left of the first node column (x = " + g6(first_x) +
+              " m): the inactive region covers the whole plate";
+      else if (fb > 0 && f - fb > last_x)
+        why = "front - active_region.freeze_behind = " + g6(f - fb) +
+              " m is right of the last node column (x = " + g6(last_x) +
+              " m): the frozen region covers the whole plate";
+      else
+        why = "the frozen region (x < front - freeze_behind) and the inactive region (x > front + "
+              "inactive_beyond) leave no node column between them";
+      diag.add(d.cold_front.mark("start"), "cold_front.start",
+               "nothing to solve at step " + std::to_string(step) + " (front at " + g6(f) +
+                   " m): " + why + "; move cold_front.start or change active_region");
+    }
+    if (!reported && fb > 0 && front_mode && fb + ib < dx)
+      diag.add(d.active_region.mark("freeze_behind"), "active_region.freeze_behind",
+               "freeze_behind + inactive_beyond = " + g6(fb + ib) + " m is less than the grid spacing " +
+                   g6(dx) + " m: at some steps no node column lies between the frozen and the "
+                   "inactive region (nothing to solve)");
+  }
+  // Pre-cracks must lie on the plate: a notch longer than the plate would be
+  // clipped silently.
+  for (std::size_t i = 0; i < d.precracks.size(); ++i) {
+    const Params& pc = d.precracks[i];
+    const auto& st = pc.reals("start");
+    if (st.size() != 2) continue;
+    const double a = pc.real("angle") * M_PI / 180.0, len = pc.real("length");
+    const double ex = st[0] + len * std::cos(a), ey = st[1] + len * std::sin(a);
+    const double tol = 1e-9 * std::max(length, width0);
+    auto inside = [&](double x, double y) {
+      return x >= x0 - tol && x <= plate_end + tol && y >= -half_w - tol && y <= half_w + tol;
+    };
+    auto pt = [](double x, double y) {
+      std::ostringstream os;
+      os.precision(6);
+      os << "[" << x * 1e3 << " mm, " << y * 1e3 << " mm]";
+      return os.str();
+    };
+    std::ostringstream plate;
+    plate.precision(6);
+    plate << "x in [" << x0 * 1e3 << ", " << plate_end * 1e3 << "] mm, y in [" << -half_w * 1e3 << ", "
+          << half_w * 1e3 << "] mm";
+    if (!inside(st[0], st[1]))
+      diag.add(pc.mark("start"), pc.path("start"),
+               "the pre-crack starts at " + pt(st[0], st[1]) + ", outside the plate (" + plate.str() + ")");
+    else if (!inside(ex, ey))
+      diag.add(pc.mark("length"), pc.path("length"),
+               "the pre-crack ends at " + pt(ex, ey) + ", outside the plate (" + plate.str() +
+                   "): it is longer than the plate allows (it would be clipped at the edge)");
   }
   if (d.execution.string("precision") == "fp32" && d.execution.string("backend") != "cuda")
     diag.add(d.execution.mark("precision"), "execution.precision", "fp32 is offered by the cuda backend only");
@@ -360,6 +595,8 @@ static Deck load_tree(YAML::Node root, const std::string& file, const std::strin
   if (d.cold_front.real("increment") > dx)
     d.warnings.push_back("cold_front.increment exceeds the grid spacing dx = " + std::to_string(dx) +
                          " m: the paper keeps the advance well below dx (0.015 mm vs 0.067 mm)");
+
+  plausibility_warnings(d, d.warnings);
 
   // "Model only what the scene needs" (issue 9; docs/hard_cases.md, docs/performance.md):
   // resolution or physics that the scene can be judged to need more or less of.
@@ -419,11 +656,31 @@ static Deck load_tree(YAML::Node root, const std::string& file, const std::strin
   return d;
 }
 
+static std::string size_str(std::uintmax_t bytes) {
+  std::ostringstream os;
+  os.precision(3);
+  if (bytes >= (1u << 20)) os << double(bytes) / double(1u << 20) << " MiB";
+  else os << bytes << " bytes";
+  return os.str();
+}
+
 Deck load_deck_string(const std::string& text, const std::string& name, const std::string& dir,
                       const std::vector<std::string>& overrides, Registry& reg) {
+  if (text.size() > kMaxDeckBytes)
+    throw InputError(SourceMark{name, -1, -1}, "",
+                     "the deck is " + size_str(text.size()) + ", more than the " + size_str(kMaxDeckBytes) +
+                         " a deck may have (data belongs in files the deck names)");
   YAML::Node root;
   try {
-    root = YAML::Load(text);
+    std::vector<YAML::Node> docs = YAML::LoadAll(text);
+    if (!docs.empty()) root = docs[0];
+    // A deck is one YAML document: a second one after '---' would be ignored.
+    for (std::size_t i = 1; i < docs.size(); ++i) {
+      if (!docs[i].IsDefined() || docs[i].IsNull()) continue;
+      throw InputError(mark_of(docs[i], name), "",
+                       "a second YAML document (after '---'): a deck is one document and the rest would be "
+                       "ignored; remove the '---' line or put the second deck in its own file");
+    }
   } catch (const YAML::ParserException& e) {
     throw InputError(SourceMark{name, e.mark.line + 1, e.mark.column + 1}, "", "YAML syntax error: " + e.msg);
   } catch (const YAML::Exception& e) {
@@ -432,17 +689,119 @@ Deck load_deck_string(const std::string& text, const std::string& name, const st
   try {
     return load_tree(root, name, dir, fs::path(name).stem().string(), overrides, reg);
   } catch (const YAML::Exception& e) {
-    throw InputError(SourceMark{name, e.mark.line + 1, e.mark.column + 1}, "", std::string("YAML error: ") + e.what());
+    SourceMark m{name, -1, -1};
+    if (!e.mark.is_null()) m.line = e.mark.line + 1, m.column = e.mark.column + 1;
+    throw InputError(m, "", std::string("YAML error: ") + e.msg);
   }
 }
 
 Deck load_deck(const std::string& path, const std::vector<std::string>& overrides, Registry& reg) {
+  // Only regular files, and only so much of them: /dev/zero, a FIFO or a
+  // multi-megabyte file must not be read into memory whole.
+  std::error_code ec;
+  const auto st = fs::status(path, ec);
+  if (ec || !fs::exists(st)) throw InputError(SourceMark{path, -1, -1}, "", "cannot open deck file");
+  if (fs::is_directory(st)) throw InputError(SourceMark{path, -1, -1}, "", "is a directory, not a deck file");
+  if (!fs::is_regular_file(st))
+    throw InputError(SourceMark{path, -1, -1}, "",
+                     "is not a regular file (a device, FIFO or socket); a deck is a YAML file");
+  const auto size = fs::file_size(path, ec);
+  if (!ec && size > kMaxDeckBytes)
+    throw InputError(SourceMark{path, -1, -1}, "",
+                     "the deck is " + size_str(size) + ", more than the " + size_str(kMaxDeckBytes) +
+                         " a deck may have (data belongs in files the deck names)");
   std::ifstream in(path, std::ios::binary);
   if (!in) throw InputError(SourceMark{path, -1, -1}, "", "cannot open deck file");
-  std::stringstream ss;
-  ss << in.rdbuf();
+  std::string text(kMaxDeckBytes + 1, '\0');
+  in.read(text.data(), static_cast<std::streamsize>(text.size()));
+  text.resize(static_cast<std::size_t>(in.gcount()));  // more than the limit: reported by load_deck_string
   std::string dir = fs::path(path).parent_path().string();
-  return load_deck_string(ss.str(), path, dir.empty() ? "." : dir, overrides, reg);
+  return load_deck_string(text, path, dir.empty() ? "." : dir, overrides, reg);
+}
+
+std::vector<std::string> load_deck_plugins(const std::string& path, Registry& reg) {
+  std::ifstream in(path, std::ios::binary);
+  std::error_code ec;
+  if (!in || !fs::is_regular_file(path, ec)) throw InputError(SourceMark{path, -1, -1}, "", "cannot open deck file");
+  std::string text(kMaxDeckBytes + 1, '\0');
+  in.read(text.data(), static_cast<std::streamsize>(text.size()));
+  text.resize(static_cast<std::size_t>(in.gcount()));
+  if (text.size() > kMaxDeckBytes)
+    throw InputError(SourceMark{path, -1, -1}, "", "the deck is larger than " + size_str(kMaxDeckBytes));
+  std::string dir = fs::path(path).parent_path().string();
+  if (dir.empty()) dir = ".";
+  YAML::Node root;
+  try {
+    root = YAML::Load(text);
+  } catch (const YAML::ParserException& e) {
+    throw InputError(SourceMark{path, e.mark.line + 1, e.mark.column + 1}, "", "YAML syntax error: " + e.msg);
+  }
+  std::vector<std::string> out;
+  if (!root.IsMap() || !root["plugins"].IsSequence()) return out;
+  Diagnostics diag;
+  for (const auto& item : root["plugins"]) {
+    if (!item.IsScalar()) continue;
+    std::string p = item.Scalar();
+    if (!p.empty() && p[0] != '/' && fs::exists(fs::path(dir) / p)) p = (fs::path(dir) / p).string();
+    try {
+      reg.load_library(p, mark_of(item, path));
+      out.push_back(p);
+    } catch (const InputError& e) {
+      for (const auto& it : e.items()) diag.add(it.mark, it.path, it.message);
+    }
+  }
+  diag.raise_if_any();
+  return out;
+}
+
+std::pair<std::string, std::vector<std::string>> parse_grid_spec(const std::string& spec) {
+  const SourceMark m{"--grid " + spec, -1, -1};
+  const auto eq = spec.find('=');
+  if (eq == std::string::npos || eq == 0 || eq + 1 == spec.size())
+    throw InputError(m, "", "expected --grid key.path=v1,v2,...");
+  std::pair<std::string, std::vector<std::string>> out{spec.substr(0, eq), {}};
+  std::stringstream ss(spec.substr(eq + 1));
+  for (std::string v; std::getline(ss, v, ',');)
+    if (!v.empty()) out.second.push_back(v);
+  if (out.second.empty()) throw InputError(m, out.first, "no values");
+  return out;
+}
+
+void validate_sweep_grid(const std::string& deck_path, const std::vector<std::string>& sets,
+                         const std::vector<std::string>& grid_specs, const Registry& base) {
+  // The deck with the sweep's own --set options must load: else every case fails.
+  {
+    Registry reg = base;
+    load_deck(deck_path, sets, reg);
+  }
+  Diagnostics diag;
+  for (const auto& spec : grid_specs) {
+    std::pair<std::string, std::vector<std::string>> axis;
+    try {
+      axis = parse_grid_spec(spec);
+    } catch (const InputError& e) {
+      for (const auto& it : e.items()) diag.add(it.mark, it.path, it.message);
+      continue;
+    }
+    const SourceMark at{"--grid " + spec, -1, -1};
+    for (const auto& v : axis.second) {
+      std::vector<std::string> o = sets;
+      const std::string set = axis.first + "=" + v;
+      o.push_back(set);
+      Registry reg = base;
+      try {
+        load_deck(deck_path, o, reg);
+      } catch (const InputError& e) {
+        for (const auto& it : e.items()) {
+          if (it.mark.file == "--set " + set)  // the value itself: place it at the --grid argument
+            diag.add(at, it.path, "value '" + v + "': " + it.message);
+          else  // a check the value fails elsewhere in the deck (e.g. the run no longer fits the plate)
+            diag.add(it.mark, it.path, "with --grid value " + set + ": " + it.message);
+        }
+      }
+    }
+  }
+  diag.raise_if_any();
 }
 
 std::string Deck::resolved_yaml() const {

@@ -2,7 +2,9 @@
 // Input decks: YAML, validated against the kernel's section schemas and the
 // registered plugins' schemas. Every problem is reported together, each with
 // file:line:column and the key path; nothing runs on a bad deck.
+#include <cstddef>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "core/registry.hpp"
@@ -42,11 +44,34 @@ Schema execution_schema();
 Schema precrack_schema();
 std::vector<std::pair<std::string, Schema>> kernel_sections();
 
+// The largest deck read (bytes); a larger one, or a file that is not a
+// regular file (/dev/zero, a FIFO), is refused before it is read.
+inline constexpr std::size_t kMaxDeckBytes = std::size_t(4) << 20;
+
 // Parse and validate. `overrides` are "a.b.c=value" strings (from --set),
 // applied to the YAML tree before validation. Shared-library plugins named in
 // the deck are loaded into `reg`. Throws InputError with every diagnostic.
 Deck load_deck(const std::string& path, const std::vector<std::string>& overrides, Registry& reg);
 Deck load_deck_string(const std::string& text, const std::string& name, const std::string& dir,
                       const std::vector<std::string>& overrides, Registry& reg);
+
+// Loads only the shared-library plugins a deck's `plugins:` list names (for
+// `describe --deck`); returns their paths. The rest of the deck is not checked.
+std::vector<std::string> load_deck_plugins(const std::string& path, Registry& reg);
+
+// A sweep's `--grid key.path=v1,v2,...` argument: the key path and its values.
+// Throws InputError (at "--grid SPEC") when it is not of that form.
+std::pair<std::string, std::vector<std::string>> parse_grid_spec(const std::string& spec);
+
+// Validates every value of every grid spec before a sweep starts a case: the
+// deck is loaded with `sets` and `--set key=value` for each value alone, as
+// `peritherm run` of that case would load it (schema, units, ranges and the
+// cross-section checks). Throws one InputError with every problem: a bad value
+// is placed at "--grid SPEC" with its key path ("value 'abc': ..."); a check
+// the value makes fail elsewhere keeps that position. `base` is copied for each
+// load (it should hold the built-in plugins; the deck's libraries load into the
+// copies). Plugin constructors are not run (a `check` of one case does that).
+void validate_sweep_grid(const std::string& deck_path, const std::vector<std::string>& sets,
+                         const std::vector<std::string>& grid_specs, const Registry& base);
 
 }  // namespace peritherm

@@ -62,13 +62,64 @@ Simulation::Simulation(Deck deck, Registry& reg, Log& log)
 
   Setup setup{grid_, stencil_, material_, front_, deck_.dir, log_, steps_,
               deck_.execution.string("backend"), deck_.execution.string("precision"), threads};
-  thermal_ = deck_.thermal.entry->thermal(deck_.thermal.params, setup);
-  model_ = deck_.mechanics.entry->mechanics(deck_.mechanics.params, setup);
-  solver_ = deck_.solver.entry->solver(deck_.solver.params, setup);
-  for (const auto& f : deck_.failure) failure_.push_back(f.entry->failure(f.params, setup));
-  for (const auto& a : deck_.analysis) analysis_.push_back(a.entry->analysis(a.params, setup));
+  // A plugin's constructor that reads a parameter its schema does not declare
+  // (or reads one as the wrong type) is the plugin's error: report it naming
+  // the plugin and its library, at the deck's section (exit 2).
+  auto build = [&](const PluginSection& ps, auto&& make) {
+    try {
+      return make();
+    } catch (const ParameterError& e) {
+      std::string declared;
+      for (const auto& sp : ps.entry->schema.params()) declared += (declared.empty() ? "" : ", ") + sp.name;
+      throw InputError(ps.params.mark("type"), ps.params.path(),
+                       std::string(kind_name(ps.kind)) + " plugin '" + ps.type + "' (" +
+                           (ps.entry->origin == "builtin" ? std::string("built in") : "library " + ps.entry->origin) +
+                           "): " + e.what() +
+                           " -- the plugin reads a parameter its schema does not declare or of another type; "
+                           "this is a bug in the plugin, not in the deck (declared: " +
+                           (declared.empty() ? std::string("none") : declared) + ")");
+    }
+  };
+  thermal_ = build(deck_.thermal, [&] { return deck_.thermal.entry->thermal(deck_.thermal.params, setup); });
+  model_ = build(deck_.mechanics, [&] { return deck_.mechanics.entry->mechanics(deck_.mechanics.params, setup); });
+  solver_ = build(deck_.solver, [&] { return deck_.solver.entry->solver(deck_.solver.params, setup); });
+  for (const auto& f : deck_.failure) failure_.push_back(build(f, [&] { return f.entry->failure(f.params, setup); }));
+  for (const auto& a : deck_.analysis)
+    analysis_.push_back(build(a, [&] { return a.entry->analysis(a.params, setup); }));
   T_ref_ = material_.reference_temperature ? *material_.reference_temperature
                                            : thermal_->default_reference_temperature();
+  check_temperatures();
+}
+
+// Temperatures below 0 K (a steep ramp, a profile file in degC) would run as
+// if they were physical. A field whose evaluate depends on the step alone is
+// evaluated at the first and the last step here, so `check` rejects the deck;
+// every field is checked again at every step of the run (do_step).
+void Simulation::check_temperatures() {
+  if (!std::isfinite(T_ref_) || T_ref_ <= 0)
+    throw InputError(deck_.material.mark("reference_temperature"), "material.reference_temperature",
+                     "the reference (stress-free) temperature is " + fmt(T_ref_) +
+                         " K; it must be above 0 K (the thermal field's default was used unless it is given)");
+  if (!deck_.thermal.entry || !deck_.thermal.entry->thermal_step_only) return;
+  std::vector<double> T(grid_.size());
+  for (int k : {0, steps_}) {
+    std::fill(T.begin(), T.end(), 0.0);
+    thermal_->evaluate(step_info(k), T);
+    std::size_t worst = 0;  // the first non-finite value, else the lowest
+    for (std::size_t n = 0; n < T.size(); ++n) {
+      if (!std::isfinite(T[n])) {
+        worst = n;
+        break;
+      }
+      if (T[n] < T[worst]) worst = n;
+    }
+    if (std::isfinite(T[worst]) && T[worst] > 0) continue;
+    throw InputError(deck_.thermal.params.mark("type"), "thermal",
+                     "the " + deck_.thermal.type + " field gives T = " + fmt(T[worst]) + " K at node x = " +
+                         fmt(grid_.xn(worst)) + " m, y = " + fmt(grid_.yn(worst)) + " m at step " + std::to_string(k) +
+                         " (front at " + fmt(front_.at(k)) + " m): a temperature must be above 0 K "
+                         "(check the field's parameters and units, e.g. the gradient of a ramp)");
+  }
 }
 
 Simulation::~Simulation() = default;
@@ -132,10 +183,15 @@ void Simulation::do_step(int k, RunState& state) {
     tp = t;
   };
   thermal_->evaluate(state.step, fields_.T);
-  for (std::size_t n = 0; n < N; ++n)
+  for (std::size_t n = 0; n < N; ++n) {
     if (!std::isfinite(fields_.T[n]))
       throw RunError("step " + std::to_string(k) + ": the thermal field gave a non-finite temperature at node " +
                      std::to_string(n) + " (x = " + fmt(grid_.xn(n)) + " m, y = " + fmt(grid_.yn(n)) + " m)");
+    if (!(fields_.T[n] > 0))
+      throw RunError("step " + std::to_string(k) + ": the thermal field gave T = " + fmt(fields_.T[n]) +
+                     " K (not above 0 K) at node " + std::to_string(n) + " (x = " + fmt(grid_.xn(n)) +
+                     " m, y = " + fmt(grid_.yn(n)) + " m)");
+  }
   set_active_region(state.step);
   lap(times_.thermal);
   model_->prepare(state);

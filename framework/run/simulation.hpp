@@ -73,6 +73,7 @@ class Simulation {
  private:
   StepInfo step_info(int k) const;
   void set_active_region(const StepInfo& s);
+  void check_temperatures();
   void do_step(int k, RunState& state);
   void save_checkpoint(int k, double wall_so_far);
   int load_checkpoint();

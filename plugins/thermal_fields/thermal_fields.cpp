@@ -198,7 +198,8 @@ void register_thermal_fields(Registry& reg) {
     s.add_real("T_gap", 135.0, Dimension::TemperatureDiff, "oven minus bath temperature T_gap (Sect. 4.3: 135 K)").positive();
     s.add_real("H", 0.010, Dimension::Length, "half-width of the transition, H = 2 h (Appendix A1: 10 mm)").positive();
     s.add_real("L_D", 0.001, Dimension::Length, "diffusion length L_D (Appendix A1: 1 mm)").positive();
-    reg.add_thermal(s, [](const Params& p, const Setup& st) { return std::make_unique<Analytical>(p, st); });
+    reg.add_thermal(s, [](const Params& p, const Setup& st) { return std::make_unique<Analytical>(p, st); },
+                    /*step_only=*/true);
   }
   {
     Schema s("tabulated", "profiles T(x) read from files; Eq. 15 between speeds, local cubic between samples (Sect. 3)");
@@ -206,12 +207,14 @@ void register_thermal_fields(Registry& reg) {
                   "profile files (format in docs/thermal.md); relative names: beside the deck, then $PERITHERM_DATA_DIR, then data/");
     s.add_bool("clamp_speed", false,
                "a cold_front.speed outside the files' speeds uses the nearest profile instead of an error");
-    reg.add_thermal(s, [](const Params& p, const Setup& st) { return std::make_unique<Tabulated>(p, st); });
+    reg.add_thermal(s, [](const Params& p, const Setup& st) { return std::make_unique<Tabulated>(p, st); },
+                    /*step_only=*/true);
   }
   {
     Schema s("uniform", "the same temperature everywhere (verification)");
     s.add_required_real("T", Dimension::Temperature, "temperature; also the default stress-free reference").positive();
-    reg.add_thermal(s, [](const Params& p, const Setup& st) { return std::make_unique<Uniform>(p, st); });
+    reg.add_thermal(s, [](const Params& p, const Setup& st) { return std::make_unique<Uniform>(p, st); },
+                    /*step_only=*/true);
   }
   {
     Schema s("ramp", "linear field T = T_a + gradient (coordinate - origin), in x or y (verification)");
@@ -223,7 +226,8 @@ void register_thermal_fields(Registry& reg) {
                  "x measured in plate coordinates, or from the cold front (moves with it; direction x only)");
     s.add_optional_real("reference_temperature", Dimension::Temperature,
                         "stress-free temperature this field suggests (default: T_a)").positive();
-    reg.add_thermal(s, [](const Params& p, const Setup& st) { return std::make_unique<Ramp>(p, st); });
+    reg.add_thermal(s, [](const Params& p, const Setup& st) { return std::make_unique<Ramp>(p, st); },
+                    /*step_only=*/true);
   }
 }
 
