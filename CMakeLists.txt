@@ -19,6 +19,14 @@ option(PERITHERM_BUILD_BENCHMARKS "Build the benchmark programs" ON)
 
 include(GNUInstallDirs)
 list(APPEND CMAKE_MODULE_PATH ${CMAKE_CURRENT_SOURCE_DIR}/cmake)
+# An installed `peritherm` finds its libperitherm.so.0 in ../lib of wherever
+# the prefix is (relocatable); system libraries are found as usual.
+if(NOT DEFINED CMAKE_INSTALL_RPATH)
+  set(CMAKE_INSTALL_RPATH "$ORIGIN/../${CMAKE_INSTALL_LIBDIR}")
+endif()
+# The plugin ABI, from the one place it is defined (framework/core/version.hpp).
+file(STRINGS ${CMAKE_CURRENT_SOURCE_DIR}/framework/core/version.hpp _abi_line REGEX "^#define PERITHERM_ABI_VERSION ")
+string(REGEX REPLACE "^#define PERITHERM_ABI_VERSION ([0-9]+).*" "\\1" PERITHERM_ABI_VERSION "${_abi_line}")
 
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(yaml-cpp REQUIRED)

@@ -1,7 +1,6 @@
 # The kernel: libperitherm (shared, so that run-time plugins and the
 # executable share one registry and one set of types).
-set(PERITHERM_ABI_VERSION 1 PARENT_SCOPE)
-set(PERITHERM_ABI_VERSION 1)
+# PERITHERM_ABI_VERSION is read from core/version.hpp by the top-level CMakeLists.txt.
 file(GLOB_RECURSE kernel_sources CONFIGURE_DEPENDS
   ${CMAKE_CURRENT_SOURCE_DIR}/core/*.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/input/*.cpp

@@ -20,3 +20,11 @@ foreach(src ${test_sources})
   add_dependencies(${name} peritherm_app)
   catch_discover_tests(${name} TEST_PREFIX "${name}:" DISCOVERY_MODE PRE_TEST PROPERTIES TIMEOUT 900)
 endforeach()
+
+# Install to a temporary prefix, build the example plugin against the install
+# with find_package(Peritherm), run the installed peritherm with it (issue 20).
+add_test(NAME install:example_plugin
+  COMMAND ${CMAKE_COMMAND} -DBUILD_DIR=${PROJECT_BINARY_DIR} -DSOURCE_DIR=${PROJECT_SOURCE_DIR}
+          -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/install_test -DCXX=${CMAKE_CXX_COMPILER}
+          -DBUILD_TYPE=${CMAKE_BUILD_TYPE} -P ${CMAKE_CURRENT_SOURCE_DIR}/install/test_install.cmake)
+set_tests_properties(install:example_plugin PROPERTIES TIMEOUT 900 SKIP_REGULAR_EXPRESSION "SKIP: ")
