@@ -28,7 +28,7 @@ precracks:
     length: 3 mm
     angle: 0
   - start: [3 mm, 2.5 mm]         # B: ... meets a cut up to the top edge (y = 5 mm)
-    length: 3 mm
+    length: 2.5 mm                # (was 3 mm, past the edge: the same bonds are cut)
     angle: 90
 cold_front:
   start: -4.5 mm                  # keeps an inactive region to the last step

@@ -240,7 +240,7 @@ TEST_CASE("node counts that overflow an integer are reported as sizes", "[deck][
   CHECK_THAT(d[0].str(), Catch::Contains("more than 2147483647 along one side"));
 }
 
-TEST_CASE("--set errors: index overflow is a bad path, values are placed at the --set argument",
+TEST_CASE("override errors: an index overflow is a bad path, values are placed at the override argument",
           "[deck][errors][strict]") {
   const std::string t = std::string(kGood) + "failure:\n  - type: critical_stretch\n";
   auto d = errors_of(t, {"failure.99999999999999999999.d_min=1"});

@@ -85,7 +85,7 @@ TEST_CASE("check rejects an inactive region covering the whole plate (not blamed
   CHECK(r.out.find("freeze_behind") == std::string::npos);
 }
 
-TEST_CASE("check refuses /dev/zero at once; --set index overflow is a bad path (exit 2)", "[cli][strict]") {
+TEST_CASE("check refuses /dev/zero at once and an override index overflow is a bad path (exit 2)", "[cli][strict]") {
   Result r = sh("check /dev/zero");
   CHECK(r.rc == 2);
   CHECK_THAT(r.out, Catch::Contains("/dev/zero: is not a regular file"));

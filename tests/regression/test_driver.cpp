@@ -248,12 +248,18 @@ TEST_CASE("active_region.freeze_behind holds nodes far behind the front at their
   }
   CHECK(frozen > 0);
   CHECK(moved > 0);
-  // Freezing everything the inactive region does not hold is a clear run error.
-  Simulation all(load_deck_string(kQuench, "q.yaml", ".", {"active_region.mode=all", "cold_front.start=50e-3",
-                                                           "active_region.freeze_behind=1e-3", "run.steps=0"},
-                                  reg),
-                 reg, quiet);
-  RunOptions o2;
-  o2.output_dir = fresh_dir("freeze_all").string();
-  CHECK(all.run(o2) == 1);
+  // Freezing everything the inactive region does not hold is a deck error now
+  // (issue 20: `check` rejects what the run would, with the position); the
+  // run's own test in set_active_region stays as a guard.
+  try {
+    load_deck_string(kQuench, "q.yaml", ".",
+                     {"active_region.mode=all", "cold_front.start=50e-3", "active_region.freeze_behind=1e-3",
+                      "run.steps=0"},
+                     reg);
+    FAIL("a deck that freezes every node must be refused");
+  } catch (const InputError& e) {
+    REQUIRE(e.items().size() == 1);
+    CHECK(e.items()[0].path == "cold_front.start");
+    CHECK_THAT(e.items()[0].message, Catch::Contains("the frozen region covers the whole plate"));
+  }
 }

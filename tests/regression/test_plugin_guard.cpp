@@ -169,7 +169,7 @@ PERITHERM_PLUGIN_ENTRY(reg) {
   CHECK(r.out.find("internal check failed") == std::string::npos);
 }
 
-TEST_CASE("describe --plugin and --deck show a library's types", "[plugins][describe]") {
+TEST_CASE("describe with a plugin library or a deck shows the library's types", "[plugins][describe]") {
   TempDir tmp("describe");
   const fs::path lib = plugin(tmp.path, "guardok", std::string(kCriterion) + R"(
 PERITHERM_PLUGIN_ENTRY(reg) {
