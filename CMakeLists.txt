@@ -25,7 +25,6 @@ find_package(yaml-cpp REQUIRED)
 find_package(HDF5 REQUIRED COMPONENTS C)
 find_package(OpenMP REQUIRED COMPONENTS CXX)
 find_package(SUNDIALS CONFIG QUIET)
-find_package(PNG REQUIRED)
 
 set(PERITHERM_HAVE_CUDA OFF)
 if(PERITHERM_ENABLE_CUDA)

@@ -3,11 +3,16 @@
 #   ./setup.sh            install packages (if missing) and build
 #   SKIP_APT=1 ./setup.sh build only
 #   BUILD_DIR=dir CUDA=ON ./setup.sh   another build folder / the CUDA backend
+#   XDMF_READER=1 ./setup.sh  also ParaView (pvpython + VTK's XDMF reader, ~1.2 GB) for the XDMF reader tests
 set -euo pipefail
 cd "$(dirname "$0")"
 BUILD_DIR=${BUILD_DIR:-build}
 CUDA=${CUDA:-OFF}
-PKGS="build-essential cmake pkg-config libeigen3-dev libsundials-dev libyaml-cpp-dev libhdf5-dev catch2 libpng-dev"
+PKGS="build-essential cmake pkg-config libeigen3-dev libsundials-dev libyaml-cpp-dev libhdf5-dev catch2"
+# peritherm plot (framework/app/peritherm_plot.py) draws with matplotlib from the HDF5 file
+PKGS="$PKGS python3 python3-numpy python3-h5py python3-matplotlib"
+# Debian's python3-vtk9 has no XDMF module; python3-paraview brings vtkmodules.vtkIOXdmf2
+if [ -n "${XDMF_READER:-}" ]; then PKGS="$PKGS paraview python3-paraview"; fi
 if [ -z "${SKIP_APT:-}" ]; then
   missing=""
   for p in $PKGS; do dpkg -s "$p" >/dev/null 2>&1 || missing="$missing $p"; done

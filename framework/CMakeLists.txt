@@ -19,7 +19,7 @@ target_compile_features(peritherm PUBLIC cxx_std_20)
 target_include_directories(peritherm PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}>
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}/peritherm>)
-target_link_libraries(peritherm PUBLIC yaml-cpp OpenMP::OpenMP_CXX PRIVATE ${HDF5_C_LIBRARIES} PNG::PNG ${CMAKE_DL_LIBS})
+target_link_libraries(peritherm PUBLIC yaml-cpp OpenMP::OpenMP_CXX PRIVATE ${HDF5_C_LIBRARIES} ${CMAKE_DL_LIBS})
 target_include_directories(peritherm PRIVATE ${HDF5_C_INCLUDE_DIRS})
 target_compile_definitions(peritherm PUBLIC $<$<BOOL:${PERITHERM_HAVE_CUDA}>:PERITHERM_CUDA_BUILD=1>)
 target_compile_options(peritherm PRIVATE $<$<COMPILE_LANGUAGE:CXX>:-Wall -Wextra>)

@@ -6,3 +6,11 @@ target_include_directories(peritherm_app PRIVATE ${PROJECT_SOURCE_DIR}/framework
 # Export symbols so run-time plugins resolve against the same kernel.
 set_target_properties(peritherm_app PROPERTIES ENABLE_EXPORTS ON)
 install(TARGETS peritherm_app RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+# `peritherm plot` runs peritherm_plot.py (matplotlib), found next to the
+# executable (build tree) or in share/peritherm/ (installed): plot.cpp.
+add_custom_command(OUTPUT ${CMAKE_BINARY_DIR}/bin/peritherm_plot.py
+  COMMAND ${CMAKE_COMMAND} -E copy_if_different ${CMAKE_CURRENT_SOURCE_DIR}/peritherm_plot.py ${CMAKE_BINARY_DIR}/bin/peritherm_plot.py
+  DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/peritherm_plot.py COMMENT "peritherm_plot.py next to the executable")
+add_custom_target(peritherm_plot_script ALL DEPENDS ${CMAKE_BINARY_DIR}/bin/peritherm_plot.py)
+add_dependencies(peritherm_app peritherm_plot_script)
+install(FILES ${CMAKE_CURRENT_SOURCE_DIR}/peritherm_plot.py DESTINATION ${CMAKE_INSTALL_DATADIR}/peritherm)

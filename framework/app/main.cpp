@@ -4,7 +4,7 @@
 //   peritherm check DECK [--set ...]        validate; print the resolved deck
 //   peritherm describe [TYPE]               list plugin types / one type's parameters
 //   peritherm field DECK --step K [-o F.csv] temperature along the centre line
-//   peritherm plot RESULT.h5 [--step K] [-o DIR]
+//   peritherm plot RESULT.h5 [--step K] [-o DIR] | --panel A.h5 B.h5 ... -o P.png | --phase-diagram CSV
 //   peritherm sweep DECK --grid key=v1,v2 [--grid ...] [-j N] [-o DIR]
 //   peritherm --version
 //
@@ -36,7 +36,8 @@ const char* kUsage =
     "  check DECK [--set ...]            validate the deck, print it with every default filled in\n"
     "  describe [TYPE]                   list plugin types, or one type's parameters\n"
     "  field DECK --step K [-o FILE.csv] x and T along the plate centre line at step K\n"
-    "  plot RESULT.h5 [--step K] [-o DIR] damage map, velocity LIC, crack-tip history (PNG)\n"
+    "  plot RESULT.h5 [--step K] [-o DIR] damage map, velocity LIC, crack-tip history (PNG, matplotlib)\n"
+    "  plot --panel A.h5 B.h5 ... -o P.png | --phase-diagram sweep.csv [-o P.png]   (plot --help)\n"
     "  sweep DECK --grid key=v1,v2,... [--grid ...] [-j N] [-o DIR]\n"
     "  --version\n"
     "exit codes: 0 success, 1 run failure, 2 bad input\n";

@@ -1,222 +1,166 @@
-// `peritherm plot`: damage map with crack path, velocity LIC, tip history.
+// `peritherm plot`: finds peritherm_plot.py and a Python 3 with numpy, h5py and
+// matplotlib, and runs it (plot.hpp).
 #include "app/plot.hpp"
 
-#include <cmath>
-#include <cstdio>
+#include <spawn.h>
+#include <sys/stat.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <cstdlib>
 #include <cstring>
 #include <filesystem>
 #include <iostream>
 
-#include "core/error.hpp"
-#include "crack_analysis.hpp"  // plugins/analysis_crack (linked through peritherm_builtin)
-#include "grid/grid.hpp"
-#include "io/h5.hpp"
-#include "io/picture.hpp"
-
-namespace fs = std::filesystem;
+extern char** environ;
 
 namespace peritherm {
 
+namespace fs = std::filesystem;
+
 namespace {
 
-std::string step_name(int k) {
-  char b[16];
-  std::snprintf(b, sizeof b, "%06d", k);
-  return b;
+constexpr int kMissingModules = 3;  // peritherm_plot.py: numpy, h5py or matplotlib cannot be imported
+const char* kPackages = "python3-numpy python3-h5py python3-matplotlib";
+
+fs::path exe_dir() {
+  std::error_code ec;
+  const fs::path p = fs::read_symlink("/proc/self/exe", ec);
+  return ec ? fs::path() : p.parent_path();
 }
 
-std::string fmt_mm(double v) {
-  if (!std::isfinite(v)) return "-";
-  char b[32];
-  std::snprintf(b, sizeof b, "%.2f MM", v * 1e3);
-  return b;
+bool is_file(const fs::path& p) {
+  std::error_code ec;
+  return fs::is_regular_file(p, ec);
 }
 
-// Vector dataset of N nodes: (N x 2) rows [vx, vy], or 2N values SoA.
-void read_vector(const H5File& f, const std::string& name, std::size_t N, std::vector<double>& vx,
-                 std::vector<double>& vy) {
-  const std::vector<double> v = f.read_doubles(name);
-  const std::vector<std::size_t> d = f.dims(name);
-  if (v.size() != 2 * N)
-    throw RunError(f.path() + ": " + name + " has " + std::to_string(v.size()) + " values, expected " +
-                   std::to_string(2 * N));
-  vx.resize(N);
-  vy.resize(N);
-  const bool rows = d.size() == 2 && d[1] == 2;
-  for (std::size_t n = 0; n < N; ++n) {
-    vx[n] = rows ? v[2 * n] : v[n];
-    vy[n] = rows ? v[2 * n + 1] : v[N + n];
+// First executable `name` on the PATH (as execvp would find it), or "".
+std::string on_path(const std::string& name) {
+  if (name.find('/') != std::string::npos) return ::access(name.c_str(), X_OK) == 0 && is_file(name) ? name : "";
+  const char* path = std::getenv("PATH");
+  std::string s = path ? path : "/usr/local/bin:/usr/bin:/bin";
+  std::size_t a = 0;
+  while (a <= s.size()) {
+    std::size_t b = s.find(':', a);
+    if (b == std::string::npos) b = s.size();
+    const std::string dir = b > a ? s.substr(a, b - a) : ".";
+    const std::string cand = dir + "/" + name;
+    if (::access(cand.c_str(), X_OK) == 0 && is_file(cand)) return cand;
+    a = b + 1;
   }
+  return "";
+}
+
+std::string canonical_or(const std::string& p) {
+  std::error_code ec;
+  const fs::path c = fs::canonical(p, ec);
+  return ec ? p : c.string();
 }
 
 }  // namespace
 
-std::vector<std::string> plot_result(const std::string& path, std::optional<int> step, const std::string& dir_in) {
-  if (!fs::exists(path)) throw RunError("no such results file: " + path);
-  const H5File f = H5File::open_read(path);
-  Grid g;
-  g.nx = static_cast<int>(f.attr_int("/grid", "nx"));
-  g.ny = static_cast<int>(f.attr_int("/grid", "ny"));
-  g.dx = f.attr_double("/grid", "dx");
-  g.x0 = f.attr_double("/grid", "x0");
-  g.y0 = f.attr_double("/grid", "y0");
-  if (g.nx <= 0 || g.ny <= 0 || !(g.dx > 0)) throw RunError(path + ": /grid attributes describe an empty grid");
-  const std::size_t N = g.size();
-
-  const std::vector<std::string> steps = f.exists("/steps") ? f.children("/steps") : std::vector<std::string>{};
-  if (steps.empty()) throw RunError(path + ": no output steps under /steps");
-  std::string sname = steps.back();
-  if (step) {
-    sname = step_name(*step);
-    if (!f.exists("/steps/" + sname)) {
-      std::string have;
-      for (std::size_t k = 0; k < steps.size() && k < 12; ++k) have += (k ? ", " : "") + steps[k];
-      if (steps.size() > 12) have += ", ... " + steps.back();
-      throw RunError(path + ": no output step " + std::to_string(*step) + " (steps in the file: " + have + ")");
-    }
-  }
-  const std::string sg = "/steps/" + sname;
-  const int k = std::stoi(sname);
-  const std::string dir = dir_in.empty() ? fs::path(path).parent_path().string() : dir_in;
-  if (!dir.empty()) {
-    std::error_code ec;
-    fs::create_directories(dir, ec);
-    if (ec) throw RunError("cannot create " + dir + ": " + ec.message());
-  }
-  auto out = [&](const std::string& name) { return (dir.empty() ? fs::path(name) : fs::path(dir) / name).string(); };
-  std::vector<std::string> written;
-  const int scale = picture_scale(g);
-
-  // Crack analysis options: those the run used (attributes of /crack) or the defaults.
-  double horizon = 6 * g.dx;  // m = 6 (the paper's ratio) when the file does not say
-  if (f.exists("/stencil") && f.has_attr("/stencil", "horizon")) horizon = f.attr_double("/stencil", "horizon");
-  crack::CrackOptions opt = crack::CrackOptions::for_plate(g, horizon, 1e-3);
-  if (f.exists("/crack")) {
-    if (f.has_attr("/crack", "horizon")) opt.horizon = f.attr_double("/crack", "horizon");
-    if (f.has_attr("/crack", "threshold")) opt.threshold = f.attr_double("/crack", "threshold");
-    if (f.has_attr("/crack", "notch_tip_x")) opt.notch_tip_x = f.attr_double("/crack", "notch_tip_x");
-    if (f.has_attr("/crack", "x_min")) opt.x_min = f.attr_double("/crack", "x_min");
-  }
-
-  std::vector<double> damage;
-  if (f.exists(sg + "/damage")) {
-    damage = f.read_doubles(sg + "/damage");
-    if (damage.size() != N)
-      throw RunError(path + ": " + sg + "/damage has " + std::to_string(damage.size()) + " values for " +
-                     std::to_string(N) + " nodes");
-    const crack::CrackPath c = crack::analyse_damage(g, damage, opt);
-    std::vector<Curve> curves;
-    for (std::size_t b = 0; b < c.chains.size(); ++b) {
-      Curve cv;
-      cv.x = c.chains[b].x;
-      cv.y = c.chains[b].y;
-      cv.color = b == 0 ? Rgb{0, 150, 255} : Rgb{150, 60, 255};
-      cv.thickness = std::max(1.5, scale * 0.75);
-      curves.push_back(std::move(cv));
-    }
-    Image img = render_damage(g, damage, curves, scale);
-    img = with_colorbar(img, Colormap::Damage, "D=0", "1", "CRACK PATH: BLUE");
-    std::string title = "DAMAGE, STEP " + std::to_string(k) + ": " + c.type;
-    if (c.type == "oscillating") title += ", WAVELENGTH " + fmt_mm(c.wavelength) + ", AMPLITUDE " + fmt_mm(c.amplitude);
-    if (c.branches > 1) title += ", " + std::to_string(c.branches) + " BRANCHES";
-    title += ", TIP X " + fmt_mm(c.tip_x);
-    img = with_title(img, title);
-    write_png(img, out("damage.png"));
-    written.push_back(out("damage.png"));
+std::string plot_script_path(std::string* tried) {
+  std::vector<fs::path> cands;
+  if (const char* e = std::getenv("PERITHERM_PLOT_SCRIPT"); e && *e) {
+    cands.push_back(e);
   } else {
-    std::cerr << "plot: " << sg << " has no damage field; damage.png not written\n";
+    const fs::path d = exe_dir();
+    cands.push_back(d / "peritherm_plot.py");
+    cands.push_back(d / ".." / "share" / "peritherm" / "peritherm_plot.py");
   }
+  std::string t;
+  for (const fs::path& c : cands) {
+    if (is_file(c)) return c.lexically_normal().string();
+    t += (t.empty() ? "" : ", ") + c.lexically_normal().string();
+  }
+  if (tried) *tried = t;
+  return "";
+}
 
-  if (f.exists(sg + "/velocity")) {
-    std::vector<double> vx, vy;
-    read_vector(f, sg + "/velocity", N, vx, vy);
-    double vref = 0;
-    Image img = render_velocity_lic(g, vx, vy, damage, opt.threshold, scale, LicOptions{}, &vref);
-    char cap[64];
-    std::snprintf(cap, sizeof cap, "|V|/%.3g M", vref);
-    img = with_colorbar(img, Colormap::Viridis, "0", "1", cap);
-    img = with_title(img, "VELOCITY U(K)-U(K-1), LIC, STEP " + std::to_string(k));
-    write_png(img, out("velocity_lic.png"));
-    written.push_back(out("velocity_lic.png"));
+int run_plot_tool(const std::vector<std::string>& args, std::string* why) {
+  std::string tried_scripts;
+  const std::string script = plot_script_path(&tried_scripts);
+  if (script.empty()) {
+    if (why) *why = "the plotting script peritherm_plot.py is not installed (looked at " + tried_scripts + ")";
+    return 1;
+  }
+  std::vector<std::string> interps;
+  const char* forced = std::getenv("PERITHERM_PYTHON");
+  if (forced && *forced) {
+    interps.push_back(forced);
   } else {
-    std::cerr << "plot: " << sg << " has no velocity field; velocity_lic.png not written\n";
+    interps = {"python3", "/usr/bin/python3"};
   }
+  // The environment of the child: ours, plus the switch that keeps the script from
+  // printing its own "missing module" message (we print one for all interpreters).
+  std::vector<std::string> env_s;
+  for (char** e = environ; *e; ++e)
+    if (std::strncmp(*e, "PERITHERM_PLOT_QUIET_MISSING=", 29) != 0) env_s.push_back(*e);
+  env_s.push_back("PERITHERM_PLOT_QUIET_MISSING=1");
+  std::vector<char*> envp;
+  for (auto& s : env_s) envp.push_back(s.data());
+  envp.push_back(nullptr);
 
-  if (f.exists("/crack/tip_history/tip_x")) {
-    const auto st = f.read_i64("/crack/tip_history/step");
-    const auto tx = f.read_doubles("/crack/tip_history/tip_x");
-    const auto fr = f.read_doubles("/crack/tip_history/front");
-    Series tip, front;
-    tip.label = "CRACK TIP X";
-    tip.color = {200, 30, 30};
-    front.label = "COLD FRONT X";
-    front.color = {30, 90, 200};
-    for (std::size_t q = 0; q < st.size() && q < tx.size() && q < fr.size(); ++q) {
-      tip.x.push_back(static_cast<double>(st[q]));
-      tip.y.push_back(tx[q] * 1e3);
-      front.x.push_back(static_cast<double>(st[q]));
-      front.y.push_back(fr[q] * 1e3);
+  std::string report;
+  std::vector<std::string> seen;
+  for (const std::string& interp : interps) {
+    const std::string found = on_path(interp);
+    std::string label = interp;
+    if (found.empty()) {
+      report += (report.empty() ? "" : "; ") + label + ": not found";
+      continue;
     }
-    const Image img = line_plot({tip, front}, {"CRACK TIP AND COLD FRONT", "STEP", "X (MM)"});
-    write_png(img, out("tip_history.png"));
-    written.push_back(out("tip_history.png"));
-  } else {
-    std::cerr << "plot: no /crack/tip_history (run without analysis `crack`); tip_history.png not written\n";
+    if (found != interp) label += " (" + found + ")";
+    const std::string canon = canonical_or(found);
+    bool dup = false;
+    for (const auto& s : seen) dup = dup || s == canon;
+    if (dup) continue;
+    seen.push_back(canon);
+    std::vector<std::string> argv_s = {found, script};
+    argv_s.insert(argv_s.end(), args.begin(), args.end());
+    std::vector<char*> argv;
+    for (auto& s : argv_s) argv.push_back(s.data());
+    argv.push_back(nullptr);
+    pid_t pid = 0;
+    const int rc = posix_spawn(&pid, found.c_str(), nullptr, nullptr, argv.data(), envp.data());
+    if (rc != 0) {
+      report += (report.empty() ? "" : "; ") + label + ": cannot start (" + std::strerror(rc) + ")";
+      continue;
+    }
+    int st = 0;
+    while (waitpid(pid, &st, 0) < 0)
+      if (errno != EINTR) {
+        if (why) *why = std::string("waitpid: ") + std::strerror(errno);
+        return 1;
+      }
+    if (WIFEXITED(st)) {
+      const int code = WEXITSTATUS(st);
+      if (code == kMissingModules) {
+        report += (report.empty() ? "" : "; ") + label + ": cannot import numpy, h5py or matplotlib";
+        continue;
+      }
+      if (code == 0 || code == 1 || code == 2) return code;
+      if (why) *why = label + " " + script + " exited with status " + std::to_string(code);
+      return 1;
+    }
+    if (why)
+      *why = label + " " + script + " was killed by signal " + std::to_string(WIFSIGNALED(st) ? WTERMSIG(st) : -1);
+    return 1;
   }
-  return written;
+  if (why)
+    *why = std::string("no Python 3 with numpy, h5py and matplotlib (") + report +
+           "); install the Debian packages " + kPackages + " (apt-get install " + kPackages +
+           "; ./setup.sh does), or set PERITHERM_PYTHON to an interpreter that has them";
+  return 1;
 }
 
 int plot_command(int argc, char** argv) {
-  const char* usage = "usage: peritherm plot RESULT.h5 [--step K] [-o DIR]\n";
-  std::string file, dir;
-  std::optional<int> step;
-  for (int a = 1; a < argc; ++a) {
-    const std::string s = argv[a];
-    if (s == "-h" || s == "--help") {
-      std::cout << usage
-                << "  writes DIR/damage.png, DIR/velocity_lic.png, DIR/tip_history.png\n"
-                   "  --step K   output step to draw (default: the last one in the file)\n"
-                   "  -o DIR     directory for the pictures (default: the directory of RESULT.h5)\n";
-      return 0;
-    }
-    if (s == "--step" || s == "-o") {
-      if (a + 1 >= argc) {
-        std::cerr << "plot: " << s << " needs a value\n" << usage;
-        return 2;
-      }
-      const std::string v = argv[++a];
-      if (s == "-o") {
-        dir = v;
-        continue;
-      }
-      char* end = nullptr;
-      const long k = std::strtol(v.c_str(), &end, 10);
-      if (v.empty() || *end != '\0' || k < 0 || k > 99999999) {
-        std::cerr << "plot: --step needs a non-negative integer, got '" << v << "'\n";
-        return 2;
-      }
-      step = static_cast<int>(k);
-    } else if (!s.empty() && s[0] == '-') {
-      std::cerr << "plot: unknown option " << s << "\n" << usage;
-      return 2;
-    } else if (file.empty()) {
-      file = s;
-    } else {
-      std::cerr << "plot: more than one results file given (" << file << ", " << s << ")\n" << usage;
-      return 2;
-    }
-  }
-  if (file.empty()) {
-    std::cerr << usage;
-    return 2;
-  }
-  try {
-    for (const std::string& w : plot_result(file, step, dir)) std::cout << w << "\n";
-  } catch (const std::exception& e) {
-    std::cerr << "plot: " << e.what() << "\n";
-    return 1;
-  }
-  return 0;
+  std::vector<std::string> args(argv + 1, argv + argc);
+  std::string why;
+  const int rc = run_plot_tool(args, &why);
+  if (!why.empty()) std::cerr << "plot: " << why << "\n";
+  return rc;
 }
 
 }  // namespace peritherm

@@ -25,7 +25,7 @@
 
 #include "app/commands.hpp"
 #include "core/error.hpp"
-#include "io/sweep_plot.hpp"
+#include "app/sweep_plot.hpp"
 
 extern char** environ;
 
