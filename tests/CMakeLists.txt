@@ -18,5 +18,6 @@ foreach(src ${test_sources})
     PERITHERM_EXE="$<TARGET_FILE:peritherm_app>")
   set_target_properties(${name} PROPERTIES ENABLE_EXPORTS ON RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/tests)
   add_dependencies(${name} peritherm_app)
-  catch_discover_tests(${name} TEST_PREFIX "${name}:" DISCOVERY_MODE PRE_TEST PROPERTIES TIMEOUT 900)
+  # SKIP_RETURN_CODE: a test that cannot run here exits with it (support/skip.hpp) and shows as skipped
+  catch_discover_tests(${name} TEST_PREFIX "${name}:" DISCOVERY_MODE PRE_TEST PROPERTIES TIMEOUT 900 SKIP_RETURN_CODE 77)
 endforeach()

@@ -2,8 +2,11 @@
 // small quench-like problem: a cold spot entering a hot plate at a 45-degree
 // notch, the right part inactive (fixed), m = 6 (108 force-carrying offsets,
 // the paper's stencil). Runs where a CUDA device exists; elsewhere (CI: no GPU,
-// or a build without nvcc) it says it skipped.
+// or a build without nvcc) each test case exits with the skip code, which CTest
+// reports as skipped (tests/support/skip.hpp).
 #include <catch2/catch.hpp>
+
+#include "support/skip.hpp"
 
 #ifdef PERITHERM_CUDA_BUILD
 #include <yaml-cpp/yaml.h>
@@ -30,8 +33,7 @@ namespace {
 bool have_device() {
   std::string why;
   if (pmb::cuda::device_available(&why)) return true;
-  WARN("no CUDA device: skipped (" << why << ")");
-  return false;
+  peritherm_test::skip("no CUDA device (" + why + ")");
 }
 
 struct Quench {
@@ -431,5 +433,7 @@ TEST_CASE("cuda linear_pcg matches the CPU linear_pcg", "[cuda][parity]") {
 }
 
 #else
-TEST_CASE("cuda parity (no CUDA in this build)", "[cuda][parity]") { WARN("no CUDA device: skipped (this build has no CUDA backend)"); }
+TEST_CASE("cuda parity (no CUDA in this build)", "[cuda][parity]") {
+  peritherm_test::skip("this build has no CUDA backend (configure with PERITHERM_ENABLE_CUDA=ON and nvcc)");
+}
 #endif

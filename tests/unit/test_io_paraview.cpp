@@ -1,6 +1,6 @@
 // Opens the XDMF sidecar with ParaView's own reader (pvpython, headless) when
-// pvpython is installed; otherwise WARNs and passes (Debian's paraview +
-// python3-paraview need about 1.2 GB installed, so CI does not carry them).
+// pvpython is installed; otherwise it reports SKIP to CTest (support/skip.hpp;
+// Debian's paraview + python3-paraview: `XDMF_READER=1 ./setup.sh`).
 // What it checks: the temporal collection's time values, that the 2D grid
 // lies in the XY plane with the node coordinates of Grid, and that the
 // 2-component Displacement arrives as a 3-component vector (ux, uy, 0).
@@ -14,15 +14,14 @@
 #include "io/output.hpp"
 #include "run/material.hpp"
 #include "run/plugin.hpp"
+#include "support/skip.hpp"
 #include "unit/io_test_util.hpp"
 
 using namespace peritherm;
 
 TEST_CASE("ParaView's XDMF reader opens the sidecar (skipped without pvpython)", "[io][xdmf][paraview]") {
-  if (std::system("command -v pvpython > /dev/null 2>&1") != 0) {
-    WARN("pvpython not found: skipping the real ParaView check (install paraview python3-paraview to run it)");
-    return;
-  }
+  if (std::system("command -v pvpython > /dev/null 2>&1") != 0)
+    peritherm_test::skip("pvpython not found: the real ParaView check needs paraview python3-paraview");
   io_test::TempDir dir("pv");
   const std::string h5 = dir / "pv.h5";
   Grid g = Grid::rectangle(2e-3, 1e-3, 0.25e-3, -1e-3, -0.5e-3);  // 8 x 4 nodes
