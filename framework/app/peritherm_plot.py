@@ -250,7 +250,7 @@ def figure_for_plate(r, width_in=10.0, extra_h=1.3):
     import matplotlib.pyplot as plt
     aspect = (r.ny / r.nx) if r.nx else 1.0
     h = max(2.6, min(12.0, width_in * 0.82 * aspect + extra_h))
-    return plt.figure(figsize=(width_in, h), dpi=150)
+    return plt.figure(figsize=(width_in, h), dpi=150, layout="constrained")
 
 
 def plot_damage(r, sname, path):
@@ -260,7 +260,6 @@ def plot_damage(r, sname, path):
     t = crack_title(r, sname == r.steps[-1])
     ax.set_title("damage D (Eq. 11), step %d%s" % (int(sname), (": " + t) if t else ""), fontsize=10)
     fig.colorbar(im, ax=ax, label="damage D", fraction=0.03, pad=0.02)
-    fig.tight_layout()
     return save(fig, path)
 
 
@@ -405,7 +404,6 @@ def plot_velocity(r, sname, path):
     sm = cm.ScalarMappable(norm=Normalize(0, 1e6 * vref if vref > 0 else 1), cmap="viridis")
     fig.colorbar(sm, ax=ax, fraction=0.03, pad=0.02,
                  label="|v| (\u00b5m per step), clipped at the 99th percentile")
-    fig.tight_layout()
     return save(fig, path)
 
 
@@ -419,7 +417,7 @@ def plot_tip_history(r, path):
     if h is None:
         return None
     st = h["step"].astype(float)
-    fig, (a1, a2) = plt.subplots(2, 1, figsize=(8, 6), dpi=150, sharex=True,
+    fig, (a1, a2) = plt.subplots(2, 1, figsize=(8, 6), dpi=150, sharex=True, layout="constrained",
                                  gridspec_kw={"height_ratios": [2, 1]})
     a1.plot(st, 1e3 * h["tip_x"], color="#c81e1e", lw=1.6, label="crack tip x")
     if "front" in h:
@@ -431,16 +429,12 @@ def plot_tip_history(r, path):
     z = h["tip_z"] if "tip_z" in h else (h["tip_x"] - h["front"] if "front" in h else None)
     if z is not None:
         a2.plot(st, 1e3 * z, color="#555555", lw=1.2)
-        zeq = r.crack.get("tip_z_equilibrium")
-        if zeq is not None and math.isfinite(float(zeq)):
-            a2.axhline(1e3 * float(zeq), color="#c81e1e", lw=0.8, ls=":")
     a2.axhline(0, color="black", lw=0.6)
     a2.set_ylabel("z_tip = x_tip - x_front (mm)")
     a2.set_xlabel("step")
     a2.grid(alpha=0.3)
     if st.size == 0:
         a1.text(0.5, 0.5, "no tip records", transform=a1.transAxes, ha="center")
-    fig.tight_layout()
     return save(fig, path)
 
 
@@ -488,7 +482,8 @@ def cmd_panel(args):
     rows = int(math.ceil(n / cols))
     fw = 5.2 * cols if cols > 1 else 9.0
     ph = fw / cols * 0.85 * aspect + 0.7
-    fig, axes = plt.subplots(rows, cols, figsize=(fw + 0.8, max(2.5, rows * ph + 0.4)), dpi=150, squeeze=False)
+    fig, axes = plt.subplots(rows, cols, figsize=(fw + 0.8, max(2.5, rows * ph + 0.4)), dpi=150, squeeze=False,
+                             layout="constrained")
     im = None
     for q, r in enumerate(runs):
         ax = axes[q // cols][q % cols]
@@ -499,7 +494,6 @@ def cmd_panel(args):
         ax.set_title("%s, step %d%s" % (name, int(sname), (": " + t) if t else ""), fontsize=9)
     for q in range(n, rows * cols):
         axes[q // cols][q % cols].axis("off")
-    fig.tight_layout()
     if im is not None:
         fig.colorbar(im, ax=axes.ravel().tolist(), label="damage D", fraction=0.025, pad=0.02)
     print(save(fig, args.output))
@@ -515,8 +509,8 @@ def cmd_panel(args):
 MARKERS = {
     "none": ("v", "#404040", True, "no crack growth"),
     "straight": ("D", "#1f4e9c", True, "straight"),
-    "oscillating": ("P", "#1a9641", False, "oscillating"),
-    "branched": ("X", "#d7301f", False, "branched"),
+    "oscillating": ("+", "#1a9641", False, "oscillating"),
+    "branched": ("x", "#d7301f", False, "branched"),
     "irregular": ("o", "#8c6d31", False, "irregular"),
     "": ("$?$", "#999999", False, "no result"),
 }
@@ -571,7 +565,7 @@ def cmd_phase(args):
     xs, xunit, xcats = axis_values([r[xi].strip() for r in data])
     ys, yunit, ycats = axis_values([r[yi].strip() for r in data])
     types = [r[ti].strip().strip('"') for r in data]
-    fig, ax = plt.subplots(figsize=(7.5, 5.5), dpi=150)
+    fig, ax = plt.subplots(figsize=(7.5, 5.5), dpi=150, layout="constrained")
     for t in list(MARKERS) + sorted({t for t in types if t not in MARKERS}):
         sel = [q for q, tt in enumerate(types) if tt == t]
         if not sel:
@@ -580,8 +574,10 @@ def cmd_phase(args):
         kw = dict(marker=mk, s=90, label="%s (%d)" % (lab, len(sel)), zorder=3)
         if filled or mk.startswith("$"):
             kw.update(color=col)
-        else:
-            kw.update(facecolors=col, edgecolors=col, linewidths=1.5)
+        elif mk in ("+", "x"):  # line markers, as the paper's
+            kw.update(color=col, linewidths=2.2, s=110)
+        else:  # open
+            kw.update(facecolors="none", edgecolors=col, linewidths=1.5)
         ax.scatter([xs[q] for q in sel], [ys[q] for q in sel], **kw)
     if xcats:
         ax.set_xticks(range(len(xcats)))
@@ -595,7 +591,6 @@ def cmd_phase(args):
     ax.grid(alpha=0.3)
     ax.set_title("crack type (markers of the paper's Fig. 6), %d cases" % len(data), fontsize=10)
     ax.legend(fontsize=8, loc="best", framealpha=0.9)
-    fig.tight_layout()
     out = args.output or os.path.join(os.path.dirname(path), "phase_diagram.png")
     print(save(fig, out))
     return 0

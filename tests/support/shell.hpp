@@ -2,6 +2,7 @@
 // Running commands from tests (header only): the output (stdout and stderr
 // together) and the exit status of `sh -c CMD`, and small file helpers.
 #include <sys/wait.h>
+#include <unistd.h>
 
 #include <cstdio>
 #include <filesystem>
@@ -41,9 +42,11 @@ inline std::string read_text(const std::filesystem::path& p) {
   return ss.str();
 }
 
-// A fresh directory under the system temp dir (left in place for inspection).
+// A fresh directory under the system temp dir, named after the test and this process
+// (tests of other checkouts may run at the same time); left in place for inspection.
 inline std::filesystem::path fresh_dir(const std::string& name) {
-  const std::filesystem::path d = std::filesystem::temp_directory_path() / ("peritherm_test_" + name);
+  const std::filesystem::path d =
+      std::filesystem::temp_directory_path() / ("peritherm_test_" + name + "_" + std::to_string(::getpid()));
   std::filesystem::remove_all(d);
   std::filesystem::create_directories(d);
   return d;
