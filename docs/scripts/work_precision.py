@@ -61,7 +61,9 @@ CASES = [
 # (3.6 mm of front travel); fields every 10 steps; one OpenMP thread (on the shared
 # 2-core machine two spinning threads cost more wall time than one). The full 400-step deck at the
 # reference tolerance did not fit the shared 2-core machine (> 40 min).
-SHORT = ["cold_front.start=-0.5e-3", "run.steps=60", "run.output_every=10", "execution.threads=1"]
+# The quick deck runs linear_pcg; this is a study of ncg (Algorithm 1): solver={type: ncg} first
+# (the linear_pcg rows set their type again after it).
+SHORT = ["solver={type: ncg}", "cold_front.start=-0.5e-3", "run.steps=60", "run.output_every=10", "execution.threads=1"]
 REF_STEPS = list(range(0, 61, 10))
 EARLY = 30
 

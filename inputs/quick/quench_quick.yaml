@@ -1,4 +1,4 @@
-# quench_quick — a small quench scene that runs on 2 CPU cores in about a minute.
+# quench_quick — a small quench scene that runs on 2 CPU cores in seconds (the README's first command).
 #
 # Reproduces: the set-up of Sect. 4.1-4.2 (Fig. 5) at a coarse horizon: a hot,
 #   45-degree-notched glass plate (w = 10 mm, L = 30 mm) moved into cold water
@@ -8,6 +8,10 @@
 #   At this horizon (delta = 0.8 mm, w/delta = 12.5; the paper uses 0.4 mm and
 #   m = 6) the crack path is not the paper's: Appendix A3 shows that a large
 #   horizon changes the crack type. This deck is for trying the pipeline.
+# Solver: linear_pcg with AMG (the fast solver; about 8 s of CPU for the 400 steps) gives the
+#   same crack as ncg here (branched, 2 branches, tip x 20.1 mm vs 20.4 mm with ncg:
+#   docs/validation.md). The paper's solver, Algorithm 1: --set 'solver={type: ncg}'
+#   (81-116 s on a quiet 2-core machine; the paper decks in inputs/paper/ use it).
 # Cost: measured in docs/performance.md (quick decks).
 domain:
   length: 30 mm
@@ -37,8 +41,10 @@ thermal:
   T_gap: 181 degC                 # Fig. 5c
   H: 10 mm
   L_D: 1 mm
-solver:
-  type: ncg                       # Algorithm 1
+solver:                           # linearised bond force, preconditioned CG, modified-Newton
+  type: linear_pcg                # polish with the true force, ncg fallback (docs/performance.md,
+  preconditioner: amg             # "Fast solver: linear_pcg")
+  amg_lag: 20
 failure:
   - type: critical_stretch        # Eq. 9-10
   - type: bridging_bonds          # Eq. 16
@@ -51,3 +57,8 @@ run:
   output_every: 20
 output:
   fields: [displacement, temperature, damage, velocity]
+execution:
+  threads: 1                      # one thread: 7.9 s of CPU for the run (2 threads on a quiet
+                                  # machine: 7.5 s wall, docs/performance.md); on 2 cores shared
+                                  # with other jobs (load 15-19) 2 spinning OpenMP threads took
+                                  # 9 min 20 s, 1 thread 38.5 s

@@ -132,10 +132,11 @@ TEST_CASE("sweep runs cases in parallel and skips finished ones on restart", "[c
 }
 
 TEST_CASE("the quick quench deck runs end to end with its recorded crack type", "[cli][quick]") {
-  // inputs/quick/quench_quick.yaml: 4256 nodes, 400 steps (about 80 s on 2
-  // cores). Its crack type at this coarse horizon is recorded in
-  // docs/validation.md; a change of it is a change of the physics or the
-  // analysis, and must be looked at.
+  // inputs/quick/quench_quick.yaml (the README's first command): 4256 nodes, 400
+  // steps with the fast solver (linear_pcg, AMG, amg_lag 20; about 8 s of CPU).
+  // Its result at this coarse horizon is recorded in docs/validation.md (ncg gives
+  // the same type and branches, tip x 20.4 mm); a change of it is a change of the
+  // physics, the solver or the analysis, and must be looked at.
   const fs::path d = tmp("quick");
   // One thread: ctest runs two tests at once on the 2-core CI machine, and two
   // spinning OpenMP threads beside another test cost several times the wall
@@ -145,10 +146,26 @@ TEST_CASE("the quick quench deck runs end to end with its recorded crack type", 
   INFO(r.out);
   REQUIRE(r.rc == 0);
   const std::string s = read(d / "quench_quick.summary.yaml");
+  INFO(s);
   CHECK_THAT(s, Catch::Contains("run.status: \"completed\""));
   CHECK_THAT(s, Catch::Contains("crack.type: \"branched\""));
+  CHECK_THAT(s, Catch::Contains("crack.branches: 2\n"));
   CHECK_THAT(s, Catch::Contains("solver.unconverged_steps: 0"));
-  Result p = sh("plot " + (d / "quench_quick.h5").string() + " -o " + d.string());
+  // the fast path did the work: no solve fell back to ncg
+  CHECK_THAT(s, Catch::Contains("solver.linear_fallbacks: 0"));
+  // tip 20.13 mm measured (1 and 2 threads); ncg: 20.4 mm
+  const auto at = s.find("crack.tip_x: ");
+  REQUIRE(at != std::string::npos);
+  const double tip = std::stod(s.substr(at + 13));
+  CHECK(tip > 19.5e-3);
+  CHECK(tip < 20.8e-3);
+  // the README's pictures, beside the results file by default
+  Result p = sh("plot " + (d / "quench_quick.h5").string());
+  INFO(p.out);
   CHECK(p.rc == 0);
-  for (const char* png : {"damage.png", "velocity_lic.png", "tip_history.png"}) CHECK(fs::exists(d / png));
+  for (const char* png : {"damage.png", "velocity_lic.png", "tip_history.png"}) {
+    INFO(png);
+    CHECK(fs::exists(d / png));
+    CHECK((fs::exists(d / png) && fs::file_size(d / png) > 10000));
+  }
 }
