@@ -8,7 +8,7 @@
 #   At this horizon (delta = 0.8 mm, w/delta = 12.5; the paper uses 0.4 mm and
 #   m = 6) the crack path is not the paper's: Appendix A3 shows that a large
 #   horizon changes the crack type. This deck is for trying the pipeline.
-# Solver: linear_pcg with AMG (the fast solver; about 8 s of CPU for the 400 steps) gives the
+# Solver: linear_pcg with AMG (the fast solver; 8-11 s of CPU for the 400 steps) gives the
 #   same crack as ncg here (branched, 2 branches, tip x 20.1 mm vs 20.4 mm with ncg:
 #   docs/validation.md). The paper's solver, Algorithm 1: --set 'solver={type: ncg}'
 #   (81-116 s on a quiet 2-core machine; the paper decks in inputs/paper/ use it).
@@ -58,7 +58,7 @@ run:
 output:
   fields: [displacement, temperature, damage, velocity]
 execution:
-  threads: 1                      # one thread: 7.9 s of CPU for the run (2 threads on a quiet
+  threads: 1                      # one thread: 8-11 s of CPU for the run (2 threads on a quiet
                                   # machine: 7.5 s wall, docs/performance.md); on 2 cores shared
                                   # with other jobs (load 15-19) 2 spinning OpenMP threads took
                                   # 9 min 20 s, 1 thread 38.5 s
