@@ -4,7 +4,7 @@
 //   peritherm check DECK [--set ...]        validate; print the resolved deck
 //   peritherm describe [TYPE]               list plugin types / one type's parameters
 //   peritherm field DECK --step K [-o F.csv] temperature along the centre line
-//   peritherm plot RESULT.h5 [--step K] [-o DIR]
+//   peritherm plot RESULT.h5 [--step K] [-o DIR] | --panel A.h5 B.h5 ... -o P.png | --phase-diagram CSV
 //   peritherm analyze RESULT.h5 [--step K] [--threshold D]   crack class as YAML
 //   peritherm sweep DECK --grid key=v1,v2 [--grid ...] [-j N] [-o DIR]
 //   peritherm --version
@@ -37,7 +37,8 @@ const char* kUsage =
     "  check DECK [--set ...]            validate the deck, print it with every default filled in\n"
     "  describe [--plugin LIB] [--deck DECK] [TYPE]  list plugin types, or one type's parameters\n"
     "  field DECK --step K [-o FILE.csv] x and T along the plate centre line at step K\n"
-    "  plot RESULT.h5 [--step K] [-o DIR] damage map, velocity LIC, crack-tip history (PNG)\n"
+    "  plot RESULT.h5 [--step K] [-o DIR] damage map, velocity LIC, crack-tip history (PNG, matplotlib)\n"
+    "  plot --panel A.h5 B.h5 ... -o P.png | --phase-diagram sweep.csv [-o P.png]   (plot --help)\n"
     "  analyze RESULT.h5 [--step K] [--threshold D]  re-classify the crack of a results file (YAML)\n"
     "  sweep DECK --grid key=v1,v2,... [--grid ...] [-j N] [-o DIR]\n"
     "  --version\n"
@@ -245,7 +246,7 @@ int main(int argc, char** argv) {
     register_builtin_plugins(reg);
     if (cmd == "describe") return cmd_describe(reg, argc, argv);
     if (cmd == "plot") return plot_command(argc - 1, argv + 1);
-    if (cmd == "analyze") return analyze_command(argc - 1, argv + 1);
+    if (const Registry::Command* c = reg.command(cmd)) return c->run(argc - 1, argv + 1);  // plugin commands (analyze)
     if (cmd == "sweep") return sweep_command(argc - 1, argv + 1);
     Args a = parse(argc, argv, 2);
     Log log(a.level);

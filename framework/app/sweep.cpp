@@ -27,7 +27,7 @@
 #include "core/error.hpp"
 #include "input/deck.hpp"
 #include "run/builtin.hpp"
-#include "io/sweep_plot.hpp"
+#include "app/sweep_plot.hpp"
 
 extern char** environ;
 

@@ -161,6 +161,24 @@ void Registry::add_analysis(Schema s, Factory<Analysis> f) {
   add(PluginKind::Analysis, std::move(s), std::move(e));
 }
 
+void Registry::add_command(std::string name, std::string usage, std::function<int(int, char**)> run) {
+  if (commands_.count(name))
+    throw InputError(SourceMark{origin_, -1, -1}, "commands",
+                     "command '" + name + "' is registered twice (" + commands_.at(name).origin + ", " + origin_ + ")");
+  commands_[name] = Command{name, std::move(usage), origin_, std::move(run)};
+}
+
+const Registry::Command* Registry::command(const std::string& name) const {
+  auto it = commands_.find(name);
+  return it == commands_.end() ? nullptr : &it->second;
+}
+
+std::vector<const Registry::Command*> Registry::commands() const {
+  std::vector<const Command*> v;
+  for (const auto& [n, c] : commands_) v.push_back(&c);
+  return v;
+}
+
 const Registry::Entry* Registry::find(PluginKind k, const std::string& name) const {
   auto it = entries_.find({static_cast<int>(k), name});
   return it == entries_.end() ? nullptr : &it->second;

@@ -51,6 +51,17 @@ class Registry {
   void add_failure(Schema s, Factory<FailureCriterion> f);
   void add_analysis(Schema s, Factory<Analysis> f);
 
+  // A `peritherm NAME ...` sub-command provided by a plugin (e.g. the crack
+  // analysis' `analyze`), so the app runs plugin tools without including plugin
+  // headers. `run` gets argv from NAME on and returns the exit code.
+  struct Command {
+    std::string name, usage, origin;
+    std::function<int(int, char**)> run;
+  };
+  void add_command(std::string name, std::string usage, std::function<int(int, char**)> run);
+  const Command* command(const std::string& name) const;
+  std::vector<const Command*> commands() const;
+
   const Entry* find(PluginKind k, const std::string& name) const;
   std::vector<std::string> names(PluginKind k) const;
   std::vector<const Entry*> all() const;
@@ -74,6 +85,7 @@ class Registry {
   std::map<std::pair<int, std::string>, Entry> entries_;
   std::string origin_ = "builtin";
   std::vector<void*> handles_;
+  std::map<std::string, Command> commands_;
 };
 
 }  // namespace peritherm

@@ -262,6 +262,8 @@ void register_analysis_crack(Registry& reg) {
   reg.add_analysis(crack::crack_schema(), [](const Params& p, const Setup& s) -> std::unique_ptr<Analysis> {
     return std::make_unique<crack::CrackAnalysis>(p, s);
   });
+  reg.add_command("analyze", "analyze RESULT.h5 [--step K] [--threshold D]  re-classify the crack of a results file (YAML)",
+                  analyze_command);
 }
 
 }  // namespace peritherm::plugins

@@ -4,6 +4,7 @@
 // damage field (crack_analysis.hpp). See docs/analysis.md.
 #include <cstdint>
 #include <optional>
+#include <string>
 #include <vector>
 
 #include "crack_analysis.hpp"
@@ -12,6 +13,13 @@
 namespace peritherm {
 class Schema;
 class Params;
+}  // namespace peritherm
+
+namespace peritherm {
+// `peritherm analyze RESULT.h5 [--step K] [--threshold D]` (analyze_command.cpp): the crack
+// class of one output step of a results file, as YAML; registered as a command by the plugin.
+std::string analyze_result(const std::string& path, std::optional<int> step, std::optional<double> threshold);
+int analyze_command(int argc, char** argv);
 }  // namespace peritherm
 
 namespace peritherm::crack {

@@ -7,10 +7,10 @@
 #include "analysis_crack.hpp"
 #include "crack_test_util.hpp"
 #include "io/h5.hpp"
-// analyze.cpp belongs to the app target; compiled into this test so that
-// analyze_result is tested without spawning the executable (as plot.cpp in
-// test_crack_picture).
-#include "app/analyze.cpp"
+// analyze_result / analyze_command live in the crack plugin (analyze_command.cpp), which
+// registers them as the `analyze` command: tested here without spawning the executable.
+#include "core/registry.hpp"
+#include "run/builtin.hpp"
 
 using namespace peritherm;
 namespace fs = std::filesystem;
@@ -83,4 +83,17 @@ TEST_CASE("analyze: classifies the last or a given output step of a results file
   CHECK(analyze_command(2, unreadable) == 1);
   char* ok[] = {a0.data(), a3.data()};
   CHECK(analyze_command(2, ok) == 0);
+}
+
+TEST_CASE("analyze is a command the crack plugin registers", "[crack][analyze]") {
+  Registry reg;
+  register_builtin_plugins(reg);
+  const Registry::Command* c = reg.command("analyze");
+  REQUIRE(c != nullptr);
+  CHECK(c->origin == "builtin");
+  char a0[] = "analyze";
+  char* none[] = {a0};
+  CHECK(c->run(1, none) == 2);  // usage error: no file
+  CHECK(reg.command("no_such_command") == nullptr);
+  CHECK_THROWS_AS(reg.add_command("analyze", "", [](int, char**) { return 0; }), InputError);
 }

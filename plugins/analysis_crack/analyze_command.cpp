@@ -3,15 +3,17 @@
 // field, read back from a results file, printed as YAML. Nothing is rerun: the
 // grid comes from /grid, the damage from /steps/K/damage, and the analysis
 // options the run used from the attributes of /crack (defaults otherwise).
+// The crack plugin registers it as a command (Registry::add_command), so the
+// app runs it without including this plugin's headers.
 #include <cstdlib>
 #include <filesystem>
 #include <iostream>
 #include <optional>
 #include <string>
 
-#include "app/commands.hpp"
+#include "analysis_crack.hpp"
 #include "core/error.hpp"
-#include "crack_analysis.hpp"  // plugins/analysis_crack (linked through peritherm_builtin), as plot.cpp
+#include "crack_analysis.hpp"
 #include "grid/grid.hpp"
 #include "io/h5.hpp"
 
