@@ -1,27 +1,48 @@
-// peritherm sweep DECK --grid key=v1,v2,... [--grid ...] [-j N] [-o DIR] [--set ...]
+// peritherm sweep DECK --grid key=v1,v2,... [--grid ...] [-j N] [-o DIR] [--set ...] [--retry-failed]
 //
 // Runs the cartesian product of the grids as independent processes of this
 // executable (`peritherm run DECK --set key=v ... -o DIR/cases/<case>`), at
-// most N at a time. A case whose summary says `run.status: "completed"` is
-// skipped, so a stopped sweep resumes where it was. At the end it writes
-// DIR/sweep.csv (parameters, crack type, wavelength, amplitude, tip
-// position, branches, wall time, status). The case list, the results table
-// and the restart logic do not depend on how a case is executed: the
-// executor here is local processes.
+// most N at a time. Under mpirun/srun (a build with MPI), rank 0 hands the
+// cases out one at a time to every rank (itself included), each rank running
+// up to N of them as child processes (sweep_mpi.cpp). At the end rank 0 writes
+// DIR/sweep.csv and, for two axes, DIR/phase_diagram.png.
+//
+// Nothing lost (issue #20):
+//  * A case is "completed" only when its summary says run.status: completed.
+//    Completed cases are skipped on a restart; failed ones too (their error is
+//    in the table) unless --retry-failed; interrupted ones (a checkpoint in
+//    their folder) are continued with `peritherm run --resume`.
+//  * SIGINT/SIGTERM: no further case starts; the signal goes to the running
+//    cases, which checkpoint after their current step and exit 3; the sweep
+//    waits for them, writes the table (those cases marked "interrupted") and
+//    exits 3. A second signal kills the cases at once (their last periodic
+//    checkpoint stays).
+//  * The cases die with the sweep, even on SIGKILL of the sweep: each child
+//    sets PR_SET_PDEATHSIG (SIGTERM, so it still checkpoints) right after
+//    fork, and gives up if its parent is already gone.
+//  * DIR/.peritherm-sweep.lock (flock) keeps a second sweep out of the folder;
+//    DIR/cases/<case>/.peritherm-case.lock is held by the case's process for
+//    its whole life, so a restarted sweep never starts a case whose run from
+//    an earlier (killed) sweep is still finishing: it is recorded as
+//    "running_elsewhere". So is a case whose `peritherm run` exits 2 because
+//    its output folder is locked by a run started by hand.
+#include "app/sweep.hpp"
+
 #include <fcntl.h>
-#include <spawn.h>
+#include <sys/file.h>
+#include <sys/prctl.h>
 #include <sys/wait.h>
 #include <unistd.h>
 #include <yaml-cpp/yaml.h>
 
+#include <algorithm>
+#include <cctype>
+#include <csignal>
 #include <cstdio>
 #include <cstring>
-#include <filesystem>
+#include <ctime>
 #include <fstream>
-#include <map>
 #include <sstream>
-#include <string>
-#include <vector>
 
 #include "app/commands.hpp"
 #include "core/error.hpp"
@@ -30,13 +51,16 @@
 extern char** environ;
 
 namespace peritherm {
-namespace fs = std::filesystem;
+namespace sweep {
+
+volatile std::sig_atomic_t g_signal = 0;
+volatile std::sig_atomic_t g_signal_count = 0;
 
 namespace {
-struct Axis {
-  std::string key;
-  std::vector<std::string> values;
-};
+void on_signal(int s) {
+  g_signal = s;
+  g_signal_count = g_signal_count + 1;
+}
 
 std::string sanitize(const std::string& s) {
   std::string o;
@@ -50,9 +74,73 @@ std::string self_exe() {
   return ec ? std::string("peritherm") : p.string();
 }
 
+std::string csv_field(const std::string& s) {
+  if (s.find_first_of(",\"\n\r") == std::string::npos) return s;
+  std::string q = "\"";
+  for (char ch : s) {
+    if (ch == '"') q += "\"\"";
+    else if (ch == '\n' || ch == '\r') q += ' ';
+    else q += ch;
+  }
+  return q + "\"";
+}
+
+std::string lower(std::string s) {
+  for (auto& c : s) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  return s;
+}
+
+// The first line of the case's log that starts with "error:", without it.
+std::string first_error_line(const fs::path& log) {
+  std::ifstream in(log);
+  for (std::string l; std::getline(in, l);)
+    if (l.rfind("error: ", 0) == 0) return l.substr(7);
+  return {};
+}
+
+bool log_says_busy(const fs::path& log) {
+  std::ifstream in(log);
+  for (std::string l; std::getline(in, l);) {
+    if (l.rfind("error", 0) != 0) continue;
+    const std::string s = lower(l);
+    if (s.find("busy") != std::string::npos || s.find("locked") != std::string::npos ||
+        s.find("already running") != std::string::npos || s.find("in use") != std::string::npos)
+      return true;
+  }
+  return false;
+}
+
+// flock(LOCK_EX | LOCK_NB) on path: the descriptor (close-on-exec) or -1 when
+// another process holds the lock (-2 when the file cannot be opened).
+int try_lock(const fs::path& path) {
+  const int fd = ::open(path.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
+  if (fd < 0) return -2;
+  if (::flock(fd, LOCK_EX | LOCK_NB) != 0) {
+    ::close(fd);
+    return -1;
+  }
+  return fd;
+}
+}  // namespace
+
+void install_signal_handlers() {
+  struct sigaction sa {};
+  sa.sa_handler = on_signal;
+  sigemptyset(&sa.sa_mask);
+  sa.sa_flags = 0;  // no SA_RESTART: a blocking call returns EINTR
+  sigaction(SIGINT, &sa, nullptr);
+  sigaction(SIGTERM, &sa, nullptr);
+}
+
+void sleep_ms(int ms) {
+  timespec ts{ms / 1000, (ms % 1000) * 1000000L};
+  nanosleep(&ts, nullptr);  // a signal cuts it short: fine
+}
+
 std::map<std::string, std::string> read_summary(const fs::path& p) {
   std::map<std::string, std::string> m;
-  if (!fs::exists(p)) return m;
+  std::error_code ec;
+  if (!fs::exists(p, ec)) return m;
   try {
     YAML::Node n = YAML::LoadFile(p.string());
     for (auto it = n.begin(); it != n.end(); ++it) m[it->first.as<std::string>()] = it->second.as<std::string>("");
@@ -60,24 +148,55 @@ std::map<std::string, std::string> read_summary(const fs::path& p) {
   }
   return m;
 }
-}  // namespace
 
-int sweep_command(int argc, char** argv) {
-  std::string deck, out;
-  std::vector<Axis> axes;
-  std::vector<std::string> sets;
-  int jobs = 1;
+// ---------------------------------------------------------------------------
+// Plan
+
+// In a case folder: the error of a case that failed without writing a
+// summary (bad input, killed by a signal), so a restart knows it failed.
+const char* const kFailedMark = "sweep.failed";
+
+fs::path Plan::case_dir(std::size_t i) const {
+  const auto& c = cases[i];
+  std::string name;
+  for (std::size_t a = 0; a < c.size(); ++a)
+    name += (a ? "__" : "") + sanitize(axes[a].key.substr(axes[a].key.rfind('.') + 1)) + "=" + sanitize(c[a]);
+  return fs::path(out) / "cases" / name;
+}
+fs::path Plan::summary_path(std::size_t i) const {
+  return case_dir(i) / (fs::path(deck).stem().string() + ".summary.yaml");
+}
+fs::path Plan::checkpoint_path(std::size_t i) const {
+  return case_dir(i) / (fs::path(deck).stem().string() + ".checkpoint.h5");
+}
+
+Outcome Plan::on_disk(std::size_t i) const {
+  auto sum = read_summary(summary_path(i));
+  const std::string st = sum.count("run.status") ? sum["run.status"] : std::string();
+  if (st == "completed") return {"completed", ""};
+  if (st.rfind("failed", 0) == 0) return {"failed", st.rfind("failed: ", 0) == 0 ? st.substr(8) : st};
+  std::error_code ec;
+  if (fs::exists(case_dir(i) / kFailedMark, ec)) {  // failed without a summary (bad input, a crash)
+    std::ifstream in(case_dir(i) / kFailedMark);
+    std::string e;
+    std::getline(in, e);
+    return {"failed", e};
+  }
+  if (fs::exists(checkpoint_path(i), ec)) return {"interrupted", "stopped; continues from its checkpoint"};
+  if (fs::exists(case_dir(i) / "run.log", ec)) return {"interrupted", "stopped before its first checkpoint"};
+  if (!st.empty()) return {"failed", "summary says run.status: " + st};
+  return {"not_run", ""};
+}
+
+int Plan::parse(int argc, char** argv) {
   for (int i = 1; i < argc; ++i) {
     std::string s = argv[i];
-    auto need = [&]() -> std::string {
-      if (i + 1 >= argc) {
-        std::fprintf(stderr, "error: %s needs a value\n", s.c_str());
-        std::exit(2);
-      }
-      return argv[++i];
-    };
+    if (i + 1 >= argc && (s == "--grid" || s == "-j" || s == "-o" || s == "--set")) {
+      std::fprintf(stderr, "error: %s needs a value\n", s.c_str());
+      return 2;
+    }
     if (s == "--grid") {
-      std::string g = need();
+      std::string g = argv[++i];
       auto eq = g.find('=');
       if (eq == std::string::npos || eq == 0 || eq + 1 == g.size()) {
         std::fprintf(stderr, "error: --grid expects key.path=v1,v2,... got '%s'\n", g.c_str());
@@ -91,7 +210,7 @@ int sweep_command(int argc, char** argv) {
       axes.push_back(a);
     } else if (s == "-j") {
       try {
-        jobs = std::stoi(need());
+        jobs = std::stoi(argv[++i]);
       } catch (...) {
         jobs = 0;
       }
@@ -100,9 +219,11 @@ int sweep_command(int argc, char** argv) {
         return 2;
       }
     } else if (s == "-o") {
-      out = need();
+      out = argv[++i];
     } else if (s == "--set") {
-      sets.push_back(need());
+      sets.push_back(argv[++i]);
+    } else if (s == "--retry-failed") {
+      retry_failed = true;
     } else if (!s.empty() && s[0] == '-') {
       std::fprintf(stderr, "error: unknown sweep option '%s'\n", s.c_str());
       return 2;
@@ -114,18 +235,18 @@ int sweep_command(int argc, char** argv) {
     }
   }
   if (deck.empty() || axes.empty()) {
-    std::fprintf(stderr, "usage: peritherm sweep DECK --grid key=v1,v2,... [--grid ...] [-j N] [-o DIR]\n");
+    std::fprintf(stderr,
+                 "usage: peritherm sweep DECK --grid key=v1,v2,... [--grid ...] [-j N] [-o DIR] [--set k=v] "
+                 "[--retry-failed]\n");
     return 2;
   }
   if (!fs::exists(deck)) {
     std::fprintf(stderr, "error: %s: cannot open deck file\n", deck.c_str());
     return 2;
   }
+  deck = fs::absolute(deck).string();
   if (out.empty()) out = (fs::path("out") / (fs::path(deck).stem().string() + "_sweep")).string();
-  fs::create_directories(fs::path(out) / "cases");
-
-  // Cartesian product.
-  std::vector<std::vector<std::string>> cases{{}};
+  cases = {{}};
   for (const auto& a : axes) {
     std::vector<std::vector<std::string>> next;
     for (const auto& c : cases)
@@ -136,105 +257,284 @@ int sweep_command(int argc, char** argv) {
       }
     cases = next;
   }
-  const std::string exe = self_exe();
-  auto case_dir = [&](const std::vector<std::string>& c) {
-    std::string name;
-    for (std::size_t i = 0; i < c.size(); ++i)
-      name += (i ? "__" : "") + sanitize(axes[i].key.substr(axes[i].key.rfind('.') + 1)) + "=" + sanitize(c[i]);
-    return fs::path(out) / "cases" / name;
-  };
-  auto summary_path = [&](const fs::path& dir) {
-    return dir / (fs::path(deck).stem().string() + ".summary.yaml");
-  };
+  exe = self_exe();
+  return 0;
+}
 
-  std::size_t skipped = 0, launched = 0, failed = 0;
-  std::map<pid_t, std::size_t> running;
-  std::size_t next = 0;
-  auto reap_one = [&]() {
-    int st = 0;
-    pid_t p = ::wait(&st);
-    if (p <= 0) return;
-    auto it = running.find(p);
-    if (it == running.end()) return;
-    const bool ok = WIFEXITED(st) && WEXITSTATUS(st) == 0;
-    if (!ok) ++failed;
-    std::fprintf(stderr, "[sweep] case %zu/%zu %s: %s\n", it->second + 1, cases.size(),
-                 case_dir(cases[it->second]).filename().c_str(), ok ? "done" : "FAILED (see its log)");
-    running.erase(it);
-  };
-  while (next < cases.size() || !running.empty()) {
-    while (next < cases.size() && static_cast<int>(running.size()) < jobs) {
-      const auto& c = cases[next];
-      const fs::path dir = case_dir(c);
-      auto sum = read_summary(summary_path(dir));
-      if (sum.count("run.status") && sum["run.status"] == "completed") {
-        ++skipped;
-        ++next;
-        continue;
-      }
-      fs::create_directories(dir);
-      std::vector<std::string> args = {exe, "run", deck, "-o", dir.string(), "-q"};
-      for (const auto& s : sets) args.insert(args.end(), {"--set", s});
-      for (std::size_t i = 0; i < c.size(); ++i) args.insert(args.end(), {"--set", axes[i].key + "=" + c[i]});
-      std::vector<char*> cargs;
-      for (auto& s : args) cargs.push_back(s.data());
-      cargs.push_back(nullptr);
-      posix_spawn_file_actions_t fa;
-      posix_spawn_file_actions_init(&fa);
-      const std::string log = (dir / "run.log").string();
-      posix_spawn_file_actions_addopen(&fa, 1, log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-      posix_spawn_file_actions_adddup2(&fa, 1, 2);
-      pid_t pid = 0;
-      const int rc = posix_spawn(&pid, exe.c_str(), &fa, nullptr, cargs.data(), environ);
-      posix_spawn_file_actions_destroy(&fa);
-      if (rc != 0) {
-        std::fprintf(stderr, "error: cannot start %s: %s\n", exe.c_str(), std::strerror(rc));
-        ++failed;
-      } else {
-        running[pid] = next;
-        ++launched;
-      }
-      ++next;
-    }
-    if (!running.empty()) reap_one();
+int Plan::lock_folder() {
+  std::error_code ec;
+  fs::create_directories(fs::path(out) / "cases", ec);
+  if (ec) {
+    std::fprintf(stderr, "error: cannot create %s: %s\n", out.c_str(), ec.message().c_str());
+    return 2;
   }
+  folder_lock = try_lock(fs::path(out) / ".peritherm-sweep.lock");
+  if (folder_lock == -1) {
+    std::fprintf(stderr, "error: sweep folder %s is busy: another sweep is running into it\n", out.c_str());
+    return 2;
+  }
+  if (folder_lock < 0) {
+    std::fprintf(stderr, "error: cannot create the lock file in %s\n", out.c_str());
+    return 2;
+  }
+  return 0;
+}
 
-  // Results table.
+std::vector<std::size_t> Plan::todo(std::size_t& skipped) const {
+  std::vector<std::size_t> q;
+  skipped = 0;
+  for (std::size_t i = 0; i < cases.size(); ++i) {
+    Outcome d = on_disk(i);
+    if (d.status == "completed" || (d.status == "failed" && !retry_failed)) {
+      ++skipped;
+      continue;
+    }
+    q.push_back(i);
+  }
+  return q;
+}
+
+int Plan::write_table(const std::vector<std::optional<Outcome>>& outcome, bool final) const {
   const fs::path csv = fs::path(out) / "sweep.csv";
-  std::ofstream f(csv.string() + ".tmp");
-  for (const auto& a : axes) f << a.key << ",";
-  f << "crack.type,crack.wavelength,crack.amplitude,crack.tip_x,crack.branches,run.wall_seconds,run.status\n";
-  std::vector<SweepPoint> points;
-  for (const auto& c : cases) {
-    auto sum = read_summary(summary_path(case_dir(c)));
-    for (const auto& v : c) f << v << ",";
-    auto g = [&](const char* k) { return sum.count(k) ? sum[k] : std::string(); };
-    std::string status = g("run.status");
-    if (status.find(',') != std::string::npos || status.find('"') != std::string::npos) {
-      std::string q = "\"";
-      for (char ch : status) q += (ch == '"') ? std::string("\"\"") : std::string(1, ch);
-      status = q + "\"";
+  {
+    std::ofstream f(csv.string() + ".tmp");
+    for (const auto& a : axes) f << csv_field(a.key) << ",";
+    f << "crack.type,crack.wavelength,crack.amplitude,crack.tip_x,crack.branches,run.wall_seconds,run.status,"
+         "run.error,case\n";
+    std::vector<SweepPoint> points;
+    for (std::size_t i = 0; i < cases.size(); ++i) {
+      auto sum = read_summary(summary_path(i));
+      Outcome o = outcome[i] ? *outcome[i] : on_disk(i);
+      // Never call a case completed unless its summary says so.
+      if (o.status == "completed" && (!sum.count("run.status") || sum["run.status"] != "completed"))
+        o = {"failed", "exit 0 but the summary does not say completed"};
+      const bool have = o.status == "completed" || o.status == "failed";
+      auto g = [&](const char* k) { return have && sum.count(k) ? sum[k] : std::string(); };
+      for (const auto& v : cases[i]) f << csv_field(v) << ",";
+      f << csv_field(g("crack.type")) << "," << csv_field(g("crack.wavelength")) << ","
+        << csv_field(g("crack.amplitude")) << "," << csv_field(g("crack.tip_x")) << ","
+        << csv_field(g("crack.branches")) << "," << csv_field(g("run.wall_seconds")) << "," << o.status << ","
+        << csv_field(o.error) << "," << csv_field(case_dir(i).filename().string()) << "\n";
+      SweepPoint p;
+      p.values = cases[i];
+      p.type = o.status == "completed" ? g("crack.type") : std::string();
+      points.push_back(p);
     }
-    f << g("crack.type") << "," << g("crack.wavelength") << "," << g("crack.amplitude") << "," << g("crack.tip_x")
-      << "," << g("crack.branches") << "," << g("run.wall_seconds") << "," << (status.empty() ? "missing" : status)
-      << "\n";
-    SweepPoint p;
-    p.values = c;
-    p.type = g("crack.type");
-    points.push_back(p);
-  }
-  f.close();
-  fs::rename(csv.string() + ".tmp", csv);
-  if (axes.size() == 2) {
-    try {
-      write_phase_diagram((fs::path(out) / "phase_diagram.png").string(), axes[0].key, axes[1].key, points);
-    } catch (const std::exception& e) {
-      std::fprintf(stderr, "warning: no phase diagram: %s\n", e.what());
+    f.close();
+    std::error_code ec;
+    fs::rename(csv.string() + ".tmp", csv, ec);
+    if (ec) {
+      std::fprintf(stderr, "error: cannot write %s: %s\n", csv.c_str(), ec.message().c_str());
+      return 1;
+    }
+    if (final && axes.size() == 2) {
+      try {
+        write_phase_diagram((fs::path(out) / "phase_diagram.png").string(), axes[0].key, axes[1].key, points);
+      } catch (const std::exception& e) {
+        std::fprintf(stderr, "warning: no phase diagram: %s\n", e.what());
+      }
     }
   }
-  std::fprintf(stderr, "[sweep] %zu cases: %zu run, %zu skipped (already completed), %zu failed; table %s\n",
-               cases.size(), launched, skipped, failed, csv.c_str());
-  return failed ? 1 : 0;
+  return 0;
+}
+
+int Plan::finish(const std::vector<std::optional<Outcome>>& outcome, std::size_t ran, std::size_t skipped,
+                 bool interrupted) const {
+  write_table(outcome, true);
+  std::map<std::string, std::size_t> n;
+  for (std::size_t i = 0; i < cases.size(); ++i) ++n[outcome[i] ? outcome[i]->status : on_disk(i).status];
+  std::string counts;
+  for (auto& [k, v] : n) counts += (counts.empty() ? "" : ", ") + std::to_string(v) + " " + k;
+  std::fprintf(stderr, "[sweep] %zu cases: %zu run, %zu skipped (already completed or failed); %s; table %s%s\n",
+               cases.size(), ran, skipped, counts.c_str(), (fs::path(out) / "sweep.csv").c_str(),
+               interrupted ? "; interrupted: run the same command again to continue" : "");
+  if (interrupted) return 3;
+  return n["completed"] == cases.size() ? 0 : 1;
+}
+
+// ---------------------------------------------------------------------------
+// Local executor: cases as child processes of this process.
+
+Executor::Executor(const Plan& p, int slots) : plan_(p), slots_(slots) {
+  for (char** e = environ; *e; ++e) {
+    const std::string s = *e;
+    // The case is not an MPI program: do not let it (or a library it loads)
+    // believe it was launched by mpirun/srun.
+    if (s.rfind("OMPI_", 0) == 0 || s.rfind("PMI_", 0) == 0 || s.rfind("PMIX_", 0) == 0) continue;
+    env_.push_back(s);
+  }
+}
+
+void Executor::set_env(const std::string& key, const std::string& value) {
+  env_.erase(std::remove_if(env_.begin(), env_.end(), [&](const std::string& s) { return s.rfind(key + "=", 0) == 0; }),
+             env_.end());
+  env_.push_back(key + "=" + value);
+}
+
+std::optional<Outcome> Executor::start(std::size_t i) {
+  const fs::path dir = plan_.case_dir(i);
+  std::error_code ec;
+  fs::create_directories(dir, ec);
+  const int lock = try_lock(dir / ".peritherm-case.lock");
+  if (lock == -1) return Outcome{"running_elsewhere", "its folder is locked by a run that is still going"};
+  if (lock < 0) return Outcome{"failed", "cannot create " + dir.string()};
+  const bool resume = fs::exists(plan_.checkpoint_path(i), ec);
+  // A stale summary or failure mark (an earlier attempt) must not speak for this run.
+  fs::remove(plan_.summary_path(i), ec);
+  fs::remove(dir / kFailedMark, ec);
+  std::vector<std::string> args = {plan_.exe, "run", plan_.deck, "-o", dir.string()};
+  if (resume) args.push_back("--resume");
+  for (const auto& s : plan_.sets) args.insert(args.end(), {"--set", s});
+  for (std::size_t a = 0; a < plan_.cases[i].size(); ++a)
+    args.insert(args.end(), {"--set", plan_.axes[a].key + "=" + plan_.cases[i][a]});
+  std::vector<char*> cargs, cenv;
+  for (auto& s : args) cargs.push_back(s.data());
+  cargs.push_back(nullptr);
+  std::vector<std::string> env = env_;
+  for (auto& s : env) cenv.push_back(s.data());
+  cenv.push_back(nullptr);
+  const std::string log = (dir / "run.log").string();
+  const pid_t parent = ::getpid();
+  sigset_t all, old;
+  sigfillset(&all);
+  sigprocmask(SIG_BLOCK, &all, &old);  // no handler runs in the child between fork and exec
+  const pid_t pid = ::fork();
+  if (pid == 0) {
+    // Child: async-signal-safe calls only.
+    ::setpgid(0, 0);  // a terminal's Ctrl-C reaches the sweep, which forwards it (once)
+    ::prctl(PR_SET_PDEATHSIG, SIGTERM);
+    if (::getppid() != parent) ::_exit(127);  // the sweep died before prctl took effect
+    struct sigaction dfl {};
+    dfl.sa_handler = SIG_DFL;
+    sigemptyset(&dfl.sa_mask);
+    ::sigaction(SIGINT, &dfl, nullptr);
+    ::sigaction(SIGTERM, &dfl, nullptr);
+    ::fcntl(lock, F_SETFD, 0);  // the case's process holds its folder's lock until it ends
+    const int fd = ::open(log.c_str(), O_WRONLY | O_CREAT | (resume ? O_APPEND : O_TRUNC), 0644);
+    if (fd >= 0) {
+      ::dup2(fd, 1);
+      ::dup2(fd, 2);
+      if (fd > 2) ::close(fd);
+    }
+    ::sigprocmask(SIG_SETMASK, &old, nullptr);
+    ::execve(cargs[0], cargs.data(), cenv.data());
+    ::_exit(127);
+  }
+  const int err = errno;
+  sigprocmask(SIG_SETMASK, &old, nullptr);
+  ::close(lock);  // the child's copy keeps the lock
+  if (pid < 0) return Outcome{"failed", std::string("cannot start a process: ") + std::strerror(err)};
+  running_.push_back({pid, i, resume});
+  std::fprintf(stderr, "%s case %zu/%zu %s: started%s\n", tag.c_str(), i + 1, plan_.cases.size(),
+               dir.filename().c_str(), resume ? " (resuming from its checkpoint)" : "");
+  if (forwarded_) ::kill(pid, forwarded_);  // a signal came while it was being started
+  return std::nullopt;
+}
+
+Outcome Executor::classify(const Child& c, int st) const {
+  const fs::path dir = plan_.case_dir(c.index);
+  const fs::path log = dir / "run.log";
+  auto sum = read_summary(plan_.summary_path(c.index));
+  const std::string sst = sum.count("run.status") ? sum["run.status"] : std::string();
+  if (WIFEXITED(st)) {
+    const int code = WEXITSTATUS(st);
+    if (code == 0) {
+      if (sst == "completed") return {"completed", ""};
+      return {"failed", "exit 0 but the summary says run.status: " + (sst.empty() ? std::string("(none)") : sst)};
+    }
+    if (code == 3) return {"interrupted", "stopped; continues from its checkpoint"};
+    if (code == 2 && log_says_busy(log)) return {"running_elsewhere", first_error_line(log)};
+    if (code == 127 && forwarded_) return {"interrupted", "the sweep stopped before the case started"};
+    std::string e = sst.rfind("failed: ", 0) == 0 ? sst.substr(8) : first_error_line(log);
+    if (e.empty()) e = "exit code " + std::to_string(code) + " (see run.log)";
+    if (code == 2) e = "bad input: " + e;
+    return {"failed", e};
+  }
+  if (WIFSIGNALED(st)) {
+    const int sig = WTERMSIG(st);
+    if (forwarded_) return {"interrupted", std::string("killed by signal ") + std::to_string(sig)};
+    return {"failed", std::string("killed by signal ") + std::to_string(sig) + " (" + strsignal(sig) +
+                          "); see run.log"};
+  }
+  return {"failed", "unknown end"};
+}
+
+std::vector<std::pair<std::size_t, Outcome>> Executor::reap() {
+  std::vector<std::pair<std::size_t, Outcome>> done;
+  for (auto it = running_.begin(); it != running_.end();) {
+    int st = 0;
+    const pid_t r = ::waitpid(it->pid, &st, WNOHANG);
+    if (r == it->pid) {
+      Outcome o = classify(*it, st);
+      std::fprintf(stderr, "%s case %zu/%zu %s: %s%s%s\n", tag.c_str(), it->index + 1, plan_.cases.size(),
+                   plan_.case_dir(it->index).filename().c_str(), o.status.c_str(), o.error.empty() ? "" : ": ",
+                   o.error.c_str());
+      if (o.status == "failed") {
+        std::ofstream(plan_.case_dir(it->index) / kFailedMark) << o.error << "\n";
+      }
+      done.push_back({it->index, o});
+      it = running_.erase(it);
+    } else {
+      ++it;
+    }
+  }
+  return done;
+}
+
+void Executor::forward(int sig) {
+  forwarded_ = sig;
+  for (const auto& c : running_) ::kill(c.pid, sig);
+}
+
+// ---------------------------------------------------------------------------
+// The serial sweep (no MPI at run time).
+
+int run_local(Plan& plan, Executor& ex) {
+  std::vector<std::optional<Outcome>> outcome(plan.cases.size());
+  std::size_t skipped = 0, ran = 0;
+  auto queue = plan.todo(skipped);
+  std::size_t next = 0;
+  int seen = 0;
+  bool interrupted = false;
+  while (true) {
+    if (g_signal_count != seen) {
+      seen = g_signal_count;
+      interrupted = true;
+      const int sig = seen > 1 ? SIGKILL : static_cast<int>(g_signal);
+      std::fprintf(stderr, "[sweep] %s: %s %zu running case(s), starting no more\n", strsignal(g_signal),
+                   sig == SIGKILL ? "killing" : "stopping", ex.running());
+      ex.forward(sig);
+      plan.write_table(outcome, false);
+    }
+    while (!interrupted && next < queue.size() && static_cast<int>(ex.running()) < plan.jobs) {
+      const std::size_t i = queue[next++];
+      if (auto o = ex.start(i)) {
+        outcome[i] = *o;
+        std::fprintf(stderr, "[sweep] case %zu/%zu %s: %s: %s\n", i + 1, plan.cases.size(),
+                     plan.case_dir(i).filename().c_str(), o->status.c_str(), o->error.c_str());
+      } else {
+        ++ran;
+      }
+    }
+    for (auto& [i, o] : ex.reap()) outcome[i] = o;
+    if (ex.running() == 0 && (interrupted || next >= queue.size())) break;
+    sleep_ms(20);
+  }
+  return plan.finish(outcome, ran, skipped, interrupted);
+}
+
+}  // namespace sweep
+
+int sweep_command(int argc, char** argv) {
+  sweep::Plan plan;
+  if (int rc = plan.parse(argc, argv)) return rc;
+#ifdef PERITHERM_HAVE_MPI
+  if (sweep::launched_under_mpi()) return sweep::run_mpi(plan);
+#endif
+  sweep::install_signal_handlers();
+  if (int rc = plan.lock_folder()) return rc;
+  sweep::Executor ex(plan, plan.jobs);
+  return sweep::run_local(plan, ex);
 }
 
 }  // namespace peritherm
