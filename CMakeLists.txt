@@ -41,6 +41,16 @@ if(PERITHERM_ENABLE_CUDA)
   endif()
 endif()
 message(STATUS "Peritherm: CUDA backend ${PERITHERM_HAVE_CUDA}; SUNDIALS ${SUNDIALS_FOUND}")
+# MPI (optional): `mpirun -n R peritherm sweep ...` spreads a sweep's cases over ranks.
+option(PERITHERM_ENABLE_MPI "Build the MPI sweep when an MPI is found" ON)
+set(PERITHERM_HAVE_MPI OFF)
+if(PERITHERM_ENABLE_MPI)
+  find_package(MPI COMPONENTS CXX QUIET)
+  if(MPI_CXX_FOUND)
+    set(PERITHERM_HAVE_MPI ON)
+  endif()
+endif()
+message(STATUS "Peritherm: MPI sweep ${PERITHERM_HAVE_MPI}")
 
 include(PerithermPlugins)
 

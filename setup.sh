@@ -7,7 +7,7 @@ set -euo pipefail
 cd "$(dirname "$0")"
 BUILD_DIR=${BUILD_DIR:-build}
 CUDA=${CUDA:-OFF}
-PKGS="build-essential cmake pkg-config libeigen3-dev libsundials-dev libyaml-cpp-dev libhdf5-dev catch2 libpng-dev"
+PKGS="build-essential cmake pkg-config libeigen3-dev libsundials-dev libyaml-cpp-dev libhdf5-dev catch2 libpng-dev libopenmpi-dev openmpi-bin"
 if [ -z "${SKIP_APT:-}" ]; then
   missing=""
   for p in $PKGS; do dpkg -s "$p" >/dev/null 2>&1 || missing="$missing $p"; done

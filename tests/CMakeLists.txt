@@ -20,3 +20,17 @@ foreach(src ${test_sources})
   add_dependencies(${name} peritherm_app)
   catch_discover_tests(${name} TEST_PREFIX "${name}:" DISCOVERY_MODE PRE_TEST PROPERTIES TIMEOUT 900)
 endforeach()
+
+# The MPI sweep (issue #17): its own executable, reported as SKIP (exit 77)
+# when the build has no MPI or mpirun is missing.
+add_executable(sweep_mpi_check mpi/sweep_mpi_check.cpp)
+target_link_libraries(sweep_mpi_check PRIVATE Catch2::Catch2)
+target_include_directories(sweep_mpi_check PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+target_compile_definitions(sweep_mpi_check PRIVATE PERITHERM_EXE="$<TARGET_FILE:peritherm_app>"
+  PERITHERM_HAVE_MPI=$<BOOL:${PERITHERM_HAVE_MPI}>)
+set_target_properties(sweep_mpi_check PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/tests)
+add_dependencies(sweep_mpi_check peritherm_app)
+foreach(t same restart faults)
+  add_test(NAME sweep_mpi:${t} COMMAND sweep_mpi_check "[${t}]")
+  set_tests_properties(sweep_mpi:${t} PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 900 RUN_SERIAL ON)
+endforeach()
