@@ -8,7 +8,8 @@
 //   peritherm sweep DECK --grid key=v1,v2 [--grid ...] [-j N] [-o DIR]
 //   peritherm --version
 //
-// Exit codes: 0 success, 1 run failure, 2 bad input (usage or deck).
+// Exit codes: 0 success, 1 run failure, 2 bad input (usage or deck), 3 interrupted
+// (SIGINT/SIGTERM; a run's checkpoint is written, a sweep's table too).
 #include <csignal>
 #include <cstdio>
 #include <cstring>
@@ -37,9 +38,10 @@ const char* kUsage =
     "  describe [TYPE]                   list plugin types, or one type's parameters\n"
     "  field DECK --step K [-o FILE.csv] x and T along the plate centre line at step K\n"
     "  plot RESULT.h5 [--step K] [-o DIR] damage map, velocity LIC, crack-tip history (PNG)\n"
-    "  sweep DECK --grid key=v1,v2,... [--grid ...] [-j N] [-o DIR]\n"
+    "  sweep DECK --grid key=v1,v2,... [--grid ...] [-j N] [-o DIR] [--set ...] [--retry-failed]\n"
+    "                                    (also under mpirun/srun: the cases spread over the ranks)\n"
     "  --version\n"
-    "exit codes: 0 success, 1 run failure, 2 bad input\n";
+    "exit codes: 0 success, 1 run failure, 2 bad input, 3 interrupted (continue: run --resume, sweep again)\n";
 
 struct UsageError : std::runtime_error {
   using std::runtime_error::runtime_error;

@@ -83,7 +83,7 @@ TEST_CASE("mpirun -n 3 sweep gives the serial sweep's table, case for case", "[m
   CHECK_THAT(read(d / "mpi2.log"), Catch::Contains("4 cases: 0 run, 4 skipped"));
 }
 
-TEST_CASE("mpirun sweep: Ctrl-C on the launcher keeps every result; a restart resumes the rest", "[mpi][restart]") {
+TEST_CASE("mpirun sweep: Ctrl-C on the launcher keeps every result and a restart resumes the rest", "[mpi][restart]") {
   const fs::path d = tmp("mpi_restart");
   std::ofstream(d / "slow.yaml") << deck(80);
   const std::vector<std::string> args = {"sweep", (d / "slow.yaml").string(), "--grid", "thermal.T_gap=150,200,250",

@@ -15,7 +15,7 @@
 
 using namespace sweep_test;
 
-TEST_CASE("sweep: SIGTERM stops and waits for the cases, keeps the table; a restart resumes them", "[sweep][signals]") {
+TEST_CASE("sweep: SIGTERM stops and waits for the cases, keeps the table and a restart resumes them", "[sweep][signals]") {
   const fs::path d = tmp("term");
   std::ofstream(d / "slow.yaml") << deck(80);
   const auto args = sweep_args(d, "thermal.T_gap=150,200,250", 2);
@@ -66,7 +66,7 @@ TEST_CASE("sweep: Ctrl-C (SIGINT to its process group) starts no further case", 
   CHECK(rows[2].status == "not_run");
 }
 
-TEST_CASE("sweep: its cases die with it on SIGKILL; a restart completes the sweep", "[sweep][signals]") {
+TEST_CASE("sweep: its cases die with it on SIGKILL and a restart completes the sweep", "[sweep][signals]") {
   const fs::path d = tmp("kill");
   std::ofstream(d / "slow.yaml") << deck(80);
   const auto args = sweep_args(d, "thermal.T_gap=150,250", 2);
@@ -127,7 +127,7 @@ TEST_CASE("sweep: a busy folder or case is never run twice", "[sweep][lock]") {
   CHECK(rows[0].status == "completed");
 }
 
-TEST_CASE("sweep: a failing case is recorded with its error; only a completed summary is completed",
+TEST_CASE("sweep: a failing case is recorded with its error and only a completed summary is completed",
           "[sweep][faults]") {
   const fs::path d = tmp("fail");
   std::ofstream(d / "slow.yaml") << deck(3);
