@@ -27,6 +27,7 @@ add_executable(sweep_mpi_check mpi/sweep_mpi_check.cpp)
 target_link_libraries(sweep_mpi_check PRIVATE Catch2::Catch2)
 target_include_directories(sweep_mpi_check PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_compile_definitions(sweep_mpi_check PRIVATE PERITHERM_EXE="$<TARGET_FILE:peritherm_app>"
+  PERITHERM_BINARY_DIR="${PROJECT_BINARY_DIR}"
   PERITHERM_HAVE_MPI=$<BOOL:${PERITHERM_HAVE_MPI}>)
 set_target_properties(sweep_mpi_check PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/tests)
 add_dependencies(sweep_mpi_check peritherm_app)

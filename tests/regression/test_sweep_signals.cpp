@@ -20,7 +20,10 @@ TEST_CASE("sweep: SIGTERM stops and waits for the cases, keeps the table and a r
   std::ofstream(d / "slow.yaml") << deck(80);
   const auto args = sweep_args(d, "thermal.T_gap=150,200,250", 2);
   const pid_t pid = spawn(args, d / "sweep1.log");
-  REQUIRE(wait_until([&] { return count_checkpoints(d / "s" / "cases") >= 1; }, 60));
+  // Both running cases past their first checkpoint (a case signalled before
+  // it has one is killed outright and starts again from step 0, correctly,
+  // but this test is about resuming).
+  REQUIRE(wait_until([&] { return count_checkpoints(d / "s" / "cases") >= 2; }, 60));
   REQUIRE(kill(pid, SIGTERM) == 0);
   const int rc = wait_for(pid, 60);
   INFO(read(d / "sweep1.log"));

@@ -32,7 +32,9 @@ inline std::string read(const fs::path& p) {
 }
 
 inline fs::path tmp(const std::string& name) {
-  fs::path d = fs::temp_directory_path() / ("peritherm_test_sweep_" + name);
+  // Under the build folder, not /tmp: several checkouts on one machine run
+  // these tests at the same time, and the process scans key on the path.
+  fs::path d = fs::path(PERITHERM_BINARY_DIR) / "test_tmp" / ("sweep_" + name);
   fs::remove_all(d);
   fs::create_directories(d);
   return d;
