@@ -8,7 +8,7 @@ set -euo pipefail
 cd "$(dirname "$0")"
 BUILD_DIR=${BUILD_DIR:-build}
 CUDA=${CUDA:-OFF}
-PKGS="build-essential cmake pkg-config libeigen3-dev libsundials-dev libyaml-cpp-dev libhdf5-dev catch2"
+PKGS="build-essential cmake pkg-config libeigen3-dev libsundials-dev libyaml-cpp-dev libhdf5-dev catch2 libopenmpi-dev openmpi-bin"
 # peritherm plot (framework/app/peritherm_plot.py) draws with matplotlib from the HDF5 file
 PKGS="$PKGS python3 python3-numpy python3-h5py python3-matplotlib"
 # Debian's python3-vtk9 has no XDMF module; python3-paraview brings vtkmodules.vtkIOXdmf2

@@ -9,7 +9,8 @@
 //   peritherm sweep DECK --grid key=v1,v2 [--grid ...] [-j N] [-o DIR]
 //   peritherm --version
 //
-// Exit codes: 0 success, 1 run failure, 2 bad input (usage or deck).
+// Exit codes: 0 success, 1 run failure, 2 bad input (usage or deck), 3 interrupted
+// (SIGINT/SIGTERM; a run's checkpoint is written, a sweep's table too).
 #include <csignal>
 #include <cstdio>
 #include <cstring>
@@ -40,9 +41,10 @@ const char* kUsage =
     "  plot RESULT.h5 [--step K] [-o DIR] damage map, velocity LIC, crack-tip history (PNG, matplotlib)\n"
     "  plot --panel A.h5 B.h5 ... -o P.png | --phase-diagram sweep.csv [-o P.png]   (plot --help)\n"
     "  analyze RESULT.h5 [--step K] [--threshold D]  re-classify the crack of a results file (YAML)\n"
-    "  sweep DECK --grid key=v1,v2,... [--grid ...] [-j N] [-o DIR]\n"
+    "  sweep DECK --grid key=v1,v2,... [--grid ...] [-j N] [-o DIR] [--set ...] [--retry-failed]\n"
+    "                                    (also under mpirun/srun: the cases spread over the ranks)\n"
     "  --version\n"
-    "exit codes: 0 success, 1 run failure, 2 bad input\n";
+    "exit codes: 0 success, 1 run failure, 2 bad input, 3 interrupted (continue: run --resume, sweep again)\n";
 
 struct UsageError : std::runtime_error {
   using std::runtime_error::runtime_error;
