@@ -8,9 +8,14 @@
 //    leaks an open object (which would keep the file open and block a rename).
 #include "io/h5.hpp"
 
+#include <fcntl.h>
 #include <hdf5.h>
+#include <sys/mman.h>
+#include <sys/resource.h>
+#include <unistd.h>
 
 #include <algorithm>
+#include <cerrno>
 #include <cstring>
 #include <filesystem>
 #include <mutex>
@@ -27,6 +32,11 @@ static_assert(sizeof(hid_t) <= sizeof(long long), "hid_t must fit in long long")
 void silence_hdf5() {
   static std::once_flag once;
   std::call_once(once, [] {
+    // No H5close at exit: after a failed write HDF5 can keep a file id whose
+    // close failed, and closing it again at exit dereferences freed memory
+    // (SIGSEGV, measured with HDF5 1.10.8). Every file is closed by its owner
+    // (H5File); nothing is left for an exit-time close to do.
+    H5dont_atexit();
     H5open();
     H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
   });
@@ -45,7 +55,13 @@ std::string h5_detail() {
   return d.empty() ? std::string() : " (HDF5: " + d + ")";
 }
 
+// Counts HDF5 failures on this thread, so that a writing method can tell an
+// HDF5 error (the file may now hold half a change) from a check that threw
+// before anything was written (WriteGuard below).
+thread_local unsigned long t_hdf5_failures = 0;
+
 [[noreturn]] void fail(const std::string& file, const std::string& what) {
+  ++t_hdf5_failures;
   const std::string detail = h5_detail();
   throw RunError("HDF5 file '" + file + "': " + what + detail);
 }
@@ -64,6 +80,24 @@ struct Hid {
   }
   operator hid_t() const { return id; }
 };
+
+}  // namespace
+
+// Marks the file broken when an HDF5 call of a writing method failed: from then
+// on nothing more is written into it, and it is closed by abandon().
+struct H5File::WriteGuard {
+  const H5File& f;
+  unsigned long before = t_hdf5_failures;
+  explicit WriteGuard(const H5File& file) : f(file) {
+    if (f.broken_)
+      throw RunError("HDF5 file '" + f.path_ + "': not written: an earlier write into it failed");
+  }
+  ~WriteGuard() {
+    if (t_hdf5_failures != before && f.writable_) f.broken_ = true;
+  }
+};
+
+namespace {
 
 std::string norm(const std::string& obj) {
   if (obj.empty()) return "/";
@@ -135,25 +169,40 @@ std::string read_string_of(hid_t type, hid_t space, const std::string& file, con
 }  // namespace
 
 // ---------------------------------------------------------------------------
-H5File::~H5File() {
-  if (id_ >= 0) H5Fclose(static_cast<hid_t>(id_));
+H5File::~H5File() { close_quietly(); }
+
+void H5File::close_quietly() noexcept {
+  if (id_ < 0) return;
+  if (broken_) {
+    abandon();
+    return;
+  }
+  try {
+    close();
+  } catch (...) {
+    // close() abandoned the file if its flush failed; a destructor does not throw.
+  }
 }
 
 H5File::H5File(H5File&& o) noexcept
-    : id_(o.id_), path_(std::move(o.path_)), writable_(o.writable_), deflate_(o.deflate_),
-      deflate_min_(o.deflate_min_) {
+    : id_(o.id_), path_(std::move(o.path_)), writable_(o.writable_), broken_(o.broken_),
+      deflate_(o.deflate_), deflate_min_(o.deflate_min_), reserved_(o.reserved_) {
   o.id_ = -1;
+  o.broken_ = false;
 }
 
 H5File& H5File::operator=(H5File&& o) noexcept {
   if (this != &o) {
-    if (id_ >= 0) H5Fclose(static_cast<hid_t>(id_));
+    close_quietly();
     id_ = o.id_;
     path_ = std::move(o.path_);
     writable_ = o.writable_;
+    broken_ = o.broken_;
     deflate_ = o.deflate_;
     deflate_min_ = o.deflate_min_;
+    reserved_ = o.reserved_;
     o.id_ = -1;
+    o.broken_ = false;
   }
   return *this;
 }
@@ -257,6 +306,7 @@ bool H5File::is_group(const std::string& obj) const {
 }
 
 bool H5File::remove(const std::string& obj) {
+  WriteGuard guard(*this);
   if (id_ < 0) throw RunError("HDF5 file '" + path_ + "': remove '" + obj + "' on a closed file");
   const std::string p = norm(obj);
   if (p == "/") throw RunError("HDF5 file '" + path_ + "': cannot remove the root group");
@@ -277,6 +327,7 @@ void H5File::set_deflate(int level, std::size_t min_elements) {
 void H5File::write_raw(const std::string& dset, const void* data, long long memtype_ll,
                        long long filetype_ll, std::size_t count, std::vector<std::size_t> dims_in,
                        bool series) {
+  WriteGuard guard(*this);
   const hid_t memtype = static_cast<hid_t>(memtype_ll), filetype = static_cast<hid_t>(filetype_ll);
   const std::string p = norm(dset);
   if (id_ < 0) throw RunError("HDF5 file '" + path_ + "': write '" + p + "' on a closed file");
@@ -373,6 +424,7 @@ void H5File::write_series(const std::string& dset, std::span<const std::int64_t>
 }
 
 void H5File::write_string(const std::string& dset, const std::string& s) {
+  WriteGuard guard(*this);
   const std::string p = norm(dset);
   if (id_ < 0) throw RunError("HDF5 file '" + path_ + "': write '" + p + "' on a closed file");
   if (!writable_) throw RunError("HDF5 file '" + path_ + "': write '" + p + "': file is open read-only");
@@ -389,6 +441,7 @@ void H5File::write_string(const std::string& dset, const std::string& s) {
 }
 
 void H5File::write_string_fixed(const std::string& dset, const std::string& s) {
+  WriteGuard guard(*this);
   const std::string p = norm(dset);
   if (id_ < 0) throw RunError("HDF5 file '" + path_ + "': write '" + p + "' on a closed file");
   if (!writable_) throw RunError("HDF5 file '" + path_ + "': write '" + p + "': file is open read-only");
@@ -508,18 +561,21 @@ Hid fresh_attr(hid_t o, const std::string& name, hid_t type, const std::string& 
 }  // namespace
 
 void H5File::attr(const std::string& obj, const std::string& name, double v) {
+  WriteGuard guard(*this);
   if (id_ < 0 || !writable_) throw RunError("HDF5 file '" + path_ + "': attribute '" + name + "': file not writable");
   Hid o(group_for(obj, true), H5Oclose);
   Hid a = fresh_attr(o, name, H5T_IEEE_F64LE, path_, norm(obj));
   if (H5Awrite(a, H5T_NATIVE_DOUBLE, &v) < 0) fail(path_, "cannot write attribute '" + name + "' of '" + norm(obj) + "'");
 }
 void H5File::attr(const std::string& obj, const std::string& name, long long v) {
+  WriteGuard guard(*this);
   if (id_ < 0 || !writable_) throw RunError("HDF5 file '" + path_ + "': attribute '" + name + "': file not writable");
   Hid o(group_for(obj, true), H5Oclose);
   Hid a = fresh_attr(o, name, H5T_STD_I64LE, path_, norm(obj));
   if (H5Awrite(a, H5T_NATIVE_LLONG, &v) < 0) fail(path_, "cannot write attribute '" + name + "' of '" + norm(obj) + "'");
 }
 void H5File::attr(const std::string& obj, const std::string& name, const std::string& v) {
+  WriteGuard guard(*this);
   if (id_ < 0 || !writable_) throw RunError("HDF5 file '" + path_ + "': attribute '" + name + "': file not writable");
   Hid o(group_for(obj, true), H5Oclose);
   Hid t = vlen_string_type(path_);
@@ -600,16 +656,109 @@ std::vector<std::string> H5File::children(const std::string& group) const {
   return names;
 }
 
+namespace {
+// Makes sure the file has disk blocks for every byte HDF5 has allocated
+// (its end of allocation, EOA), so that the metadata a flush writes inside
+// [0, EOA) cannot fail half-way for lack of space (ENOSPC) or a file-size
+// limit (EFBIG). Space the kernel cannot allocate fails here, before the
+// flush has changed anything on disk. A filesystem without fallocate(2) is
+// skipped (best effort).
+void reserve_allocated(hid_t id, const std::string& path, unsigned long long& reserved) {
+  hsize_t size = 0;
+  if (H5Fget_filesize(id, &size) < 0) fail(path, "cannot get the file size");
+  void* handle = nullptr;
+  if (H5Fget_vfd_handle(id, H5P_DEFAULT, &handle) < 0 || !handle) {
+    H5Eclear2(H5E_DEFAULT);
+    return;  // not the sec2 driver: nothing to reserve through
+  }
+  const int fd = *static_cast<int*>(handle);
+  if (size <= reserved) return;
+  // fallocate(2), not posix_fallocate: glibc's emulation of the latter reads
+  // every block of the range, which on a network filesystem is a slow scan.
+  // [0, reserved) was allocated by an earlier call and stays allocated.
+  int r;
+  do r = ::fallocate(fd, 0, static_cast<off_t>(reserved), static_cast<off_t>(size - reserved)) == 0 ? 0 : errno;
+  while (r == EINTR);
+  if (r == 0) {
+    reserved = size;
+    return;
+  }
+  if (r == EOPNOTSUPP || r == ENOSYS) return;
+  ++t_hdf5_failures;
+  throw RunError("HDF5 file '" + path + "': cannot reserve " + std::to_string(size) +
+                 " bytes on disk before writing its metadata: " + std::strerror(r));
+}
+}  // namespace
+
 void H5File::flush() {
   if (id_ < 0) return;
+  WriteGuard guard(*this);
+  if (writable_) reserve_allocated(static_cast<hid_t>(id_), path_, reserved_);
   if (H5Fflush(static_cast<hid_t>(id_), H5F_SCOPE_LOCAL) < 0) fail(path_, "cannot flush");
 }
 
 void H5File::close() {
   if (id_ < 0) return;
+  if (broken_) {
+    abandon();
+    throw RunError("HDF5 file '" + path_ + "': closed without writing: an earlier write into it failed");
+  }
+  if (writable_) {
+    // Flush first (with the space reserved): a close that fails half-way
+    // leaves HDF5 with a file id it can neither use nor free.
+    try {
+      flush();
+    } catch (...) {
+      abandon();
+      throw;
+    }
+  }
   const hid_t id = static_cast<hid_t>(id_);
   id_ = -1;
   if (H5Fclose(id) < 0) fail(path_, "cannot close (data may be incomplete)");
+}
+
+bool H5File::abandon() noexcept {
+  if (id_ < 0) return true;
+  const hid_t id = static_cast<hid_t>(id_);
+  id_ = -1;
+  if (!writable_) {
+    const bool ok = H5Fclose(id) >= 0;
+    H5Eclear2(H5E_DEFAULT);
+    return ok;
+  }
+  // HDF5 has no "close without flushing". Point the file's descriptor at an
+  // anonymous memory file instead, so that whatever the close still writes
+  // (dirty metadata of the change that failed) lands there and the file on
+  // disk stays as its last successful flush left it. A file-size limit
+  // (RLIMIT_FSIZE) would refuse those writes too, so the soft limit is raised
+  // to the hard one for the close.
+  void* handle = nullptr;
+  bool redirected = false;
+  if (H5Fget_vfd_handle(id, H5P_DEFAULT, &handle) >= 0 && handle) {
+    const int fd = *static_cast<int*>(handle);
+    int sink = ::memfd_create("peritherm-abandoned-h5", MFD_CLOEXEC);
+    if (sink < 0) sink = ::open("/dev/null", O_WRONLY | O_CLOEXEC);
+    if (sink >= 0) {
+      redirected = ::dup2(sink, fd) >= 0;
+      ::close(sink);
+    }
+  }
+  H5Eclear2(H5E_DEFAULT);
+  rlimit old{};
+  const bool have_limit = ::getrlimit(RLIMIT_FSIZE, &old) == 0 && old.rlim_cur != old.rlim_max;
+  if (have_limit) {
+    rlimit up = old;
+    up.rlim_cur = old.rlim_max;
+    ::setrlimit(RLIMIT_FSIZE, &up);
+  }
+  // Without a sink a close would write into the real file: the id is then
+  // left open instead (H5dont_atexit: nothing closes it at exit either).
+  const bool ok = redirected && H5Fclose(id) >= 0;
+  if (have_limit) ::setrlimit(RLIMIT_FSIZE, &old);
+  H5Eclear2(H5E_DEFAULT);
+  broken_ = true;  // stays: the file on disk is the last flush's, not this object's last change
+  return ok;
 }
 
 }  // namespace peritherm

@@ -50,8 +50,23 @@ class H5File {
   std::string attr_string(const std::string& obj, const std::string& name) const;
 
   std::vector<std::string> children(const std::string& group) const;  // sorted names
+  // Writes HDF5's cached metadata to the file. Disk space for everything HDF5
+  // has allocated is reserved first (fallocate), so a full disk fails before
+  // the flush has changed the file, not half-way through it.
   void flush();
+  // Flushes (as above) and closes. A file whose flush fails, or that is
+  // broken(), is abandon()ed and close() throws RunError.
   void close();
+  // True after an HDF5 call of a writing method failed (a full disk: ENOSPC,
+  // EFBIG, EIO). The file may hold half of that change in HDF5's cache; it is
+  // not written again: flush() throws, close() and the destructor abandon it.
+  bool broken() const { return broken_; }
+  // Closes the file without writing anything more into it: the file on disk
+  // keeps what the last successful flush wrote. Returns false when HDF5
+  // could not release the file (the id is then left open; HDF5 does not
+  // close files at exit here, so this cannot crash at exit). broken() stays
+  // true afterwards. Never throws.
+  bool abandon() noexcept;
 
   // --- additions (io layer) ---
   // Compression of large datasets: deflate `level` (0 = off, 1..9) with the
@@ -73,11 +88,15 @@ class H5File {
   bool is_writable() const { return writable_; }
 
  private:
+  struct WriteGuard;
+  void close_quietly() noexcept;
   long long id_ = -1;  // hid_t
   std::string path_;
   bool writable_ = false;
+  mutable bool broken_ = false;
   int deflate_ = 0;
   std::size_t deflate_min_ = 65536;
+  unsigned long long reserved_ = 0;  // bytes of the file known to have disk blocks (flush)
   // Opens `obj` (any object); creates it as a group when absent and `create`.
   // Returns an hid_t the caller closes with H5Oclose.
   long long group_for(const std::string& obj, bool create) const;

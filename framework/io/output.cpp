@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <limits>
 #include <set>
@@ -98,6 +99,9 @@ OutputWriter::OutputWriter(std::string final_path, const Grid& grid, const std::
   file_.write("/grid/x", x);
   file_.write("/grid/y", y);
   file_.write_string("/deck", deck);
+  // On disk now: a run that fails before its first output step still leaves
+  // a readable file (grid and deck), not an HDF5 file without its metadata.
+  file_.flush();
   last_flush_ = std::chrono::steady_clock::now();
 }
 
@@ -147,6 +151,10 @@ OutputWriter OutputWriter::resume(const std::string& final_path, int last_step, 
 
 OutputWriter::~OutputWriter() {
   if (finalized_ || !file_.is_open()) return;
+  if (file_.broken()) {
+    file_.abandon();  // the .partial keeps what the last flush wrote
+    return;
+  }
   try {
     write_statistics();
     file_.close();
@@ -157,6 +165,8 @@ OutputWriter::~OutputWriter() {
 
 void OutputWriter::check_open() const {
   if (finalized_) throw RunError("output '" + final_path_ + "' is already finalized");
+  if (file_.broken())
+    throw RunError("output '" + final_path_ + "': not written: an earlier write into '" + partial_path() + "' failed");
   if (!file_.is_open()) throw RunError("output '" + final_path_ + "' is not open");
 }
 
@@ -254,7 +264,14 @@ void OutputWriter::write_step(const RunState& state, const std::vector<std::stri
   }
   const double since =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - last_flush_).count();
-  if (options_.flush_every_seconds <= 0 || since >= options_.flush_every_seconds) flush();
+  if (options_.flush_every_seconds <= 0 || since >= options_.flush_every_seconds) {
+    flush();
+  } else {
+    // HDF5's metadata of this step goes to disk now (cheap: a few kB), so a
+    // failed later write or a kill loses no complete step; the statistics and
+    // the XDMF sidecar wait for the timed flush.
+    file_.flush();
+  }
 }
 
 void OutputWriter::add_step_statistics(int step, const std::map<std::string, double>& stats) {
@@ -341,6 +358,25 @@ void OutputWriter::write_xdmf(const std::string& h5_path) {
   write_text_atomic(xdmf_path(), xdmf_text(std::filesystem::path(h5_path).filename().string()));
 }
 
+std::string OutputWriter::describe_partial() const {
+  const std::string p = partial_path();
+  try {
+    H5File f = H5File::open_read(p);
+    std::vector<int> st;
+    if (f.exists("/steps"))
+      for (const auto& n : f.children("/steps")) st.push_back(std::atoi(n.c_str()));
+    std::sort(st.begin(), st.end());
+    if (st.empty()) return "'" + p + "' is readable but holds no output step";
+    // Read the last step's datasets back: listed is not the same as complete.
+    const std::string g = step_group(st.back());
+    for (const char* c : {"displacement", "velocity", "temperature", "damage"})
+      if (f.exists(g + "/" + c)) f.read_doubles(g + "/" + c);
+    return "'" + p + "' is readable and holds the output steps up to " + std::to_string(st.back());
+  } catch (const std::exception& e) {
+    return "'" + p + "' is not readable (" + std::string(e.what()) + ")";
+  }
+}
+
 void OutputWriter::flush() {
   check_open();
   write_statistics();
@@ -351,6 +387,12 @@ void OutputWriter::flush() {
 
 void OutputWriter::finalize(const std::string& status) {
   if (finalized_) return;
+  if (file_.broken()) {
+    // Nothing more goes into a file whose write failed: it stays .partial,
+    // as its last successful flush left it (readable; --resume continues it).
+    file_.abandon();
+    return;
+  }
   if (!file_.is_open()) throw RunError("output '" + final_path_ + "' is not open");
   write_statistics();
   file_.attr("/", "status", status);

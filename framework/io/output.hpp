@@ -80,6 +80,12 @@ class OutputWriter {
   std::string partial_path() const { return final_path_ + ".partial"; }
   std::string xdmf_path() const;
   bool finalized() const { return finalized_; }
+  // True after a write into the file failed (a full disk): nothing more is
+  // written; finalize() then leaves the .partial file as the last flush left it.
+  bool broken() const { return file_.broken(); }
+  // What is left of the .partial file, for the message of a failed write:
+  // reopens it read-only and names the last output step it holds.
+  std::string describe_partial() const;
   // Steps present in /steps, ascending.
   std::vector<int> steps() const;
 
