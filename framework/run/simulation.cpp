@@ -331,6 +331,16 @@ int Simulation::run(const RunOptions& opt) {
   std::error_code ec;
   fs::create_directories(out_dir_, ec);
   if (ec) throw RunError("cannot create output directory " + out_dir_ + ": " + ec.message());
+  // One run per output directory: the lock comes before anything in it is
+  // read or written (a second run exits 2 and leaves the first one's files alone).
+  lock_ = DirLock::acquire(out_dir_);
+  struct Unlock {  // on every way out: the results file closed first, then the lock
+    Simulation& s;
+    ~Unlock() {
+      s.output_.reset();
+      s.lock_.release();
+    }
+  } unlock{*this};
   for (const auto& w : deck_.warnings) log_.warn(w);
 
   const double t_start = now_seconds();
@@ -339,6 +349,7 @@ int Simulation::run(const RunOptions& opt) {
   const std::string h5 = output_path(".h5");
   if (opt.resume) {
     last_done_ = load_checkpoint();
+    last_checkpoint_ = last_done_;
     first = last_done_ + 1;
     log_.info("resuming " + deck_.name + " after step " + std::to_string(last_done_));
     if (opt.write_output) output_ = std::make_unique<OutputWriter>(OutputWriter::resume(h5, last_done_));
@@ -361,6 +372,15 @@ int Simulation::run(const RunOptions& opt) {
   double last_ck = now_seconds();
   std::string status = "completed";
   int rc = 0;
+  bool stopped = false;  // --stop-after or SIGINT/SIGTERM: checkpointed, .partial kept, exit 3
+  auto failed = [&](const std::string& what) {
+    log_.clear_progress_line();
+    log_.warn((rc == 1 ? "then also failed: " : "run failed: ") + what);
+    if (rc == 0 || rc == 3) {
+      status = "failed: " + what;
+      rc = 1;
+    }
+  };
   try {
     for (int k = first; k <= steps_; ++k) {
       do_step(k, state);
@@ -380,10 +400,12 @@ int Simulation::run(const RunOptions& opt) {
       }
       const double t_ck = now_seconds();
       times_.output += t_ck - t_out;
-      const bool stop_here = (opt.stop_after && k == *opt.stop_after) || interrupt_requested.load();
+      const bool interrupted = interrupt_requested.load();
+      const bool stop_here = (opt.stop_after && k == *opt.stop_after) || interrupted;
       if ((ck_every > 0 && k % ck_every == 0) || (ck_minutes > 0 && now_seconds() - last_ck > 60 * ck_minutes) ||
           stop_here) {
         save_checkpoint(k, wall_before_ + (now_seconds() - t_start));
+        last_checkpoint_ = k;
         if (output_) output_->flush();
         last_ck = now_seconds();
         times_.checkpoint += last_ck - t_ck;
@@ -391,34 +413,76 @@ int Simulation::run(const RunOptions& opt) {
       progress.update(k, "iters " + std::to_string(r.iterations) + " broken " + std::to_string(r.bonds_broken));
       if (stop_here && k < steps_) {
         log_.clear_progress_line();
-        log_.info("stopped after step " + std::to_string(k) + "; checkpoint written; continue with --resume");
-        if (output_) output_->flush();
-        output_.reset();  // the .partial file stays for --resume
-        return 3;
+        log_.info(std::string(interrupted ? "interrupted (signal)" : "stopped (--stop-after)") + " after step " +
+                  std::to_string(k) + "; checkpoint written; continue with --resume");
+        status = interrupted ? "interrupted" : "stopped";
+        stopped = true;
+        rc = 3;
+        break;
       }
     }
   } catch (const RunError& e) {
-    log_.clear_progress_line();
-    log_.warn(std::string("run failed: ") + e.what());
-    status = std::string("failed: ") + e.what();
-    rc = 1;
+    failed(e.what());
   } catch (const InputError& e) {
     log_.clear_progress_line();
     status = std::string("failed: ") + e.what();
     rc = 2;
-    if (output_) output_->finalize(status);
+    if (output_) {
+      try {
+        output_->finalize(status);
+      } catch (const RunError& f) {
+        log_.warn(std::string("while finishing the results file: ") + f.what());
+      }
+    }
     throw;
   }
   const double wall = wall_before_ + (now_seconds() - t_start);
-  for (auto& a : analysis_) a->finish(state, summary_);
+  try {
+    for (auto& a : analysis_) a->finish(state, summary_);
+  } catch (const RunError& e) {
+    failed(e.what());
+  }
   write_summary(status, wall);
   if (output_) {
-    for (auto& a : analysis_) a->write_output(output_->file());
-    output_->finalize(status);
+    try {
+      if (stopped) {
+        output_->flush();
+        output_.reset();  // the .partial file stays for --resume
+      } else {
+        if (!output_->broken())
+          for (auto& a : analysis_) a->write_output(output_->file());
+        output_->finalize(status);
+      }
+    } catch (const RunError& e) {
+      failed(e.what());
+      write_summary(status, wall);
+    }
+    if (output_ && output_->broken()) {
+      // A write into the results file failed (full disk): nothing more went
+      // into it; say what is left and where to restart from.
+      output_->finalize(status);  // closes it without writing (it stays .partial)
+      std::string where = "results so far: " + output_->describe_partial();
+      if (last_checkpoint_ >= 0)
+        where += "; restart point: " + output_path(".checkpoint.h5") + " (step " + std::to_string(last_checkpoint_) +
+                 ", --resume after freeing space)";
+      else
+        where += ck_every > 0 || ck_minutes > 0 ? "; no checkpoint was written" : "; no checkpoint (run.checkpoint_every: 0)";
+      log_.warn(where);
+      summary_.set("run.output", where);
+    }
   }
-  write_text_atomic(output_path(".summary.yaml"), summary_.yaml());
+  if (last_checkpoint_ >= 0) summary_.set("run.checkpoint_step", static_cast<long long>(last_checkpoint_));
+  try {
+    write_text_atomic(output_path(".summary.yaml"), summary_.yaml());
+  } catch (const RunError& e) {
+    failed(std::string("cannot write the summary: ") + e.what());
+  }
+  if (stopped && rc == 3) {
+    log_.info("summary (" + status + "): " + output_path(".summary.yaml") + "; results so far: " + h5 + ".partial");
+    return rc;
+  }
   progress.finish(rc == 0 ? "" : "(failed)");
-  log_.info("results: " + h5 + ", " + output_path(".summary.yaml"));
+  if (!output_ || output_->finalized()) log_.info("results: " + h5 + ", " + output_path(".summary.yaml"));
   return rc;
 }
 

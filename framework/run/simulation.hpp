@@ -19,6 +19,7 @@
 #include "core/registry.hpp"
 #include "input/deck.hpp"
 #include "run/plugin.hpp"
+#include "io/dir_lock.hpp"
 
 namespace peritherm {
 
@@ -103,10 +104,12 @@ class Simulation {
   } times_;
   Summary summary_;
   std::string out_dir_;
+  DirLock lock_;  // held for the whole run(); declared before output_ so it outlives it
   std::unique_ptr<OutputWriter> output_;
   double wall_before_ = 0;  // wall seconds of earlier (resumed) segments
   int steps_ = 0;
   int last_done_ = -1;
+  int last_checkpoint_ = -1;  // step of the newest checkpoint of this run (or the one resumed from)
 };
 
 }  // namespace peritherm
