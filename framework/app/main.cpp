@@ -8,7 +8,10 @@
 //   peritherm sweep DECK --grid key=v1,v2 [--grid ...] [-j N] [-o DIR]
 //   peritherm --version
 //
-// Exit codes: 0 success, 1 run failure, 2 bad input (usage or deck).
+// Exit codes: 0 success, 1 run failure (also a failed write), 2 bad input
+// (usage or deck; also an output directory in use by another run),
+// 3 run interrupted (SIGINT/SIGTERM or --stop-after) after a checkpoint.
+#include <cerrno>
 #include <csignal>
 #include <cstdio>
 #include <cstring>
@@ -23,6 +26,7 @@
 #include "core/registry.hpp"
 #include "core/version.hpp"
 #include "input/deck.hpp"
+#include "io/atomic_file.hpp"
 #include "run/builtin.hpp"
 #include "run/simulation.hpp"
 
@@ -39,7 +43,8 @@ const char* kUsage =
     "  plot RESULT.h5 [--step K] [-o DIR] damage map, velocity LIC, crack-tip history (PNG)\n"
     "  sweep DECK --grid key=v1,v2,... [--grid ...] [-j N] [-o DIR]\n"
     "  --version\n"
-    "exit codes: 0 success, 1 run failure, 2 bad input\n";
+    "exit codes: 0 success, 1 run failure (also a failed write), 2 bad input or output directory in use,\n"
+    "  3 interrupted (SIGINT/SIGTERM, --stop-after): checkpoint and summary written, continue with --resume\n";
 
 struct UsageError : std::runtime_error {
   using std::runtime_error::runtime_error;
@@ -90,7 +95,12 @@ Args parse(int argc, char** argv, int first) {
   return a;
 }
 
-void on_signal(int) { Simulation::interrupt_requested = true; }
+// The first SIGINT/SIGTERM asks the run to stop after the current step (with a
+// checkpoint and the summary); a second one kills at once (default action).
+void on_signal(int sig) {
+  Simulation::interrupt_requested = true;
+  std::signal(sig, SIG_DFL);  // async-signal-safe
+}
 
 void print_input_error(const InputError& e) {
   for (const auto& d : e.items()) std::fprintf(stderr, "error: %s\n", d.str().c_str());
@@ -173,7 +183,6 @@ int cmd_field(Registry& reg, const Args& a, Log& log) {
   const Grid& g = sim.grid();
   const int j = g.ny / 2;  // the row nearest the centre line
   FILE* out = stdout;
-  std::ofstream f;
   std::string text = "# step " + std::to_string(a.step) + ", cold front at x = " +
                      std::to_string(sim.deck().cold_front.real("start") +
                                     a.step * sim.deck().cold_front.real("increment")) +
@@ -185,12 +194,13 @@ int cmd_field(Registry& reg, const Args& a, Log& log) {
     text += buf;
   }
   if (!a.out.empty()) {
-    f.open(a.out);
-    if (!f) throw RunError("cannot write " + a.out);
-    f << text;
+    // Written to FILE.tmp, synced and renamed: a full disk leaves no empty or
+    // half file behind (RunError, exit 1).
+    write_text_atomic(a.out, text);
     log.info("wrote " + a.out);
   } else {
-    std::fputs(text.c_str(), out);
+    if (std::fputs(text.c_str(), out) < 0 || std::fflush(out) != 0)
+      throw RunError(std::string("cannot write to standard output: ") + std::strerror(errno));
   }
   return 0;
 }
@@ -211,6 +221,9 @@ int main(int argc, char** argv) {
     std::fputs(kUsage, stdout);
     return 0;
   }
+  // A file-size limit (ulimit -f) then fails a write with EFBIG, reported like
+  // a full disk, instead of killing the process with SIGXFSZ.
+  std::signal(SIGXFSZ, SIG_IGN);
   try {
     Registry reg;
     register_builtin_plugins(reg);

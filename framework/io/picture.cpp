@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <array>
+#include <cerrno>
 #include <cmath>
 #include <csetjmp>
 #include <cstdio>
@@ -65,19 +66,23 @@ void Image::paste(const Image& src, int x, int y) {
 // PNG (libpng's setjmp error handling; nothing C++ lives across the setjmp).
 void write_png(const Image& img, const std::string& path) {
   if (img.width() <= 0) throw RunError("cannot write empty image to " + path);
-  std::FILE* fp = std::fopen(path.c_str(), "wb");
-  if (!fp) throw RunError("cannot open '" + path + "' for writing: " + std::strerror(errno));
+  // Written to PATH.tmp and renamed over PATH once complete: a full disk or
+  // any libpng failure leaves no empty or truncated picture behind.
+  const std::string tmp = path + ".tmp";
+  std::FILE* fp = std::fopen(tmp.c_str(), "wb");
+  if (!fp) throw RunError("cannot open '" + tmp + "' for writing: " + std::strerror(errno));
   png_structp png = png_create_write_struct(PNG_LIBPNG_VER_STRING, nullptr, nullptr, nullptr);
   png_infop info = png ? png_create_info_struct(png) : nullptr;
   if (!png || !info) {
     png_destroy_write_struct(&png, &info);
     std::fclose(fp);
+    std::remove(tmp.c_str());
     throw RunError("libpng: cannot create write structures for " + path);
   }
   std::vector<png_bytep> rows(img.height());
   for (int y = 0; y < img.height(); ++y)
     rows[y] = const_cast<png_bytep>(img.data().data() + static_cast<std::size_t>(y) * img.width() * 3);
-  bool ok = false;
+  volatile bool ok = false;  // set after setjmp, read after a longjmp
   if (setjmp(png_jmpbuf(png)) == 0) {
     png_init_io(png, fp);
     png_set_IHDR(png, info, img.width(), img.height(), 8, PNG_COLOR_TYPE_RGB, PNG_INTERLACE_NONE,
@@ -87,9 +92,24 @@ void write_png(const Image& img, const std::string& path) {
     png_write_end(png, nullptr);
     ok = true;
   }
+  const int png_errno = ok ? 0 : errno;  // a failed fwrite in libpng's writer
   png_destroy_write_struct(&png, &info);
+  errno = 0;
+  const bool flushed = std::fflush(fp) == 0 && !std::ferror(fp);
+  const int flush_errno = errno;
   const bool closed = std::fclose(fp) == 0;
-  if (!ok || !closed) throw RunError("libpng: failed writing '" + path + "'");
+  const int close_errno = errno;
+  if (!ok || !flushed || !closed) {
+    std::remove(tmp.c_str());
+    const int e = png_errno ? png_errno : !flushed ? flush_errno : close_errno;
+    throw RunError("cannot write '" + path + "'" + (e ? std::string(": ") + std::strerror(e) : std::string(" (libpng failed)")) +
+                   "; nothing written");
+  }
+  if (std::rename(tmp.c_str(), path.c_str()) != 0) {
+    const int e = errno;
+    std::remove(tmp.c_str());
+    throw RunError("cannot rename '" + tmp + "' to '" + path + "': " + std::strerror(e));
+  }
 }
 
 Image read_png(const std::string& path) {
