@@ -18,5 +18,11 @@ foreach(src ${test_sources})
     PERITHERM_EXE="$<TARGET_FILE:peritherm_app>")
   set_target_properties(${name} PROPERTIES ENABLE_EXPORTS ON RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/tests)
   add_dependencies(${name} peritherm_app)
-  catch_discover_tests(${name} TEST_PREFIX "${name}:" DISCOVERY_MODE PRE_TEST PROPERTIES TIMEOUT 900)
+  # test_faults exits 77 (SKIP) where it cannot set up a fault (fork, setrlimit);
+  # only there: elsewhere Catch2's exit code is the number of failed assertions.
+  set(props TIMEOUT 900)
+  if(name STREQUAL "test_faults")
+    list(APPEND props SKIP_RETURN_CODE 77)
+  endif()
+  catch_discover_tests(${name} TEST_PREFIX "${name}:" DISCOVERY_MODE PRE_TEST PROPERTIES ${props})
 endforeach()
