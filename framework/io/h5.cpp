@@ -55,13 +55,22 @@ std::string h5_detail() {
   return d.empty() ? std::string() : " (HDF5: " + d + ")";
 }
 
-// Counts HDF5 failures on this thread, so that a writing method can tell an
-// HDF5 error (the file may now hold half a change) from a check that threw
-// before anything was written (WriteGuard below).
+// Counts failed file I/O on this thread (an HDF5 error with a low-level I/O
+// entry on its stack: a write, seek, truncate or flush that the system
+// refused), so that a writing method can tell a file that may now hold half
+// a change from a refused request (a bad path, a wrong type) that changed
+// nothing (WriteGuard below).
 thread_local unsigned long t_hdf5_failures = 0;
 
+herr_t io_cb(unsigned, const H5E_error2_t* e, void* data) {
+  if (e && e->maj_num == H5E_IO) *static_cast<bool*>(data) = true;
+  return 0;
+}
+
 [[noreturn]] void fail(const std::string& file, const std::string& what) {
-  ++t_hdf5_failures;
+  bool io = false;
+  H5Ewalk2(H5E_DEFAULT, H5E_WALK_UPWARD, io_cb, &io);
+  if (io) ++t_hdf5_failures;
   const std::string detail = h5_detail();
   throw RunError("HDF5 file '" + file + "': " + what + detail);
 }

@@ -471,7 +471,10 @@ int Simulation::run(const RunOptions& opt) {
       summary_.set("run.output", where);
     }
   }
-  if (last_checkpoint_ >= 0) summary_.set("run.checkpoint_step", static_cast<long long>(last_checkpoint_));
+  // Where to go on from, for a run that did not complete (a completed run's
+  // summary stays the same whether it was resumed or not).
+  if (rc != 0 && last_checkpoint_ >= 0)
+    summary_.set("run.checkpoint_step", static_cast<long long>(last_checkpoint_));
   try {
     write_text_atomic(output_path(".summary.yaml"), summary_.yaml());
   } catch (const RunError& e) {

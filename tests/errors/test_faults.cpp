@@ -116,6 +116,20 @@ pid_t spawn(const std::vector<std::string>& args, const fs::path& log, long long
   return pid;
 }
 
+// Kills a child that a failed REQUIRE would leave running (the long deck
+// runs for minutes); disarmed once the test has waited for it.
+struct KillOnExit {
+  pid_t pid;
+  bool armed = true;
+  ~KillOnExit() {
+    if (!armed) return;
+    ::kill(pid, SIGKILL);
+    ::kill(pid, SIGCONT);
+    int st;
+    ::waitpid(pid, &st, 0);
+  }
+};
+
 struct Outcome {
   bool exited = false;  // false: killed by a signal (e.g. SIGSEGV)
   int rc = -1;          // exit code, or the signal number when !exited
@@ -207,6 +221,7 @@ TEST_CASE("a second run into an output folder in use exits 2 and touches nothing
   // The user's case: checkpoints on. 30 steps, an output every 2.
   write_text(deck, quench_deck("{steps: 30, output_every: 2, checkpoint_every: 10}", true));
   const pid_t first = spawn({"run", deck.string(), "-o", out.string(), "-q"}, d / "first.log");
+  KillOnExit guard_first{first};
   // Pause the first run as soon as its results file exists: the second run
   // then meets it mid-run, deterministically.
   const bool started = wait_until([&] { return fs::exists(out / "q.h5.partial"); }, first, 60);
@@ -222,6 +237,7 @@ TEST_CASE("a second run into an output folder in use exits 2 and touches nothing
   const auto after = snapshot(out);
   ::kill(first, SIGCONT);
   const Outcome one = wait_for(first, d / "first.log");
+  guard_first.armed = false;
 
   INFO("second: " << second.out);
   CHECK(second.exited);
@@ -248,9 +264,11 @@ TEST_CASE("a second run into an output folder in use exits 2 and touches nothing
     write_text(d / "long.yaml", kLong);
     const fs::path out2 = d / "out2";
     const pid_t k = spawn({"run", (d / "long.yaml").string(), "-o", out2.string(), "-q"}, d / "killed.log");
+    KillOnExit guard_k{k};
     REQUIRE(wait_until([&] { return fs::exists(out2 / "long.h5.partial"); }, k, 60));
     ::kill(k, SIGKILL);
     const Outcome killed = wait_for(k, d / "killed.log");
+    guard_k.armed = false;
     CHECK_FALSE(killed.exited);
     const Outcome next = run({"run", (d / "long.yaml").string(), "-o", out2.string(), "-q", "--stop-after", "2"},
                              d / "next.log");
@@ -359,12 +377,14 @@ TEST_CASE("SIGTERM and SIGINT: exit 3, checkpoint and summary (status interrupte
     const fs::path deck = d / "long.yaml", out = d / "out";
     write_text(deck, kLong);
     const pid_t p = spawn({"run", deck.string(), "-o", out.string()}, d / "run.log");
+    KillOnExit guard{p};
     // Signalled mid-run: once the .partial holds a few output steps (the
     // file is flushed after each; 12 kB a step beyond about 10 kB of set-up).
     const fs::path partial = out / "long.h5.partial";
     REQUIRE(wait_until([&] { std::error_code ec; return fs::file_size(partial, ec) > 60000 && !ec; }, p, 120));
     ::kill(p, sig);
     const Outcome r = wait_for(p, d / "run.log");
+    guard.armed = false;
     INFO(r.out);
     REQUIRE(r.exited);
     CHECK(r.rc == 3);
