@@ -72,8 +72,9 @@ failure: [{type: critical_stretch}]
 run: {steps: 200000, output_every: 1, checkpoint_every: 0}
 )";
 
+// Named with the pid: /tmp may be shared with other checkouts running the suite.
 fs::path fresh(const std::string& name) {
-  fs::path d = fs::temp_directory_path() / ("peritherm_test_faults_" + name);
+  fs::path d = fs::temp_directory_path() / ("peritherm_test_faults_" + std::to_string(::getpid()) + "_" + name);
   fs::remove_all(d);
   fs::create_directories(d);
   return d;
