@@ -9,8 +9,10 @@
 //   peritherm sweep DECK --grid key=v1,v2 [--grid ...] [-j N] [-o DIR]
 //   peritherm --version
 //
-// Exit codes: 0 success, 1 run failure, 2 bad input (usage or deck), 3 interrupted
-// (SIGINT/SIGTERM; a run's checkpoint is written, a sweep's table too).
+// Exit codes: 0 success, 1 run failure (also a failed write), 2 bad input
+// (usage or deck; also an output directory in use by another run),
+// 3 interrupted (SIGINT/SIGTERM or --stop-after) after a checkpoint (a sweep's table too).
+#include <cerrno>
 #include <csignal>
 #include <cstdio>
 #include <cstring>
@@ -25,6 +27,7 @@
 #include "core/registry.hpp"
 #include "core/version.hpp"
 #include "input/deck.hpp"
+#include "io/atomic_file.hpp"
 #include "run/builtin.hpp"
 #include "run/simulation.hpp"
 
@@ -44,7 +47,9 @@ const char* kUsage =
     "  sweep DECK --grid key=v1,v2,... [--grid ...] [-j N] [-o DIR] [--set ...] [--retry-failed]\n"
     "                                    (also under mpirun/srun: the cases spread over the ranks)\n"
     "  --version\n"
-    "exit codes: 0 success, 1 run failure, 2 bad input, 3 interrupted (continue: run --resume, sweep again)\n";
+    "exit codes: 0 success, 1 run failure (also a failed write), 2 bad input or output directory in use,\n"
+    "  3 interrupted (SIGINT/SIGTERM, --stop-after): checkpoint and summary written, continue with --resume\n"
+    "  (a sweep: run the same command again)\n";
 
 struct UsageError : std::runtime_error {
   using std::runtime_error::runtime_error;
@@ -95,7 +100,12 @@ Args parse(int argc, char** argv, int first) {
   return a;
 }
 
-void on_signal(int) { Simulation::interrupt_requested = true; }
+// The first SIGINT/SIGTERM asks the run to stop after the current step (with a
+// checkpoint and the summary); a second one kills at once (default action).
+void on_signal(int sig) {
+  Simulation::interrupt_requested = true;
+  std::signal(sig, SIG_DFL);  // async-signal-safe
+}
 
 void print_input_error(const InputError& e) {
   for (const auto& d : e.items()) std::fprintf(stderr, "error: %s\n", d.str().c_str());
@@ -205,7 +215,6 @@ int cmd_field(Registry& reg, const Args& a, Log& log) {
   const Grid& g = sim.grid();
   const int j = g.ny / 2;  // the row nearest the centre line
   FILE* out = stdout;
-  std::ofstream f;
   std::string text = "# step " + std::to_string(a.step) + ", cold front at x = " +
                      std::to_string(sim.deck().cold_front.real("start") +
                                     a.step * sim.deck().cold_front.real("increment")) +
@@ -217,12 +226,13 @@ int cmd_field(Registry& reg, const Args& a, Log& log) {
     text += buf;
   }
   if (!a.out.empty()) {
-    f.open(a.out);
-    if (!f) throw RunError("cannot write " + a.out);
-    f << text;
+    // Written to FILE.tmp, synced and renamed: a full disk leaves no empty or
+    // half file behind (RunError, exit 1).
+    write_text_atomic(a.out, text);
     log.info("wrote " + a.out);
   } else {
-    std::fputs(text.c_str(), out);
+    if (std::fputs(text.c_str(), out) < 0 || std::fflush(out) != 0)
+      throw RunError(std::string("cannot write to standard output: ") + std::strerror(errno));
   }
   return 0;
 }
@@ -243,6 +253,9 @@ int main(int argc, char** argv) {
     std::fputs(kUsage, stdout);
     return 0;
   }
+  // A file-size limit (ulimit -f) then fails a write with EFBIG, reported like
+  // a full disk, instead of killing the process with SIGXFSZ.
+  std::signal(SIGXFSZ, SIG_IGN);
   try {
     Registry reg;
     register_builtin_plugins(reg);
