@@ -1,7 +1,11 @@
 # The kernel: libperitherm (shared, so that run-time plugins and the
 # executable share one registry and one set of types).
-set(PERITHERM_ABI_VERSION 1 PARENT_SCOPE)
-set(PERITHERM_ABI_VERSION 1)
+# The plugin ABI: the one number, configured into core/version.hpp (with
+# project(VERSION)) and exported in PerithermConfig.cmake.
+set(PERITHERM_ABI_VERSION 3)
+set(PERITHERM_ABI_VERSION ${PERITHERM_ABI_VERSION} PARENT_SCOPE)
+configure_file(${CMAKE_CURRENT_SOURCE_DIR}/core/version.hpp.in
+  ${CMAKE_CURRENT_BINARY_DIR}/configured/core/version.hpp @ONLY)
 file(GLOB_RECURSE kernel_sources CONFIGURE_DEPENDS
   ${CMAKE_CURRENT_SOURCE_DIR}/core/*.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/input/*.cpp
@@ -18,6 +22,7 @@ add_library(Peritherm::peritherm ALIAS peritherm)
 target_compile_features(peritherm PUBLIC cxx_std_20)
 target_include_directories(peritherm PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}>
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_BINARY_DIR}/configured>
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}/peritherm>)
 target_link_libraries(peritherm PUBLIC yaml-cpp OpenMP::OpenMP_CXX PRIVATE ${HDF5_C_LIBRARIES} PNG::PNG ${CMAKE_DL_LIBS})
 target_include_directories(peritherm PRIVATE ${HDF5_C_INCLUDE_DIRS})
@@ -27,3 +32,5 @@ set_target_properties(peritherm PROPERTIES VERSION ${PROJECT_VERSION} SOVERSION 
 install(TARGETS peritherm EXPORT PerithermTargets LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR})
 install(DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/peritherm
   FILES_MATCHING PATTERN "*.hpp")
+install(FILES ${CMAKE_CURRENT_BINARY_DIR}/configured/core/version.hpp
+  DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/peritherm/core)

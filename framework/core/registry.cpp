@@ -121,6 +121,17 @@ void Registry::load_library(const std::string& path, const SourceMark& mark) {
                          " but this Peritherm has ABI " + std::to_string(PERITHERM_ABI_VERSION) +
                          "; rebuild it against this version");
   }
+  // The same compiler family and C++ standard library: the interfaces pass
+  // std::string, std::vector and std::map across the boundary.
+  using TagFn = const char* (*)();
+  auto tag = reinterpret_cast<TagFn>(::dlsym(h, "peritherm_plugin_abi_tag"));
+  const std::string plugin_tag = tag ? tag() : "(no ABI tag)";
+  if (plugin_tag != PERITHERM_ABI_TAG) {
+    ::dlclose(h);
+    throw InputError(mark, "plugins",
+                     "plugin '" + path + "' was built with " + plugin_tag + " but this Peritherm with " +
+                         PERITHERM_ABI_TAG + "; rebuild it with the same compiler and standard library");
+  }
   const std::string saved = origin_;
   origin_ = path;
   try {

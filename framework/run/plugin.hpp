@@ -9,6 +9,7 @@
 //   FailureCriterion  breaks bonds between solves (critical_stretch, bridging_bonds, ...)
 //   Analysis          looks at each step and writes to the summary (crack, ...)
 #include <cstddef>
+#include <cstdint>
 #include <map>
 #include <memory>
 #include <span>
@@ -29,6 +30,19 @@ class Params;
 class CheckpointWriter;
 class CheckpointReader;
 class H5File;
+// The device side of a mechanics model on a GPU backend: its device arrays,
+// stream, reduction buffers and the force pass the GPU solvers drive on
+// device vectors. Opaque here; the CUDA backend defines it
+// (plugins/mechanics_pmb/cuda/pmb_cuda_impl.cuh).
+struct DeviceMechanics;
+
+// A bond force linearised about the reference configuration, per
+// force-carrying stencil offset k: the 2x2 bond stiffness A_k e_k e_k^T as
+// three arrays of force_count entries (what a linear solver assembles or
+// applies over the intact bonds: K u = sum_k K_k (u_i - u_j)).
+struct LinearBondStiffness {
+  std::vector<double> xx, xy, yy;
+};
 
 // Where the run is. The cold front (water-gap interface, in plate
 // coordinates) advances by a fixed increment per step; time = (front -
@@ -126,6 +140,25 @@ class MechanicsModel {
   virtual double node_volume() const = 0;
   // Number of force-evaluation passes done so far (for statistics).
   virtual long force_evaluations() const = 0;
+
+  // --- what solvers use besides F (none of them needs the concrete model) ---
+  // N_DOF of Eq. 13b: the dofs the solve moves (2 x the non-fixed nodes);
+  // valid after prepare.
+  virtual std::size_t free_dofs() const { return dofs(); }
+  // a . b summed in the order force_dot sums F . d, so that a solver reusing
+  // F(u) for F(u) . d gets the bits force_dot would give.
+  virtual double dot_like_force(std::span<const double> a, std::span<const double> b) {
+    double s = 0;
+    for (std::size_t i = 0; i < a.size(); ++i) s += a[i] * b[i];
+    return s;
+  }
+  // The bond stiffness linearised about the reference configuration (the
+  // tangent of F at u = 0 per bond), or null when the model has none (then
+  // linear solvers refuse it).
+  virtual const LinearBondStiffness* linear_bond_stiffness() const { return nullptr; }
+  // The device view on a GPU backend (null on the CPU): the GPU solvers run
+  // on it and refuse a model without one.
+  virtual DeviceMechanics* device_mechanics() { return nullptr; }
 };
 
 struct SolveReport {
@@ -151,14 +184,59 @@ class Solver {
 };
 
 // ----------------------------------------------------------------------------
+// What a failure criterion reads: the run's state, read-only (fields as
+// const views; [x | y] layout as Fields).
+struct FailureView {
+  const Grid& grid;
+  const Stencil& stencil;
+  const Material& material;
+  const BondState& bonds;
+  std::span<const double> u, u_prev, velocity, T, damage;
+  std::span<const std::uint8_t> fixed;
+  StepInfo step;
+  double reference_temperature = 0;
+  Log& log;
+  static FailureView of(const RunState& s) {
+    const Fields& f = s.fields;
+    return {s.grid, s.stencil, s.material, s.bonds, f.u, f.u_prev, f.velocity, f.T, f.damage, f.fixed,
+            s.step, s.reference_temperature, s.log};
+  }
+};
+
+// The one thing a failure criterion may change: it may break bonds, never
+// make one, and nothing else. Breaking half-bonds of different nodes from
+// different threads is safe (each node's bits are its own words).
+class BondBreaker {
+ public:
+  explicit BondBreaker(BondState& b) : b_(b), w_(b.words_mut().data()), W_(b.words_per_node()) {}
+  const BondState& bonds() const { return b_; }
+  // Both halves of bond (n, k); false when it was already broken.
+  bool break_bond(std::size_t n, int k) { return b_.break_bond(n, k); }
+  // One half: clears bit k of node n (its twin is the caller's business).
+  void break_half(std::size_t n, int k) { w_[n * W_ + (k >> 5)] &= ~(1u << (k & 31)); }
+
+ private:
+  BondState& b_;
+  std::uint32_t* w_;
+  std::size_t W_;
+};
+
 class FailureCriterion {
  public:
   virtual ~FailureCriterion() = default;
-  // Break the bonds that qualify; return how many were broken. Runs between
-  // solves only. May change bond state only (state.bonds). Damage in
-  // state.fields.damage is current when this is called.
-  virtual std::size_t apply(RunState& state) = 0;
+  // Break the bonds that qualify, through `breaker`; return how many were
+  // broken. Runs between solves only; sees the state read-only (damage is
+  // current when this is called). The kernel counts the bonds broken per
+  // criterion under its name() (summary: failure.NAME.bonds_broken).
+  virtual std::size_t apply(const FailureView& view, BondBreaker& breaker) = 0;
+  // The name the summary counts this criterion's bonds under.
   virtual std::string name() const = 0;
+  // The same on a run state (the kernel, tests): its read-only view and a
+  // breaker on its bonds.
+  std::size_t apply(RunState& state) {
+    BondBreaker breaker(state.bonds);
+    return apply(FailureView::of(state), breaker);
+  }
 };
 
 // ----------------------------------------------------------------------------

@@ -5,6 +5,7 @@
 #include <chrono>
 #include <cmath>
 #include <filesystem>
+#include <map>
 #include <sstream>
 
 #include "core/error.hpp"
@@ -66,6 +67,7 @@ Simulation::Simulation(Deck deck, Registry& reg, Log& log)
   model_ = deck_.mechanics.entry->mechanics(deck_.mechanics.params, setup);
   solver_ = deck_.solver.entry->solver(deck_.solver.params, setup);
   for (const auto& f : deck_.failure) failure_.push_back(f.entry->failure(f.params, setup));
+  broken_by_criterion_.assign(failure_.size(), 0);
   for (const auto& a : deck_.analysis) analysis_.push_back(a.entry->analysis(a.params, setup));
   T_ref_ = material_.reference_temperature ? *material_.reference_temperature
                                            : thermal_->default_reference_temperature();
@@ -201,9 +203,11 @@ void Simulation::do_step(int k, RunState& state) {
     for (std::size_t i = 0; i < 2 * N; ++i) fields_.velocity[i] = fields_.u[i] - fields_.u_prev[i];
     compute_damage(grid_, stencil_, bonds_, fields_.damage);
     long broken = 0;
-    for (auto& c : failure_) {
-      const std::size_t b = c->apply(state);
+    for (std::size_t ci = 0; ci < failure_.size(); ++ci) {
+      auto& c = failure_[ci];
+      const std::size_t b = c->apply(state);  // a read-only view and a bond breaker (plugin.hpp)
       broken += static_cast<long>(b);
+      broken_by_criterion_[ci] += static_cast<long long>(b);
       if (b) compute_damage(grid_, stencil_, bonds_, fields_.damage);
     }
     rec.bonds_broken += broken;
@@ -244,6 +248,9 @@ void Simulation::save_checkpoint(int k, double wall_so_far) {
                              r.residual2, double(r.bonds_broken), double(r.rounds), r.seconds, double(r.converged)});
     }
     w.write("records", std::span<const double>(rec));
+    // bonds broken by each failure criterion (deck order), for the summary
+    const std::vector<double> by_criterion(broken_by_criterion_.begin(), broken_by_criterion_.end());
+    w.write("failure_broken", std::span<const double>(by_criterion));
     CheckpointWriter tw = w.sub("thermal");
     thermal_->save(tw);
     for (std::size_t i = 0; i < analysis_.size(); ++i) {
@@ -283,6 +290,12 @@ int Simulation::load_checkpoint() {
     s.rounds = int(rec[i + 6]), s.seconds = rec[i + 7], s.converged = int(rec[i + 8]);
     records_.push_back(s);
   }
+  broken_by_criterion_.assign(failure_.size(), 0);
+  if (r.has("failure_broken")) {
+    const auto by = r.doubles("failure_broken");
+    for (std::size_t i = 0; i < by.size() && i < broken_by_criterion_.size(); ++i)
+      broken_by_criterion_[i] = static_cast<long long>(by[i]);
+  }
   CheckpointReader tr = r.sub("thermal");
   thermal_->load(tr);
   for (std::size_t i = 0; i < analysis_.size(); ++i) {
@@ -312,6 +325,12 @@ void Simulation::write_summary(const std::string& status, double wall) {
   summary_.set("solver.force_evaluations", static_cast<long long>(fevals));
   summary_.set("solver.unconverged_steps", static_cast<long long>(failed));
   summary_.set("bonds.broken", static_cast<long long>(broken));
+  // Bonds broken by each failure criterion, under its name (over the whole
+  // run: the checkpoint keeps the counts). Two entries of one type add up
+  // under the same name.
+  std::map<std::string, long long> by_name;
+  for (std::size_t ci = 0; ci < failure_.size(); ++ci) by_name[failure_[ci]->name()] += broken_by_criterion_[ci];
+  for (const auto& [name, count] : by_name) summary_.set("failure." + name + ".bonds_broken", count);
   summary_.set("grid.nodes", static_cast<long long>(grid_.size()));
   summary_.set("grid.dx", grid_.dx);
   for (const auto& [k, v] : solver_->statistics()) summary_.set("solver." + k, v);

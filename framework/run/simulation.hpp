@@ -94,6 +94,7 @@ class Simulation {
   std::unique_ptr<MechanicsModel> model_;
   std::unique_ptr<Solver> solver_;
   std::vector<std::unique_ptr<FailureCriterion>> failure_;
+  std::vector<long long> broken_by_criterion_;  // per entry of failure_, over the run (checkpointed)
   std::vector<std::unique_ptr<Analysis>> analysis_;
   std::vector<StepRecord> records_;
   // Wall seconds per phase of the step cycle since the process started (the

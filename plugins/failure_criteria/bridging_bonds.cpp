@@ -38,15 +38,14 @@ BridgingBonds::BridgingBonds(const Params& p, const Setup&)
       min_velocity_(p.real("min_velocity")),
       relative_min_velocity_(p.real("relative_min_velocity")) {}
 
-std::size_t BridgingBonds::apply(RunState& st) {
+std::size_t BridgingBonds::apply(const FailureView& st, BondBreaker& breaker) {
   if (!enabled_) return 0;
   const std::size_t N = st.grid.size();
-  if (st.fields.velocity.size() != 2 * N || st.fields.damage.size() != N)
-    throw RunError("bridging_bonds: fields velocity (" + std::to_string(st.fields.velocity.size()) +
-                   ") and damage (" + std::to_string(st.fields.damage.size()) +
-                   ") do not match the grid (" + std::to_string(N) + " nodes)");
-  const std::span<const double> v = st.fields.velocity;
-  const std::span<const double> D = st.fields.damage;
+  if (st.velocity.size() != 2 * N || st.damage.size() != N)
+    throw RunError("bridging_bonds: fields velocity (" + std::to_string(st.velocity.size()) + ") and damage (" +
+                   std::to_string(st.damage.size()) + ") do not match the grid (" + std::to_string(N) + " nodes)");
+  const std::span<const double> v = st.velocity;
+  const std::span<const double> D = st.damage;
   // Unit 'velocity' vectors, or (0, 0) where |v| is at or below the floor
   // (then the bond never breaks: no NaN from 0/0). Normalising first keeps
   // the cosine finite for any finite v (no underflow of |v_i| |v_j|).
@@ -69,7 +68,7 @@ std::size_t BridgingBonds::apply(RunState& st) {
     ey[n] = has[n] ? v[N + n] / a : 0.0;
   }
   const double cmin = cos_min_;
-  return decide_then_break(st.grid, st.stencil, st.bonds, [&](std::size_t n, std::size_t nb, int) {
+  return decide_then_break(st.grid, st.stencil, breaker, [&](std::size_t n, std::size_t nb, int) {
     if (!has[n] || !has[nb]) return false;          // Eq. 16a (and a direction at both ends)
     return ex[n] * ex[nb] + ey[n] * ey[nb] < cmin;  // Eq. 16b, strict
   });

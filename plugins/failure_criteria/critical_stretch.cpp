@@ -34,29 +34,23 @@ Schema CriticalStretch::schema() {
 CriticalStretch::CriticalStretch(const Params& p, const Setup&)
     : enabled_(p.boolean("enabled")), s0_fixed_(p.optional_real("s0")) {}
 
-static void check_sizes(const RunState& st, bool need_velocity) {
+static void check_sizes(const FailureView& st) {
   const std::size_t N = st.grid.size();
-  if (st.fields.u.size() != 2 * N || st.fields.T.size() != N)
-    throw RunError("failure criterion: fields u (" + std::to_string(st.fields.u.size()) + ") and T (" +
-                   std::to_string(st.fields.T.size()) + ") do not match the grid (" + std::to_string(N) +
-                   " nodes)");
-  if (need_velocity && (st.fields.velocity.size() != 2 * N || st.fields.damage.size() != N))
-    throw RunError("failure criterion: fields velocity (" + std::to_string(st.fields.velocity.size()) +
-                   ") and damage (" + std::to_string(st.fields.damage.size()) +
-                   ") do not match the grid (" + std::to_string(N) + " nodes)");
+  if (st.u.size() != 2 * N || st.T.size() != N)
+    throw RunError("failure criterion: fields u (" + std::to_string(st.u.size()) + ") and T (" +
+                   std::to_string(st.T.size()) + ") do not match the grid (" + std::to_string(N) + " nodes)");
 }
 
-std::size_t CriticalStretch::apply(RunState& st) {
+std::size_t CriticalStretch::apply(const FailureView& st, BondBreaker& breaker) {
   if (!enabled_) return 0;
-  check_sizes(st, false);
+  check_sizes(st);
   const std::size_t N = st.grid.size();
   const Stencil& S = st.stencil;
   const Material& mat = st.material;
-  const double alpha = mat.thermal_expansion;
-  const double Tref = st.reference_temperature;
+  const pmb::bond::Thermal th = pmb::bond::Thermal::of(mat.thermal_expansion, st.reference_temperature);
   const double delta = S.horizon;
-  const std::span<const double> u = st.fields.u;
-  const std::span<const double> T = st.fields.T;
+  const std::span<const double> u = st.u;
+  const std::span<const double> T = st.T;
   const FractureEnergy& fe = mat.fracture_energy;
   const bool variable = !s0_fixed_ && fe.temperature_dependent;
   // A lower bound of s0 over all temperatures: G0(T) >= G0_min in Eq. A2
@@ -64,11 +58,10 @@ std::size_t CriticalStretch::apply(RunState& st) {
   // monotone in G0. Bonds below it are rejected without the exp() of Eq. A2.
   const double s0_const =
       s0_fixed_ ? *s0_fixed_ : mat.critical_stretch(variable ? std::min(fe.G0_min, fe.G0_max) : fe.G0, delta);
-  return decide_then_break(st.grid, S, st.bonds, [&](std::size_t n, std::size_t nb, int k) {
-    const double s = bond_stretch(S, N, u, n, nb, k);  // Eq. 6
+  return decide_then_break(st.grid, S, breaker, [&](std::size_t n, std::size_t nb, int k) {
+    // Eqs. 6, 7, 9: the mechanical part of the stretch, by the pmb bond law.
+    const double seff = bond_mechanical_stretch(S, N, u, T, th, n, nb, k);
     const double Tavg = 0.5 * (T[n] + T[nb]);
-    // Eq. 7/9: mechanical part of the stretch, rounded as the pmb kernel does.
-    const double seff = s - (0.5 * alpha * (T[n] + T[nb]) - alpha * Tref);
     if (!(seff >= s0_const)) return false;          // also rejects NaN
     if (!variable) return true;
     return seff >= mat.critical_stretch(fe.at(Tavg), delta);  // Eq. 10 with G0(T_avg), Eq. A2

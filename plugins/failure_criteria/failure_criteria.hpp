@@ -18,6 +18,7 @@
 #include <string>
 #include <vector>
 
+#include "bond_law.hpp"
 #include "core/schema.hpp"
 #include "run/plugin.hpp"
 
@@ -27,15 +28,19 @@ class Registry;
 
 namespace peritherm::failure {
 
-// Stretch of bond (n, offset k) for displacements u (SoA, 2N), Eq. 6:
-// s = (|xi + eta| - |xi|) / |xi|, eta = u_j - u_i; written as the pmb
-// kernel writes it (|xi + eta| * (1/|xi|) - 1) so both round alike.
-inline double bond_stretch(const Stencil& s, std::size_t N, std::span<const double> u, std::size_t n,
-                           std::size_t nb, int k) {
-  const StencilOffset& o = s.offsets[k];
-  const double yx = o.xi_x + (u[nb] - u[n]);
-  const double yy = o.xi_y + (u[N + nb] - u[N + n]);
-  return std::sqrt(yx * yx + yy * yy) * (1.0 / o.length) - 1.0;
+// The reference geometry of offset k as the bond law takes it (the
+// coefficient is not needed by a stretch: 0).
+inline pmb::bond::Geometry<double> stretch_geometry(const StencilOffset& o) {
+  return {o.xi_x, o.xi_y, 1.0 / o.length, o.length, 0.0};
+}
+
+// Eq. 7 / 9: the mechanical stretch s - alpha_T (T_avg - T_ref) of bond
+// (n, offset k), formed exactly as the pmb force kernel forms it.
+inline double bond_mechanical_stretch(const Stencil& s, std::size_t N, std::span<const double> u,
+                                      std::span<const double> T, const pmb::bond::Thermal& th, std::size_t n,
+                                      std::size_t nb, int k) {
+  return pmb::bond::mechanical_stretch(stretch_geometry(s.offsets[k]), u[nb] - u[n], u[N + nb] - u[N + n], T[n],
+                                       T[nb], th);
 }
 
 // True for the one offset of each opposite pair that this node "owns"
@@ -47,7 +52,8 @@ inline bool owns_bond(const StencilOffset& o) { return o.dj > 0 || (o.dj == 0 &&
 // read; afterwards every bond it returned true for is broken (both halves).
 // Returns the number of bonds broken. Deterministic and OpenMP-parallel.
 template <class Decide>
-std::size_t decide_then_break(const Grid& g, const Stencil& s, BondState& b, Decide&& decide) {
+std::size_t decide_then_break(const Grid& g, const Stencil& s, BondBreaker& breaker, Decide&& decide) {
+  const BondState& b = breaker.bonds();
   const std::size_t N = g.size();
   const int W = b.words_per_node();
   const int K = s.force_count;
@@ -85,7 +91,7 @@ std::size_t decide_then_break(const Grid& g, const Stencil& s, BondState& b, Dec
   // Each node clears its own halves: the owned ones from its own marks, the
   // others from the owner's mark (neighbour, opposite offset). A thread writes
   // only the words of its own node.
-  std::uint32_t* words = b.words_mut().data();
+  const std::uint32_t* words = b.words().data();
 #pragma omp parallel for schedule(static)
   for (long long nn = 0; nn < NN; ++nn) {
     const std::size_t n = static_cast<std::size_t>(nn);
@@ -101,7 +107,7 @@ std::size_t decide_then_break(const Grid& g, const Stencil& s, BondState& b, Dec
         const int kb = o.opposite;
         brk = (mark[nb * W + (kb >> 5)] >> (kb & 31)) & 1u;
       }
-      if (brk) words[n * W + (k >> 5)] &= ~bit;
+      if (brk) breaker.break_half(n, k);
     }
   }
   return count;
@@ -115,7 +121,8 @@ double cos_degrees(double deg);
 class CriticalStretch final : public FailureCriterion {
  public:
   CriticalStretch(const Params& p, const Setup& s);
-  std::size_t apply(RunState& state) override;
+  using FailureCriterion::apply;
+  std::size_t apply(const FailureView& view, BondBreaker& breaker) override;
   std::string name() const override { return "critical_stretch"; }
   static Schema schema();
 
@@ -127,7 +134,8 @@ class CriticalStretch final : public FailureCriterion {
 class BridgingBonds final : public FailureCriterion {
  public:
   BridgingBonds(const Params& p, const Setup& s);
-  std::size_t apply(RunState& state) override;
+  using FailureCriterion::apply;
+  std::size_t apply(const FailureView& view, BondBreaker& breaker) override;
   std::string name() const override { return "bridging_bonds"; }
   static Schema schema();
 

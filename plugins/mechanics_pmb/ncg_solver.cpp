@@ -7,6 +7,7 @@
 
 #include "core/error.hpp"
 #include "core/schema.hpp"
+#include "ncg_steps.hpp"
 #include "pmb_model.hpp"
 
 namespace peritherm::pmb {
@@ -46,10 +47,11 @@ SolveReport NcgSolver::solve(MechanicsModel& model, std::span<double> u, const R
 }
 
 namespace {
-void axpy(std::span<double> y, double a, std::span<const double> x) {  // y += a x
+using Clock = std::chrono::steady_clock;
+void axpy(std::span<double> y, double a, std::span<const double> x) {  // y = y + a x
   const std::size_t n = y.size();
 #pragma omp parallel for schedule(static)
-  for (std::size_t i = 0; i < n; ++i) y[i] += a * x[i];
+  for (std::size_t i = 0; i < n; ++i) y[i] = ncg::axpy(y[i], a, x[i]);
 }
 bool all_finite(std::span<const double> v) {
   int bad = 0;
@@ -58,110 +60,131 @@ bool all_finite(std::span<const double> v) {
   for (std::size_t i = 0; i < n; ++i) bad |= std::isfinite(v[i]) ? 0 : 1;
   return !bad;
 }
-std::size_t count_free(MechanicsModel& model) {
-  if (auto* p = dynamic_cast<PmbModel*>(&model)) return p->free_dofs();
-  return model.dofs();
-}
 }  // namespace
 
-SolveReport NcgSolver::solve(MechanicsModel& model, std::span<double> u, int step, Log* log) {
-  const auto t0 = std::chrono::steady_clock::now();
-  const std::size_t n = model.dofs();
-  PERITHERM_VERIFY(u.size() == n, "ncg: u has the wrong size");
+SolveReport ncg_report(const char* who, int status, long long iterations, double residual2, double tol2,
+                       long force_evaluations, double seconds, int step, Log* log) {
   SolveReport rep;
-  const long ev0 = model.force_evaluations();
-
-  const StoppingScales sc =
-      stopping_scales(model, static_cast<double>(count_free(model)), o_.eps_cg, o_.eps_ls);  // Eqs. 13a, 13b, 14
-  const double tol2 = sc.tol2, ls_tol2 = sc.ls_tol2, sigma0 = sc.sigma0;
+  rep.status = ncg::status_name(status);
+  rep.converged = status == ncg::kConverged;
+  rep.iterations = iterations;
+  rep.residual2 = residual2;
   rep.tolerance2 = tol2;
+  rep.force_evaluations = force_evaluations;
+  rep.seconds = seconds;
+  if (!rep.converged && log) {
+    std::ostringstream os;
+    os << who << ": step " << step << ": " << rep.status << " after " << rep.iterations << " iterations, "
+       << rep.force_evaluations << " force evaluations, residual |F|^2 = " << rep.residual2 << " (tolerance " << tol2
+       << ")";
+    log->warn(os.str());
+  }
+  return rep;
+}
 
-  std::vector<double> r(n), d(n), sv(n), F(n), ut(n);
-  auto* pmb = dynamic_cast<PmbModel*>(&model);
-  auto finish = [&](const std::string& status, double res2) {
-    rep.status = status;
-    rep.converged = status == "converged";
-    rep.residual2 = res2;
-    rep.force_evaluations = model.force_evaluations() - ev0;
-    rep.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-    if (!rep.converged && log) {
-      std::ostringstream os;
-      os << "ncg: step " << step << ": " << status << " after " << rep.iterations << " iterations, "
-         << rep.force_evaluations << " force evaluations, residual |F|^2 = " << res2
-         << " (tolerance " << tol2 << ")";
-      log->warn(os.str());
+// One solve of Algorithm 1: its vectors, its scalars (ncg_steps.hpp) and its
+// steps. Every scalar decision is an ncg:: step shared with the CUDA solver.
+struct NcgSolver::Run {
+  const NcgOptions& o;
+  MechanicsModel& model;
+  std::span<double> u;
+  int step;
+  Log* log;
+  std::size_t n;
+  StoppingScales sc;
+  std::vector<double> r, d, sv, F, ut;
+  ncg::CgScalars cg;
+  ncg::LineSearch ls;
+  double blowup = 0;
+  long ev0;
+  Clock::time_point t0, last_report;
+
+  Run(const NcgOptions& opt, MechanicsModel& m, std::span<double> u_, int step_, Log* log_)
+      : o(opt), model(m), u(u_), step(step_), log(log_), n(m.dofs()),
+        sc(stopping_scales(m, static_cast<double>(m.free_dofs()), opt.eps_cg, opt.eps_ls)),  // Eqs. 13a, 13b, 14
+        r(n), d(n), sv(n), F(n), ut(n), ev0(m.force_evaluations()), t0(Clock::now()), last_report(t0) {}
+
+  // Lines 4-9: r = F(u), d = s = r, delta_new = r.r.
+  int start() {
+    if (!all_finite(u)) {
+      cg.dnew = NAN;
+      return ncg::kNonFinite;
     }
-    return rep;
-  };
+    model.force(u, r);         // line 4
+    d = r;                     // line 5
+    sv = r;                    // line 6
+    cg.dnew = det_dot(r, r);   // line 8
+    const int status = ncg::start_status(cg.dnew, o.max_iterations, sc.tol2);
+    if (status != ncg::kNonFinite) blowup = ncg::blowup_bound(o.divergence_factor, cg.dnew, sc.tol2);
+    return status;
+  }
 
-  if (!all_finite(u)) return finish("non_finite", NAN);
-  model.force(u, r);                         // line 4
-  d = r;                                     // line 5
-  sv = r;                                    // line 6
-  double dnew = det_dot(r, r);               // line 8
-  if (!std::isfinite(dnew)) return finish("non_finite", dnew);
-  const double r0 = std::sqrt(dnew);
-  const double blowup = o_.divergence_factor * std::max(r0, std::sqrt(tol2));
-  long i_reset = 0;
+  // Lines 10-21: the secant line search along d.
+  int line_search() {
+    const double dd = det_dot(d, d);          // line 11
+    ncg::begin_line_search(ls, sc.sigma0);    // lines 10, 12
+#pragma omp parallel for schedule(static)
+    for (std::size_t i = 0; i < n; ++i) ut[i] = ncg::axpy(u[i], sc.sigma0, d[i]);  // line 13
+    ls.eta_prev = model.force_dot(ut, d, F);  // line 14
+    bool first = true;
+    do {                                      // line 15
+      // line 16; with reuse_first_eta the first eta is r.d (r = F(u) at this very u,
+      // summed in force_dot's order)
+      const double eta = (first && o.reuse_first_eta) ? model.dot_like_force(r, d) : model.force_dot(u, d, F);
+      first = false;
+      const int status = ncg::secant_step(ls, eta);  // lines 17, 19, 20
+      if (status != ncg::kRunning) {
+        ++cg.iterations;
+        return status;
+      }
+      axpy(u, ls.alpha, d);                   // line 18
+    } while (ncg::line_search_continues(ls, o.max_line_search, dd, sc.ls_tol2));  // line 21
+    return ncg::kRunning;
+  }
+
+  // Lines 22-33: the new residual, Polak-Ribiere beta with reset, the new d.
+  int end_iteration() {
+    model.force(u, r);                        // line 22
+    const double rr = det_dot(r, r);          // line 24
+    const double rs = det_dot(r, sv);         // line 25
+    sv = r;                                   // line 26
+    const int status = ncg::end_iteration(cg, rr, rs, o.n_reset, blowup, o.max_iterations, sc.tol2);
+    if (status == ncg::kNonFinite || status == ncg::kLineSearchDiverged) return status;
+#pragma omp parallel for schedule(static)
+    for (std::size_t i = 0; i < n; ++i) d[i] = ncg::direction(r[i], cg.beta, d[i], cg.reset);  // lines 30, 33
+    return status;
+  }
+
   // Progress inside a long solve (verbose log level: `peritherm run -v`): a
   // paper-scale step can take minutes on a CPU.
-  auto last_report = std::chrono::steady_clock::now();
-  const auto t_solve = last_report;
-
-  while (rep.iterations < o_.max_iterations && dnew > tol2) {  // line 9
-    if (log && log->level() >= Log::Verbose && (rep.iterations & 63) == 0) {
-      const auto now = std::chrono::steady_clock::now();
-      if (std::chrono::duration<double>(now - last_report).count() >= 10.0) {
-        std::ostringstream os;
-        os << "  step " << step << ": ncg iteration " << rep.iterations << ", |r|^2 " << dnew << " (tolerance "
-           << tol2 << "), " << std::chrono::duration<double>(now - t_solve).count() << " s";
-        log->debug(os.str());
-        last_report = now;
-      }
-    }
-    long i_ls = 0;                                             // line 10
-    const double dd = det_dot(d, d);                           // line 11
-    double alpha = -sigma0;                                    // line 12
-#pragma omp parallel for schedule(static)
-    for (std::size_t i = 0; i < n; ++i) ut[i] = u[i] + sigma0 * d[i];  // line 13
-    double eta_prev = model.force_dot(ut, d, F);               // line 14
-    bool first = true;
-    do {                                                       // line 15
-      double eta;
-      if (first && o_.reuse_first_eta)
-        // r = F(u) at this very u (line 22 or 4); summed in force_dot's order
-        eta = pmb ? pmb->dot_like_force(r, d) : det_dot(r, d);
-      else
-        eta = model.force_dot(u, d, F);                        // line 16
-      first = false;
-      alpha = alpha * eta / (eta_prev - eta);                  // line 17
-      if (!std::isfinite(alpha)) {
-        ++rep.iterations;
-        return finish(std::isfinite(eta) ? "line_search_diverged" : "non_finite", dnew);
-      }
-      axpy(u, alpha, d);                                       // line 18
-      eta_prev = eta;                                          // line 19
-      ++i_ls;                                                  // line 20
-    } while (i_ls < o_.max_line_search && alpha * alpha * dd > ls_tol2);  // line 21
-    model.force(u, r);                                         // line 22
-    const double dold = dnew;                                  // line 23
-    dnew = det_dot(r, r);                                      // line 24
-    const double dmid = det_dot(r, sv);                        // line 25
-    sv = r;                                                    // line 26
-    const double beta = (dnew - dmid) / dold;                  // line 27
-    ++rep.iterations;
-    if (!std::isfinite(dnew)) return finish("non_finite", dnew);
-    if (std::sqrt(dnew) > blowup) return finish("line_search_diverged", dnew);
-    ++i_reset;                                                 // line 28
-    if ((o_.n_reset > 0 && i_reset == o_.n_reset) || beta <= 0) {  // line 29
-      d = r;                                                   // line 30
-      i_reset = 0;                                             // line 31
-    } else {
-#pragma omp parallel for schedule(static)
-      for (std::size_t i = 0; i < n; ++i) d[i] = r[i] + beta * d[i];  // line 33
-    }
+  void progress() {
+    if (!log || log->level() < Log::Verbose || (cg.iterations & 63) != 0) return;
+    const auto now = Clock::now();
+    if (std::chrono::duration<double>(now - last_report).count() < 10.0) return;
+    std::ostringstream os;
+    os << "  step " << step << ": ncg iteration " << cg.iterations << ", |r|^2 " << cg.dnew << " (tolerance "
+       << sc.tol2 << "), " << std::chrono::duration<double>(now - t0).count() << " s";
+    log->debug(os.str());
+    last_report = now;
   }
-  return finish(dnew <= tol2 ? "converged" : "max_iterations", dnew);
+
+  SolveReport finish(int status) {
+    return ncg_report("ncg", status, cg.iterations, cg.dnew, sc.tol2, model.force_evaluations() - ev0,
+                      std::chrono::duration<double>(Clock::now() - t0).count(), step, log);
+  }
+};
+
+SolveReport NcgSolver::solve(MechanicsModel& model, std::span<double> u, int step, Log* log) {
+  PERITHERM_VERIFY(u.size() == model.dofs(), "ncg: u has the wrong size");
+  Run run(o_, model, u, step, log);
+  int status = run.start();                  // lines 4-9
+  while (status == ncg::kRunning) {          // line 9
+    run.progress();
+    status = run.line_search();              // lines 10-21
+    if (status != ncg::kRunning) break;
+    status = run.end_iteration();            // lines 22-33
+  }
+  return run.finish(status);
 }
 
 }  // namespace peritherm::pmb

@@ -4,6 +4,7 @@
 // F_bmax = c s0 dV (Eq. 14). Works on any MechanicsModel; never touches bonds.
 #include <string>
 
+#include "ncg_steps.hpp"
 #include "run/plugin.hpp"
 
 namespace peritherm {
@@ -14,31 +15,24 @@ namespace peritherm::pmb {
 
 Schema ncg_schema();
 
-// The scales of Algorithm 1's stopping rules, shared by every solver that
-// stops "as ncg" (ncg, its CUDA version, linear_pcg), so the rules cannot drift:
-//   F_bmax = c s0 dV                                  (Eq. 14)
-//   tol2   = N_DOF eps_CG^2 F_bmax^2                   (Eq. 13b, on sum F_i^2)
-//   ls_tol2 = eps_LS^2 s0^2 dx^2                       (Eq. 13a, on alpha^2 d.d)
-//   sigma0 = 1 / (c dx)                                (Algorithm 1, line 7)
-struct StoppingScales {
-  double Fbmax, tol2, ls_tol2, sigma0;
-};
+// The stopping scales of a model (Eqs. 13a, 13b, 14; ncg_steps.hpp), for
+// every solver that stops "as ncg" (ncg on both backends, linear_pcg).
+using ncg::StoppingScales;
 inline double max_bond_force(const MechanicsModel& model) {  // Eq. 14
-  return model.spring_constant() * model.critical_stretch_ref() * model.node_volume();
+  return ncg::max_bond_force(model.spring_constant(), model.critical_stretch_ref(), model.node_volume());
 }
 inline double residual_tolerance2(const MechanicsModel& model, double ndof, double eps_cg) {  // Eq. 13b
-  const double Fbmax = max_bond_force(model);
-  return ndof * eps_cg * eps_cg * Fbmax * Fbmax;
+  return ncg::residual_tolerance2(max_bond_force(model), ndof, eps_cg);
 }
 inline StoppingScales stopping_scales(const MechanicsModel& model, double ndof, double eps_cg, double eps_ls) {
-  const double c = model.spring_constant(), dx = model.grid_spacing(), s0 = model.critical_stretch_ref();
-  StoppingScales k;
-  k.Fbmax = max_bond_force(model);
-  k.tol2 = residual_tolerance2(model, ndof, eps_cg);
-  k.ls_tol2 = eps_ls * eps_ls * s0 * s0 * dx * dx;
-  k.sigma0 = 1.0 / (c * dx);
-  return k;
+  return ncg::stopping_scales(model.spring_constant(), model.grid_spacing(), model.critical_stretch_ref(),
+                              model.node_volume(), ndof, eps_cg, eps_ls);
 }
+
+// The SolveReport of an ncg solve on either backend, with the warning an
+// unconverged one logs ("WHO: step S: STATUS after ... iterations ...").
+SolveReport ncg_report(const char* who, int status, long long iterations, double residual2, double tol2,
+                       long force_evaluations, double seconds, int step, Log* log);
 
 struct NcgOptions {
   double eps_cg = 5e-5;        // Eq. 13b
@@ -62,6 +56,7 @@ class NcgSolver final : public Solver {
   const NcgOptions& options() const { return o_; }
 
  private:
+  struct Run;  // the vectors and scalars of one solve (ncg_solver.cpp)
   NcgOptions o_;
 };
 

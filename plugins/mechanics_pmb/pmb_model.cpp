@@ -40,17 +40,11 @@ void PmbModel::init() {
   s0_ = mat_.critical_stretch(mat_.fracture_energy.reference(), delta);  // Eq. 10 at G0_ref
   alpha_ = mat_.thermal_expansion;
   const double dV = grid_.node_volume();
+  const auto geom = bond_geometries(stencil_, c_, dV);
+  const auto shift = bond_shifts(stencil_, grid_.nx);
   off_.clear();
-  for (int k = 0; k < stencil_.force_count; ++k) {
-    const auto& o = stencil_.offsets[k];
-    Off f;
-    f.shift = static_cast<long long>(o.dj) * grid_.nx + o.di;
-    f.xx = o.xi_x, f.xy = o.xi_y;
-    f.len = o.length;
-    f.inv_len = 1.0 / o.length;
-    f.coef = c_ * o.micromodulus * o.volume_factor * dV;  // Eq. 7 factor, HHB, Delta V_j of Eq. 12
-    off_.push_back(f);
-  }
+  for (int k = 0; k < stencil_.force_count; ++k) off_.push_back({shift[k], geom[k]});
+  stiffness_ = pmb::linear_bond_stiffness(stencil_, c_, dV);
   force_words_ = (stencil_.force_count + 31) / 32;
   const int rem = stencil_.force_count - 32 * (force_words_ - 1);
   last_mask_ = rem >= 32 ? 0xffffffffu : ((1u << rem) - 1u);
@@ -75,6 +69,7 @@ void PmbModel::prepare(std::span<const double> T, const BondState& bonds, std::s
   T_ = T.data();
   bonds_ = &bonds;
   T_ref_ = T_ref;
+  thermal_ = bond::Thermal::of(alpha_, T_ref);
   if (fixed.empty())
     fixed_.assign(N, 0);
   else
@@ -121,8 +116,7 @@ double PmbModel::kernel(std::span<const double> u, std::span<const double> d, st
   double* Fy = Fx + N;
   const double* dx_ = dot ? d.data() : nullptr;
   const double* T = T_;
-  const double a2 = 0.5 * alpha_;
-  const double aref = alpha_ * T_ref_;
+  const bond::Thermal th = thermal_;
   const std::uint32_t* words = bonds_->words().data();
   const int W = bonds_->words_per_node();
   const int nw = force_words_;
@@ -146,14 +140,7 @@ double PmbModel::kernel(std::span<const double> u, std::span<const double> d, st
       for_each_set_bond(words + n * W, nw, lastmask, [&](int k) {
         const Off& o = off[k];
         const std::size_t nb = static_cast<std::size_t>(static_cast<long long>(n) + o.shift);
-        const double yx = o.xx + (ux[nb] - uxn);  // xi + eta (Eq. 4)
-        const double yy = o.xy + (uy[nb] - uyn);
-        const double L = std::sqrt(yx * yx + yy * yy);
-        const double s = L * o.inv_len - 1.0;               // Eq. 6
-        const double e = s - (a2 * (Tn + T[nb]) - aref);    // s - alpha_T (T_avg - T_ref), Eq. 7
-        const double f = o.coef * e / L;                    // g * dV / |xi + eta|
-        fx += f * yx;
-        fy += f * yy;
+        bond::add_bond_force<bond::Ieee>(o.g, ux[nb] - uxn, uy[nb] - uyn, Tn, T[nb], th, fx, fy);  // Eq. 12
       });
       Fx[n] = fx;
       Fy[n] = fy;
@@ -204,11 +191,8 @@ double PmbModel::energy_density(std::span<const double> u, std::size_t n) const 
     if (!((words[n * W + (k >> 5)] >> (k & 31)) & 1u)) continue;
     const Off& o = off_[k];
     const std::size_t nb = static_cast<std::size_t>(static_cast<long long>(n) + o.shift);
-    const double yx = o.xx + (u[nb] - u[n]);
-    const double yy = o.xy + (u[nb + N] - u[n + N]);
-    const double s = std::sqrt(yx * yx + yy * yy) * o.inv_len - 1.0;
-    const double e = s - alpha_ * (0.5 * (T_[n] + T_[nb]) - T_ref_);
-    e2 += 0.25 * o.coef * o.len * e * e;  // 1/2 * (1/2 c mu |xi| e^2) vf dV
+    const double e = bond::mechanical_stretch(o.g, u[nb] - u[n], u[nb + N] - u[n + N], T_[n], T_[nb], thermal_);
+    e2 += bond::half_bond_energy(o.g, e);
   }
   return e2;
 }
@@ -285,15 +269,35 @@ void PmbModel::thermal_expansion_guess(std::span<double> u) {
   }
 }
 
+bond::Geometry<double> bond_geometry(const StencilOffset& o, double c, double dV) {
+  bond::Geometry<double> g;
+  g.xx = o.xi_x, g.xy = o.xi_y;
+  g.len = o.length;
+  g.inv_len = 1.0 / o.length;
+  g.coef = bond::coefficient(c, o.micromodulus, o.volume_factor, dV);  // Eq. 7 factor, HHB, Delta V_j of Eq. 12
+  return g;
+}
+
+std::vector<bond::Geometry<double>> bond_geometries(const Stencil& st, double c, double dV) {
+  std::vector<bond::Geometry<double>> g;
+  g.reserve(static_cast<std::size_t>(st.force_count));
+  for (int k = 0; k < st.force_count; ++k) g.push_back(bond_geometry(st.offsets[k], c, dV));
+  return g;
+}
+
+std::vector<long long> bond_shifts(const Stencil& st, int nx) {
+  std::vector<long long> s(static_cast<std::size_t>(st.force_count));
+  for (int k = 0; k < st.force_count; ++k) s[k] = static_cast<long long>(st.offsets[k].dj) * nx + st.offsets[k].di;
+  return s;
+}
+
 LinearBondStiffness linear_bond_stiffness(const Stencil& st, double c, double dV) {
   const int nk = st.force_count;
   LinearBondStiffness s;
   s.xx.resize(nk), s.xy.resize(nk), s.yy.resize(nk);
   for (int k = 0; k < nk; ++k) {
-    const auto& o = st.offsets[k];
-    const double A = c * o.micromodulus * o.volume_factor * dV / o.length;
-    const double ex = o.xi_x / o.length, ey = o.xi_y / o.length;
-    s.xx[k] = A * ex * ex, s.xy[k] = A * ex * ey, s.yy[k] = A * ey * ey;
+    const bond::Stiffness b = bond::linear_stiffness(bond_geometry(st.offsets[k], c, dV));
+    s.xx[k] = b.xx, s.xy[k] = b.xy, s.yy[k] = b.yy;
   }
   return s;
 }

@@ -202,7 +202,9 @@ void LinearPcgSolver::thermal_load(const LinearProblem& pb, double c, std::span<
   const Stencil& st = pb.stencil;
   const std::size_t N = g.size();
   PERITHERM_VERIFY(b.size() == 2 * N && pb.T.size() == N, "linear_pcg: vector sizes differ from the grid");
-  const double alpha = pb.material.thermal_expansion, dV = g.node_volume();
+  const pmb::bond::Thermal th = pmb::bond::Thermal::of(pb.material.thermal_expansion, pb.T_ref);
+  const auto geom = pmb::bond_geometries(st, c, g.node_volume());
+  const auto shift = pmb::bond_shifts(st, g.nx);
   std::fill(b.begin(), b.end(), 0.0);
 #pragma omp parallel for schedule(static)
   for (std::size_t n = 0; n < N; ++n) {
@@ -210,14 +212,8 @@ void LinearPcgSolver::thermal_load(const LinearProblem& pb, double c, std::span<
     double bx = 0, by = 0;
     for (int k = 0; k < st.force_count; ++k) {
       if (!pb.bonds.intact(n, k)) continue;
-      const auto& o = st.offsets[k];
-      const std::size_t nb = static_cast<std::size_t>(static_cast<long long>(n) + o.dj * g.nx + o.di);
-      const double coef = c * o.micromodulus * o.volume_factor * dV;
-      // as the pmb kernel: alpha (T_avg - T_ref) written as 0.5 alpha (T_i + T_j) - alpha T_ref
-      const double th = 0.5 * alpha * (pb.T[n] + pb.T[nb]) - alpha * pb.T_ref;
-      const double f = -coef * th / o.length;  // -c mu vf dV alpha dT e, e = xi/|xi|
-      bx += f * o.xi_x;
-      by += f * o.xi_y;
+      const std::size_t nb = static_cast<std::size_t>(static_cast<long long>(n) + shift[k]);
+      pmb::bond::add_thermal_load(geom[k], pb.T[n], pb.T[nb], th, bx, by);  // -c mu vf dV alpha dT e
     }
     b[n] = bx;
     b[n + N] = by;
@@ -225,50 +221,81 @@ void LinearPcgSolver::thermal_load(const LinearProblem& pb, double c, std::span<
 }
 
 bool LinearPcgSolver::setup(const LinearProblem& pb) {
-  const Grid& g = pb.grid;
   const Stencil& st = pb.stencil;
-  const std::size_t N = g.size();
+  return setup(pb, pmb::linear_bond_stiffness(st, pb.material.micromodulus_c(st.horizon), pb.grid.node_volume()));
+}
+
+bool LinearPcgSolver::setup(const LinearProblem& pb, const LinearBondStiffness& ks) {
+  const std::size_t N = pb.grid.size();
   PERITHERM_VERIFY(pb.fixed.empty() || pb.fixed.size() == N, "linear_pcg: fixed mask has the wrong size");
   PERITHERM_VERIFY(pb.bonds.words().size() == N * static_cast<std::size_t>(pb.bonds.words_per_node()),
                    "linear_pcg: bond state does not match the grid");
+  PERITHERM_VERIFY(ks.xx.size() == static_cast<std::size_t>(pb.stencil.force_count) && ks.xy.size() == ks.xx.size() &&
+                       ks.yy.size() == ks.xx.size(),
+                   "linear_pcg: the bond stiffness does not match the stencil");
   mf_bonds_ = &pb.bonds;
-  auto is_fixed = [&](std::size_t n) { return !pb.fixed.empty() && pb.fixed[n]; };
-  if (o_.reuse && have_setup_ && key_stencil_ == &st && N == N_ &&
-      std::equal(key_bonds_.begin(), key_bonds_.end(), pb.bonds.words().begin(), pb.bonds.words().end())) {
-    bool same = true;
-    for (std::size_t n = 0; n < N && same; ++n) same = (key_fixed_[n] != 0) == is_fixed(n);
-    if (same) {
-      ++st_.reuses;
-      return true;
-    }
+  if (can_reuse(pb, ks)) {
+    ++st_.reuses;
+    return true;
   }
   const auto t0 = Clock::now();
   ++st_.setups;
+  remember_key(pb);
+  set_operator_stencil(pb, ks);
+  number_unknowns(pb);
+  const std::vector<double> dg = diagonal_blocks(pb);
+  pin_rows(dg);
+  if (o_.op == Operator::Assembled) {
+    assemble(pb, dg);
+  } else {
+    K_.resize(0, 0);
+    K_.data().squeeze();
+  }
+  build_preconditioner(pb, dg);
+  have_setup_ = true;
+  st_.setup_seconds += since(t0);
+  return false;
+}
+
+bool LinearPcgSolver::can_reuse(const LinearProblem& pb, const LinearBondStiffness& ks) const {
+  const std::size_t N = pb.grid.size();
+  if (!(o_.reuse && have_setup_ && key_stencil_ == &pb.stencil && N == N_)) return false;
+  if (ks.xx != mf_xx_ || ks.xy != mf_xy_ || ks.yy != mf_yy_) return false;
+  if (!std::equal(key_bonds_.begin(), key_bonds_.end(), pb.bonds.words().begin(), pb.bonds.words().end()))
+    return false;
+  for (std::size_t n = 0; n < N; ++n)
+    if ((key_fixed_[n] != 0) != (!pb.fixed.empty() && pb.fixed[n])) return false;
+  return true;
+}
+
+void LinearPcgSolver::remember_key(const LinearProblem& pb) {
+  const std::size_t N = pb.grid.size();
   N_ = N;
-  c_ = pb.material.micromodulus_c(st.horizon);  // Eq. 8, as the pmb model
-  key_stencil_ = &st;
+  key_stencil_ = &pb.stencil;
   key_bonds_.assign(pb.bonds.words().begin(), pb.bonds.words().end());
   key_fixed_.resize(N);
-  for (std::size_t n = 0; n < N; ++n) key_fixed_[n] = is_fixed(n) ? 1 : 0;
+  for (std::size_t n = 0; n < N; ++n) key_fixed_[n] = (!pb.fixed.empty() && pb.fixed[n]) ? 1 : 0;
+}
 
-  const double dV = g.node_volume();
-  const int nk = st.force_count;
-  // Per force offset: A e e^T with A = c mu vf dV / |xi| (the bond's axial stiffness).
-  pmb::LinearBondStiffness ks = pmb::linear_bond_stiffness(st, c_, dV);
-  mf_xx_ = std::move(ks.xx), mf_xy_ = std::move(ks.xy), mf_yy_ = std::move(ks.yy);
-  mf_shift_.resize(nk);
-  for (int k = 0; k < nk; ++k)
-    mf_shift_[k] = static_cast<long long>(st.offsets[k].dj) * g.nx + st.offsets[k].di;
+// Per force offset: A e e^T (the model's linearised bond stiffness) and the node shift.
+void LinearPcgSolver::set_operator_stencil(const LinearProblem& pb, const LinearBondStiffness& ks) {
+  const int nk = pb.stencil.force_count;
+  mf_xx_ = ks.xx, mf_xy_ = ks.xy, mf_yy_ = ks.yy;
+  mf_shift_ = pmb::bond_shifts(pb.stencil, pb.grid.nx);
   mf_words_ = (nk + 31) / 32;
   const int rem = nk - 32 * (mf_words_ - 1);
   mf_lastmask_ = rem >= 32 ? 0xffffffffu : ((1u << rem) - 1u);
+}
 
-  // Unknown nodes: not fixed and with at least one intact force-carrying bond.
-  // A free node without bonds has F = 0 for every u: it is left where it is.
+// Unknown nodes: not fixed and with at least one intact force-carrying bond.
+// A free node without bonds has F = 0 for every u: it is left where it is.
+void LinearPcgSolver::number_unknowns(const LinearProblem& pb) {
+  const std::size_t N = pb.grid.size();
+  const int nk = pb.stencil.force_count;
   node_unknown_.assign(N, -1);
   row_node_.clear();
   for (std::size_t n = 0; n < N; ++n) {
-    if (is_fixed(n)) continue;
+    if (key_fixed_[n]) continue;
     bool any = false;
     for (int k = 0; k < nk && !any; ++k) any = pb.bonds.intact(n, k);
     if (!any) continue;
@@ -281,7 +308,12 @@ bool LinearPcgSolver::setup(const LinearProblem& pb) {
     dof_row_[static_cast<std::size_t>(row_node_[r])] = 2 * r;
     dof_row_[static_cast<std::size_t>(row_node_[r]) + N] = 2 * r + 1;
   }
-  // Diagonal 2x2 blocks (needed by every preconditioner and for the pinned rows).
+}
+
+// Diagonal 2x2 blocks (needed by every preconditioner and for the pinned rows).
+std::vector<double> LinearPcgSolver::diagonal_blocks(const LinearProblem& pb) const {
+  const long R = static_cast<long>(row_node_.size());
+  const int nk = pb.stencil.force_count;
   std::vector<double> dg(3 * static_cast<std::size_t>(R), 0.0);
 #pragma omp parallel for schedule(static)
   for (long r = 0; r < R; ++r) {
@@ -291,94 +323,100 @@ bool LinearPcgSolver::setup(const LinearProblem& pb) {
       if (pb.bonds.intact(n, k)) a += mf_xx_[k], b += mf_xy_[k], d += mf_yy_[k];
     dg[3 * r] = a, dg[3 * r + 1] = b, dg[3 * r + 2] = d;
   }
+  return dg;
+}
+
+// A row whose diagonal vanishes has no stiffness in that direction (all its
+// bonds perpendicular to it: the whole row and column of K are zero). It is
+// pinned in the linear solve (K_rr = 1, rhs 0): the linearisation gives it no
+// equation. Its nonlinear (geometric) force still enters Eq. 13b.
+void LinearPcgSolver::pin_rows(const std::vector<double>& dg) {
+  const long R = static_cast<long>(row_node_.size());
   double dmax = 0;
   for (long r = 0; r < R; ++r) dmax = std::max({dmax, dg[3 * r], dg[3 * r + 2]});
-  // A row whose diagonal vanishes has no stiffness in that direction (all its
-  // bonds perpendicular to it: the whole row and column of K are zero). It is
-  // pinned in the linear solve (K_rr = 1, rhs 0): the linearisation gives it no
-  // equation. Its nonlinear (geometric) force still enters Eq. 13b.
   row_active_.assign(2 * static_cast<std::size_t>(R), 1);
   for (long r = 0; r < R; ++r) {
     if (dg[3 * r] <= 1e-14 * dmax) row_active_[2 * r] = 0;
     if (dg[3 * r + 2] <= 1e-14 * dmax) row_active_[2 * r + 1] = 0;
   }
+}
 
-  if (o_.op == Operator::Assembled) {
-    // CSR rows built directly (node order, interleaved x/y): row 2r holds
-    // -A e e^T blocks of each intact bond to an unknown neighbour and the sum
-    // of A e e^T on the diagonal. Symmetric because bond bits are (Eq. 12 pairs).
-    // No triplets: the unknown numbering is monotone in the node index, so
-    // visiting the offsets by increasing node shift (the node's own 2x2 block
-    // at shift 0) gives every row's columns already sorted. Two passes over
-    // the rows (count, fill), both OpenMP-parallel; no neighbour repeats
-    // (distinct offsets reach distinct nodes), so there is nothing to sum.
-    const auto ta = Clock::now();
-    std::vector<int> by_shift(static_cast<std::size_t>(nk));
-    std::iota(by_shift.begin(), by_shift.end(), 0);
-    std::stable_sort(by_shift.begin(), by_shift.end(), [&](int a, int b) { return mf_shift_[a] < mf_shift_[b]; });
-    using SI = Eigen::SparseMatrix<double, Eigen::RowMajor>::StorageIndex;
-    std::vector<long long> outer(2 * static_cast<std::size_t>(R) + 1, 0);
+// CSR rows built directly (node order, interleaved x/y): row 2r holds
+// -A e e^T blocks of each intact bond to an unknown neighbour and the sum
+// of A e e^T on the diagonal. Symmetric because bond bits are (Eq. 12 pairs).
+// No triplets: the unknown numbering is monotone in the node index, so
+// visiting the offsets by increasing node shift (the node's own 2x2 block
+// at shift 0) gives every row's columns already sorted. Two passes over
+// the rows (count, fill), both OpenMP-parallel; no neighbour repeats
+// (distinct offsets reach distinct nodes), so there is nothing to sum.
+void LinearPcgSolver::assemble(const LinearProblem& pb, const std::vector<double>& dg) {
+  const auto ta = Clock::now();
+  const int nk = pb.stencil.force_count;
+  const long R = static_cast<long>(row_node_.size());
+  std::vector<int> by_shift(static_cast<std::size_t>(nk));
+  std::iota(by_shift.begin(), by_shift.end(), 0);
+  std::stable_sort(by_shift.begin(), by_shift.end(), [&](int a, int b) { return mf_shift_[a] < mf_shift_[b]; });
+  using SI = Eigen::SparseMatrix<double, Eigen::RowMajor>::StorageIndex;
+  std::vector<long long> outer(2 * static_cast<std::size_t>(R) + 1, 0);
 #pragma omp parallel for schedule(static)
-    for (long r = 0; r < R; ++r) {
-      const std::size_t n = static_cast<std::size_t>(row_node_[r]);
-      const bool ax = row_active_[2 * r], ay = row_active_[2 * r + 1];
-      long long cx = 1 + (ax && ay), cy = 1 + (ax && ay);
-      for (int k : by_shift) {
-        if (!pb.bonds.intact(n, k)) continue;
-        const long q = node_unknown_[static_cast<std::size_t>(static_cast<long long>(n) + mf_shift_[k])];
-        if (q < 0) continue;
-        const bool bx = row_active_[2 * q], by = row_active_[2 * q + 1];
-        cx += (ax && bx) + (ax && by);
-        cy += (ay && bx) + (ay && by);
-      }
-      outer[2 * r + 1] = cx, outer[2 * r + 2] = cy;
+  for (long r = 0; r < R; ++r) {
+    const std::size_t n = static_cast<std::size_t>(row_node_[r]);
+    const bool ax = row_active_[2 * r], ay = row_active_[2 * r + 1];
+    long long cx = 1 + (ax && ay), cy = 1 + (ax && ay);
+    for (int k : by_shift) {
+      if (!pb.bonds.intact(n, k)) continue;
+      const long q = node_unknown_[static_cast<std::size_t>(static_cast<long long>(n) + mf_shift_[k])];
+      if (q < 0) continue;
+      const bool bx = row_active_[2 * q], by = row_active_[2 * q + 1];
+      cx += (ax && bx) + (ax && by);
+      cy += (ay && bx) + (ay && by);
     }
-    for (std::size_t i = 1; i < outer.size(); ++i) outer[i] += outer[i - 1];
-    const long long nnz = outer.back();
-    PERITHERM_VERIFY(nnz < static_cast<long long>(std::numeric_limits<SI>::max()),
-                     "linear_pcg: the assembled matrix has too many entries for 32-bit indices "
-                     "(use operator: matrix_free)");
-    K_.resize(2 * R, 2 * R);
-    K_.resizeNonZeros(static_cast<Eigen::Index>(nnz));
-    SI* op = K_.outerIndexPtr();
-    SI* ip = K_.innerIndexPtr();
-    double* vp = K_.valuePtr();
-    for (std::size_t i = 0; i < outer.size(); ++i) op[i] = static_cast<SI>(outer[i]);
-#pragma omp parallel for schedule(static)
-    for (long r = 0; r < R; ++r) {
-      const std::size_t n = static_cast<std::size_t>(row_node_[r]);
-      const long rx = 2 * r, ry = 2 * r + 1;
-      const bool ax = row_active_[rx], ay = row_active_[ry];
-      long long px = outer[rx], py = outer[ry];
-      auto put = [&](long long& p, long col, double v) { ip[p] = static_cast<SI>(col), vp[p] = v, ++p; };
-      bool self_done = false;
-      auto self = [&] {
-        put(px, rx, ax ? dg[3 * r] : 1.0);
-        if (ax && ay) put(px, ry, dg[3 * r + 1]), put(py, rx, dg[3 * r + 1]);
-        put(py, ry, ay ? dg[3 * r + 2] : 1.0);
-        self_done = true;
-      };
-      for (int k : by_shift) {
-        if (!self_done && mf_shift_[k] > 0) self();
-        if (!pb.bonds.intact(n, k)) continue;
-        const long q = node_unknown_[static_cast<std::size_t>(static_cast<long long>(n) + mf_shift_[k])];
-        if (q < 0) continue;  // fixed neighbour: u_j = 0 (or no equation)
-        const long qx = 2 * q, qy = 2 * q + 1;
-        const bool bx = row_active_[qx], by = row_active_[qy];
-        if (ax && bx) put(px, qx, -mf_xx_[k]);
-        if (ax && by) put(px, qy, -mf_xy_[k]);
-        if (ay && bx) put(py, qx, -mf_xy_[k]);
-        if (ay && by) put(py, qy, -mf_yy_[k]);
-      }
-      if (!self_done) self();
-    }
-    st_.assembly_seconds += since(ta);
-  } else {
-    K_.resize(0, 0);
-    K_.data().squeeze();
+    outer[2 * r + 1] = cx, outer[2 * r + 2] = cy;
   }
+  for (std::size_t i = 1; i < outer.size(); ++i) outer[i] += outer[i - 1];
+  const long long nnz = outer.back();
+  PERITHERM_VERIFY(nnz < static_cast<long long>(std::numeric_limits<SI>::max()),
+                   "linear_pcg: the assembled matrix has too many entries for 32-bit indices "
+                   "(use operator: matrix_free)");
+  K_.resize(2 * R, 2 * R);
+  K_.resizeNonZeros(static_cast<Eigen::Index>(nnz));
+  SI* op = K_.outerIndexPtr();
+  SI* ip = K_.innerIndexPtr();
+  double* vp = K_.valuePtr();
+  for (std::size_t i = 0; i < outer.size(); ++i) op[i] = static_cast<SI>(outer[i]);
+#pragma omp parallel for schedule(static)
+  for (long r = 0; r < R; ++r) {
+    const std::size_t n = static_cast<std::size_t>(row_node_[r]);
+    const long rx = 2 * r, ry = 2 * r + 1;
+    const bool ax = row_active_[rx], ay = row_active_[ry];
+    long long px = outer[rx], py = outer[ry];
+    auto put = [&](long long& p, long col, double v) { ip[p] = static_cast<SI>(col), vp[p] = v, ++p; };
+    bool self_done = false;
+    auto self = [&] {
+      put(px, rx, ax ? dg[3 * r] : 1.0);
+      if (ax && ay) put(px, ry, dg[3 * r + 1]), put(py, rx, dg[3 * r + 1]);
+      put(py, ry, ay ? dg[3 * r + 2] : 1.0);
+      self_done = true;
+    };
+    for (int k : by_shift) {
+      if (!self_done && mf_shift_[k] > 0) self();
+      if (!pb.bonds.intact(n, k)) continue;
+      const long q = node_unknown_[static_cast<std::size_t>(static_cast<long long>(n) + mf_shift_[k])];
+      if (q < 0) continue;  // fixed neighbour: u_j = 0 (or no equation)
+      const long qx = 2 * q, qy = 2 * q + 1;
+      const bool bx = row_active_[qx], by = row_active_[qy];
+      if (ax && bx) put(px, qx, -mf_xx_[k]);
+      if (ax && by) put(px, qy, -mf_xy_[k]);
+      if (ay && bx) put(py, qx, -mf_xy_[k]);
+      if (ay && by) put(py, qy, -mf_yy_[k]);
+    }
+    if (!self_done) self();
+  }
+  st_.assembly_seconds += since(ta);
+}
 
-  // Preconditioner.
+void LinearPcgSolver::build_preconditioner(const LinearProblem& pb, const std::vector<double>& dg) {
+  const long R = static_cast<long>(row_node_.size());
   inv_diag_.resize(2 * R);
   for (long r = 0; r < R; ++r) {
     inv_diag_[2 * r] = row_active_[2 * r] ? 1.0 / dg[3 * r] : 1.0;
@@ -396,39 +434,7 @@ bool LinearPcgSolver::setup(const LinearProblem& pb) {
       }
     }
   }
-  if (o_.preconditioner == Precond::Amg) {
-    if (!impl_) impl_ = std::make_unique<Impl>();
-    Impl& I = *impl_;
-    if (o_.amg_lag > 0 && I.amg && I.amg_rows == row_node_ && I.amg_age < o_.amg_lag && !I.amg_stale) {
-      ++I.amg_age;
-      ++st_.amg_lagged;
-    } else {
-      SaAmgOptions ao;
-      ao.aggregate = o_.amg_aggregate;
-      ao.smoothing = o_.amg_smoothing;
-      ao.filter_radius = o_.amg_filter;
-      I.amg = std::make_unique<SaAmg>(ao);
-      std::vector<SaAmgNode> nodes(static_cast<std::size_t>(R));
-      for (long r = 0; r < R; ++r) {
-        const std::size_t n = static_cast<std::size_t>(row_node_[r]);
-        nodes[r] = {static_cast<int>(n % g.nx), static_cast<int>(n / g.nx), g.xn(n), g.yn(n)};
-      }
-      if (o_.amg_lag > 0) {
-        I.amg_K = K_;
-        I.amg->setup(I.amg_K, nodes);
-      } else {
-        I.amg_K.resize(0, 0);
-        I.amg->setup(K_, nodes);
-      }
-      I.amg_rows = row_node_;
-      I.amg_age = 0;
-      I.amg_fresh_iterations = -1;
-      I.amg_stale = false;
-      ++st_.amg_builds;
-      st_.amg_levels = I.amg->levels() + 1;
-      st_.amg_complexity = I.amg->operator_complexity();
-    }
-  }
+  if (o_.preconditioner == Precond::Amg) build_amg(pb);
   if (o_.preconditioner == Precond::IncompleteCholesky) {
     if (!impl_) impl_ = std::make_unique<Impl>();
     impl_->Kc = K_;
@@ -437,9 +443,42 @@ bool LinearPcgSolver::setup(const LinearProblem& pb) {
     PERITHERM_VERIFY(impl_->ic.info() == Eigen::Success,
                      "linear_pcg: incomplete Cholesky factorisation failed (try preconditioner block_jacobi)");
   }
-  have_setup_ = true;
-  st_.setup_seconds += since(t0);
-  return false;
+}
+
+void LinearPcgSolver::build_amg(const LinearProblem& pb) {
+  const Grid& g = pb.grid;
+  const long R = static_cast<long>(row_node_.size());
+  if (!impl_) impl_ = std::make_unique<Impl>();
+  Impl& I = *impl_;
+  if (o_.amg_lag > 0 && I.amg && I.amg_rows == row_node_ && I.amg_age < o_.amg_lag && !I.amg_stale) {
+    ++I.amg_age;
+    ++st_.amg_lagged;
+    return;
+  }
+  SaAmgOptions ao;
+  ao.aggregate = o_.amg_aggregate;
+  ao.smoothing = o_.amg_smoothing;
+  ao.filter_radius = o_.amg_filter;
+  I.amg = std::make_unique<SaAmg>(ao);
+  std::vector<SaAmgNode> nodes(static_cast<std::size_t>(R));
+  for (long r = 0; r < R; ++r) {
+    const std::size_t n = static_cast<std::size_t>(row_node_[r]);
+    nodes[r] = {static_cast<int>(n % g.nx), static_cast<int>(n / g.nx), g.xn(n), g.yn(n)};
+  }
+  if (o_.amg_lag > 0) {
+    I.amg_K = K_;
+    I.amg->setup(I.amg_K, nodes);
+  } else {
+    I.amg_K.resize(0, 0);
+    I.amg->setup(K_, nodes);
+  }
+  I.amg_rows = row_node_;
+  I.amg_age = 0;
+  I.amg_fresh_iterations = -1;
+  I.amg_stale = false;
+  ++st_.amg_builds;
+  st_.amg_levels = I.amg->levels() + 1;
+  st_.amg_complexity = I.amg->operator_complexity();
 }
 
 void LinearPcgSolver::apply_rows(const Eigen::VectorXd& x, Eigen::VectorXd& y) const {
@@ -578,13 +617,12 @@ SolveReport LinearPcgSolver::solve(MechanicsModel& model, std::span<double> u, c
   std::size_t nfree = 0;
   for (std::size_t n = 0; n < N; ++n) nfree += (!pb.fixed.empty() && pb.fixed[n]) ? 0 : 1;
   const double tol2 = pmb::residual_tolerance2(model, 2.0 * static_cast<double>(nfree), o_.eps_cg);
-  const double c = model.spring_constant();
   const double lin2 = o_.linear_rtol * o_.linear_rtol * tol2;
   rep.tolerance2 = tol2;
-  const double cm = pb.material.micromodulus_c(pb.stencil.horizon);
-  PERITHERM_VERIFY(std::abs(cm - c) <= 1e-9 * std::abs(c),
-                   "linear_pcg linearises the pmb bond force: the mechanics model's spring constant differs "
-                   "from c = 36E/(pi delta^3) of the material (is mechanics.type pmb?)");
+  const LinearBondStiffness* ks = model.linear_bond_stiffness();
+  if (!ks)
+    throw RunError("linear_pcg linearises the model's bond force: the mechanics model provides no linearised "
+                   "bond stiffness (mechanics pmb does)");
 
   auto finish = [&](const std::string& status, double res2) {
     rep.status = status;
@@ -609,7 +647,7 @@ SolveReport LinearPcgSolver::solve(MechanicsModel& model, std::span<double> u, c
   };
 
   if (!all_finite(u)) return finish("non_finite", NAN);
-  setup(pb);
+  setup(pb, *ks);
   const long R = static_cast<long>(row_node_.size());
   std::vector<double> F(2 * N);
   Eigen::VectorXd rhs(2 * R), du(2 * R);
@@ -632,7 +670,7 @@ SolveReport LinearPcgSolver::solve(MechanicsModel& model, std::span<double> u, c
   if (!o_.polish) {
     // Linearised problem only: K u = b from the warm start, r_lin = b - K u.
     std::vector<double> b(2 * N), Ku(2 * N);
-    thermal_load(pb, c_, b);
+    thermal_load(pb, model.spring_constant(), b);
     apply(u, Ku);
     for (std::size_t i = 0; i < 2 * N; ++i) b[i] -= Ku[i];
     gather(b);

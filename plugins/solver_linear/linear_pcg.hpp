@@ -104,8 +104,12 @@ class LinearPcgSolver final : public Solver {
   const LinearPcgStats& stats() const { return st_; }
 
   // --- the linear operator (tests) ---
-  // Build (or reuse) K and the preconditioner for this bond state / fixed mask.
-  // Returns true if the previous one was reused.
+  // Build (or reuse) K and the preconditioner for this bond state / fixed mask
+  // from the per-offset bond stiffness ks (solve() passes the model's,
+  // MechanicsModel::linear_bond_stiffness). Returns true if the previous one
+  // was reused (same bonds, fixed mask and ks).
+  bool setup(const LinearProblem& pb, const LinearBondStiffness& ks);
+  // The same with the pmb bond stiffness of the problem's material (tests).
   bool setup(const LinearProblem& pb);
   // K restricted to the linear unknowns, rows interleaved (2 r, 2 r + 1) =
   // (x, y) of the r-th unknown node; only when operator = assembled.
@@ -121,6 +125,16 @@ class LinearPcgSolver final : public Solver {
 
  private:
   struct Impl;
+  // The steps of setup().
+  bool can_reuse(const LinearProblem& pb, const LinearBondStiffness& ks) const;
+  void remember_key(const LinearProblem& pb);
+  void set_operator_stencil(const LinearProblem& pb, const LinearBondStiffness& ks);
+  void number_unknowns(const LinearProblem& pb);
+  std::vector<double> diagonal_blocks(const LinearProblem& pb) const;  // 3 per unknown node: xx, xy, yy
+  void pin_rows(const std::vector<double>& dg);
+  void assemble(const LinearProblem& pb, const std::vector<double>& dg);
+  void build_preconditioner(const LinearProblem& pb, const std::vector<double>& dg);
+  void build_amg(const LinearProblem& pb);
   // PCG on the linear unknowns: K x = rhs to |rhs - K x|^2 <= target2, x0 = 0.
   long pcg(const Eigen::VectorXd& rhs, Eigen::VectorXd& x, double target2, bool& ok);
   void apply_rows(const Eigen::VectorXd& x, Eigen::VectorXd& y) const;
@@ -135,7 +149,6 @@ class LinearPcgSolver final : public Solver {
   bool have_setup_ = false;
   // operator
   std::size_t N_ = 0;
-  double c_ = 0;
   std::vector<long> dof_row_;
   std::vector<long> row_node_;     // unknown node r -> grid node n
   std::vector<long> node_unknown_; // grid node -> unknown node r (or -1 when not an unknown)

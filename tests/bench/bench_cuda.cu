@@ -171,13 +171,11 @@ int run(int argc, char** argv) {
       pmb::cuda::CudaPmbModel gm(g, st, mat, a);
       gm.prepare(T, bonds, fixed, T_ref);
       auto& I = gm.impl();
-      double *du = nullptr, *dd = nullptr, *dF = nullptr;
-      const std::size_t bytes = sizeof(double) * 2 * N;
-      PT_CUDA(cudaMalloc(&du, bytes));
-      PT_CUDA(cudaMalloc(&dd, bytes));
-      PT_CUDA(cudaMalloc(&dF, bytes));
-      PT_CUDA(cudaMemcpy(du, u.data(), bytes, cudaMemcpyHostToDevice));
-      PT_CUDA(cudaMemcpy(dd, d.data(), bytes, cudaMemcpyHostToDevice));
+      // device vectors owned by the backend's RAII buffer (freed at the end of the scope)
+      const auto bu = pmb::cuda::Buffer<double>::from_host(u.data(), 2 * N);
+      const auto bd = pmb::cuda::Buffer<double>::from_host(d.data(), 2 * N);
+      const pmb::cuda::Buffer<double> bF(2 * N);
+      double *du = bu.get(), *dd = bd.get(), *dF = bF.get();
       double floor_s = 0;
       if (a == Arithmetic::Fp64) floor_s = nbonds * 18 / fp64_lane_rate;
       if (a == Arithmetic::Fp64Ieee) floor_s = nbonds * 34 / fp64_lane_rate;
@@ -208,7 +206,6 @@ int run(int argc, char** argv) {
           cudaEventDestroy(e0), cudaEventDestroy(e1);
         }
       }
-      cudaFree(du), cudaFree(dd), cudaFree(dF);
       I.set_group(g_auto);
 
       // one NCG iteration: a solve that cannot converge, capped at `iters` iterations

@@ -18,8 +18,9 @@
 // bonds in tension (e > 0) break; tension_only: false lets compressed bonds
 // fail too (the energy is even in e).
 //
-// It sees what every criterion sees (RunState: grid, stencil geometry, bonds,
-// fields u/u_prev/velocity/T/damage, material) and changes bond state only.
+// It sees what every criterion sees (FailureView: grid, stencil geometry,
+// bonds, fields u/u_prev/velocity/T/damage, material, read-only) and can
+// change nothing but break bonds (BondBreaker).
 #include <cmath>
 #include <memory>
 #include <vector>
@@ -40,19 +41,20 @@ class BondEnergy final : public FailureCriterion {
 
   std::string name() const override { return "bond_energy"; }
 
-  std::size_t apply(RunState& st) override {
+  using FailureCriterion::apply;
+  std::size_t apply(const FailureView& st, BondBreaker& breaker) override {
     if (!enabled_) return 0;
     const Grid& g = st.grid;
     const Stencil& S = st.stencil;
     const std::size_t N = g.size();
-    if (st.fields.u.size() != 2 * N || st.fields.T.size() != N)
+    if (st.u.size() != 2 * N || st.T.size() != N)
       throw RunError("bond_energy: fields u/T do not match the grid");
     const Material& mat = st.material;
     const double delta = S.horizon;
     const double c = mat.micromodulus_c(delta);  // Eq. 8
     const double alpha = mat.thermal_expansion;
-    const double* u = st.fields.u.data();
-    const double* T = st.fields.T.data();
+    const double* u = st.u.data();
+    const double* T = st.T.data();
 
     // 1. Decide for every intact force-carrying bond, each once (from the
     //    node whose neighbour has the larger index), without changing anything.
@@ -75,7 +77,7 @@ class BondEnergy final : public FailureCriterion {
     }
     // 2. Break them (both halves), so the order of nodes cannot matter.
     std::size_t broken = 0;
-    for (auto [n, k] : doomed) broken += st.bonds.break_bond(n, k) ? 1 : 0;
+    for (auto [n, k] : doomed) broken += breaker.break_bond(n, k) ? 1 : 0;
     return broken;
   }
 

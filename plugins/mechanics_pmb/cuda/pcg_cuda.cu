@@ -234,30 +234,21 @@ __global__ void k_add(double* u, const double* x, int n) {
 
 struct CudaLinearPcgSolver::Buffers {
   int N = 0;
-  double *u = nullptr, *F = nullptr, *x = nullptr, *r = nullptr, *z = nullptr, *p = nullptr, *q = nullptr,
-         *keep = nullptr, *dg = nullptr, *inv = nullptr;
-  std::uint8_t *mask = nullptr, *has_bonds = nullptr;
-  PcgState* st = nullptr;
-  PcgState* host = nullptr;  // pinned, 2 slots
+  Buffer<double> u, F, x, r, z, p, q, keep, dg, inv;
+  Buffer<std::uint8_t> mask, has_bonds;
+  Buffer<PcgState> st;
+  PinnedBuffer<PcgState> host;  // 2 slots
   explicit Buffers(int n) : N(n) {
-    const std::size_t v = sizeof(double) * 2 * std::size_t(n);
-    for (double** b : {&u, &F, &x, &r, &z, &p, &q, &keep}) PT_CUDA(cudaMalloc(b, v));
-    PT_CUDA(cudaMalloc(&dg, sizeof(double) * 3 * std::size_t(n)));
-    PT_CUDA(cudaMalloc(&inv, sizeof(double) * 3 * std::size_t(n)));
-    PT_CUDA(cudaMalloc(&mask, 2 * std::size_t(n)));
-    PT_CUDA(cudaMalloc(&has_bonds, std::size_t(n)));
-    PT_CUDA(cudaMalloc(&st, sizeof(PcgState)));
-    PT_CUDA(cudaMemset(st, 0, sizeof(PcgState)));
-    PT_CUDA(cudaMallocHost(&host, 2 * sizeof(PcgState)));
+    const std::size_t v = 2 * std::size_t(n);
+    for (Buffer<double>* b : {&u, &F, &x, &r, &z, &p, &q, &keep}) b->allocate(v);
+    dg.allocate(3 * std::size_t(n));
+    inv.allocate(3 * std::size_t(n));
+    mask.allocate(2 * std::size_t(n));
+    has_bonds.allocate(std::size_t(n));
+    st.allocate(1);
+    st.zero();
+    host.allocate(2);
   }
-  ~Buffers() {
-    for (void* b : {(void*)u, (void*)F, (void*)x, (void*)r, (void*)z, (void*)p, (void*)q, (void*)keep, (void*)dg,
-                    (void*)inv, (void*)mask, (void*)has_bonds, (void*)st})
-      if (b) cudaFree(b);
-    if (host) cudaFreeHost(host);
-  }
-  Buffers(const Buffers&) = delete;
-  Buffers& operator=(const Buffers&) = delete;
 };
 
 CudaLinearPcgSolver::CudaLinearPcgSolver(CudaPcgOptions o) : o_(o) {
@@ -276,115 +267,127 @@ SolveReport CudaLinearPcgSolver::solve(MechanicsModel& model, std::span<double> 
   return solve(model, u, state.step.step, &state.log);
 }
 
-SolveReport CudaLinearPcgSolver::solve(MechanicsModel& model, std::span<double> u_host, int step, Log* log) {
+// One solve: the set-up of K's diagonal and the preconditioner on the device,
+// the PCG of each modified-Newton correction (graphs of kIterPerGraph
+// iterations, pipelined), the corrections, and the ncg fallback.
+struct CudaLinearPcgSolver::Run {
   using Clock = std::chrono::steady_clock;
-  const auto t0 = Clock::now();
-  auto* cm = dynamic_cast<CudaPmbModel*>(&model);
-  if (!cm) throw RunError("solver linear_pcg (cuda backend) needs the mechanics model pmb on the cuda backend");
-  CudaPmbImpl& I = cm->impl();
-  const std::size_t n2 = model.dofs();
-  PERITHERM_VERIFY(u_host.size() == n2, "linear_pcg (cuda): u has the wrong size");
-  const int N = I.N;
-  if (!b_ || b_->N != N) b_ = std::make_unique<Buffers>(N);
-  Buffers& B = *b_;
-  cudaStream_t sm = I.stream;
-  SolveReport rep;
-  syncs_ = 0;
-  ++solves_;
-  const long ev0 = model.force_evaluations();
-  const long it0 = pcg_iterations_;
-  const long co0 = corrections_;
-  // Eq. 13b exactly as ncg and the CPU linear_pcg: N_DOF = 2 x non-fixed nodes.
-  const double tol2 = residual_tolerance2(model, static_cast<double>(cm->free_dofs()), o_.eps_cg);
-  const double lin2 = o_.linear_rtol * o_.linear_rtol * tol2;
-  rep.tolerance2 = tol2;
+  static constexpr int kIterPerGraph = 8;
+  CudaLinearPcgSolver& S;
+  MechanicsModel& model;
+  DeviceMechanics& I;
+  Buffers& B;
+  std::span<double> u_host;
+  int step;
+  Log* log;
+  std::size_t n2;
+  int N, nb, vg, G, mb;
+  std::size_t shm;
+  cudaStream_t sm;
+  PcgArgs a;
+  double tol2, lin2;
+  long ev0, it0, co0;
+  Clock::time_point t0;
+  GraphPair gp;
 
-  auto finish = [&](const std::string& status, double res2) {
+  Run(CudaLinearPcgSolver& s, MechanicsModel& m, DeviceMechanics& dev, Buffers& b, std::span<double> uh, int step_,
+      Log* log_)
+      : S(s), model(m), I(dev), B(b), u_host(uh), step(step_), log(log_), n2(m.dofs()), N(dev.N),
+        nb((N + 255) / 256), vg(std::min(nb, DeviceMechanics::kVecBlocksMax)), G(dev.group),
+        mb(static_cast<int>((static_cast<long long>(N) * G + 255) / 256)),
+        shm(std::size_t(dev.K) * (3 * sizeof(double) + sizeof(int))), sm(dev.stream),
+        a{N, dev.W, dev.nw, dev.K, dev.lastmask, dev.words.get(), dev.fixed.get(), dev.shift.get(), dev.lin.get(),
+          b.st.get(), dev.partials.get()},
+        // Eq. 13b exactly as ncg and the CPU linear_pcg: N_DOF = 2 x non-fixed nodes.
+        tol2(residual_tolerance2(m, static_cast<double>(m.free_dofs()), s.o_.eps_cg)),
+        lin2(s.o_.linear_rtol * s.o_.linear_rtol * tol2), ev0(m.force_evaluations()), it0(s.pcg_iterations_),
+        co0(s.corrections_), t0(Clock::now()) {
+    PERITHERM_VERIFY(vg <= I.partial_blocks,
+                     "linear_pcg (cuda): vector kernels have more blocks than the reduction buffer");
+    PERITHERM_VERIFY(mb <= I.partial_blocks, "linear_pcg (cuda): matvec has more blocks than the reduction buffer");
+  }
+
+  SolveReport finish(const std::string& status, double res2) {
+    SolveReport rep;
     rep.status = status;
     rep.converged = status == "converged";
     rep.residual2 = res2;
-    rep.iterations = pcg_iterations_ - it0;
+    rep.tolerance2 = tol2;
+    rep.iterations = S.pcg_iterations_ - it0;
     rep.force_evaluations = model.force_evaluations() - ev0;
     rep.seconds = std::chrono::duration<double>(Clock::now() - t0).count();
-    seconds_ += rep.seconds;
+    S.seconds_ += rep.seconds;
     if (log) {
       std::ostringstream os;
       os << "linear_pcg (cuda): step " << step << ": " << status << ", " << rep.iterations << " PCG iterations, "
-         << (corrections_ - co0) << " corrections, " << rep.force_evaluations << " force evaluations, |F|^2 = "
-         << res2 << " (tolerance " << tol2 << "), " << syncs_ << " host syncs";
+         << (S.corrections_ - co0) << " corrections, " << rep.force_evaluations << " force evaluations, |F|^2 = "
+         << res2 << " (tolerance " << tol2 << "), " << S.syncs_ << " host syncs";
       if (rep.converged)
         log->debug(os.str());
       else
         log->warn(os.str());
     }
     return rep;
-  };
-  for (double v : u_host)
-    if (!std::isfinite(v)) return finish("non_finite", NAN);
+  }
 
-  I.upload_constants();
-  PcgArgs a{N, I.W, I.nw, I.K, I.lastmask, I.words, I.fixed, I.g_shift, I.g_lin, B.st, I.partials};
-  const int nb = (N + 255) / 256;
-  const int vg = std::min(nb, CudaPmbImpl::kVecBlocksMax);
-  PERITHERM_VERIFY(vg <= I.partial_blocks, "linear_pcg (cuda): vector kernels have more blocks than the reduction buffer");
-  const int G = I.group;
-  const int mb = static_cast<int>((static_cast<long long>(N) * G + 255) / 256);
-  PERITHERM_VERIFY(mb <= I.partial_blocks, "linear_pcg (cuda): matvec has more blocks than the reduction buffer");
-  const std::size_t shm = std::size_t(I.K) * (3 * sizeof(double) + sizeof(int));
-
-  // ---- setup: diagonal blocks, mask, preconditioner (bonds may have changed since the last solve)
-  PcgState init{};
-  init.target2 = lin2;
-  init.max_it = o_.max_linear_iterations;
-  PT_CUDA(cudaMemcpyAsync(B.st, &init, sizeof(PcgState), cudaMemcpyHostToDevice, sm));
-  k_diag<<<nb, 256, 0, sm>>>(a, B.dg, B.has_bonds);
-  k_precond<<<nb, 256, 0, sm>>>(a, B.dg, B.has_bonds, B.mask, B.inv, o_.preconditioner);
-  PT_CUDA(cudaGetLastError());
-  PT_CUDA(cudaMemcpyAsync(B.u, u_host.data(), sizeof(double) * n2, cudaMemcpyHostToDevice, sm));
+  // Diagonal blocks, mask, preconditioner (bonds may have changed since the
+  // last solve); u to the device; the graphs of PCG iterations.
+  void setup() {
+    PcgState init{};
+    init.target2 = lin2;
+    init.max_it = S.o_.max_linear_iterations;
+    PT_CUDA(cudaMemcpyAsync(B.st.get(), &init, sizeof(PcgState), cudaMemcpyHostToDevice, sm));
+    k_diag<<<nb, 256, 0, sm>>>(a, B.dg.get(), B.has_bonds.get());
+    k_precond<<<nb, 256, 0, sm>>>(a, B.dg.get(), B.has_bonds.get(), B.mask.get(), B.inv.get(), S.o_.preconditioner);
+    PT_CUDA(cudaGetLastError());
+    PT_CUDA(cudaMemcpyAsync(B.u.get(), u_host.data(), sizeof(double) * n2, cudaMemcpyHostToDevice, sm));
+    // One graph per slot: kIterPerGraph iterations (matvec, update, dir), then the state to pinned slot s.
+    gp.build(sm, [&](int s) {
+      for (int j = 0; j < kIterPerGraph; ++j) {
+        if (G == 1)
+          k_matvec<1><<<mb, 256, shm, sm>>>(a, B.mask.get(), B.p.get(), B.q.get());
+        else if (G == 2)
+          k_matvec<2><<<mb, 256, shm, sm>>>(a, B.mask.get(), B.p.get(), B.q.get());
+        else
+          k_matvec<4><<<mb, 256, shm, sm>>>(a, B.mask.get(), B.p.get(), B.q.get());
+        k_update<<<vg, 256, 0, sm>>>(a, B.inv.get(), B.p.get(), B.q.get(), B.x.get(), B.r.get(), B.z.get());
+        k_dir<<<vg, 256, 0, sm>>>(a, B.z.get(), B.p.get());
+      }
+      PT_CUDA(cudaMemcpyAsync(&B.host[s], B.st.get(), sizeof(PcgState), cudaMemcpyDeviceToHost, sm));
+    });
+  }
 
   // |F(u)|^2 on the device, read back (the residual of Eq. 13b)
-  auto residual = [&]() {
-    I.launch_force(B.u, B.F, nullptr, kDotFF, kStore);
+  double residual() {
+    I.launch_force(B.u.get(), B.F.get(), nullptr, kDotFF, kStore);
     double rr = 0;
-    PT_CUDA(cudaMemcpyAsync(&rr, I.out, sizeof(double), cudaMemcpyDeviceToHost, sm));
+    PT_CUDA(cudaMemcpyAsync(&rr, I.out.get(), sizeof(double), cudaMemcpyDeviceToHost, sm));
     PT_CUDA(cudaStreamSynchronize(sm));
-    ++syncs_;
+    ++S.syncs_;
     return rr;
-  };
+  }
 
-  // One graph per slot: B iterations (matvec, update, dir), then the state to pinned slot s.
-  constexpr int kIterPerGraph = 8;
-  GraphPair gp;
-  gp.build(sm, [&](int s) {
-    for (int j = 0; j < kIterPerGraph; ++j) {
-      if (G == 1) k_matvec<1><<<mb, 256, shm, sm>>>(a, B.mask, B.p, B.q);
-      else if (G == 2) k_matvec<2><<<mb, 256, shm, sm>>>(a, B.mask, B.p, B.q);
-      else k_matvec<4><<<mb, 256, shm, sm>>>(a, B.mask, B.p, B.q);
-      k_update<<<vg, 256, 0, sm>>>(a, B.inv, B.p, B.q, B.x, B.r, B.z);
-      k_dir<<<vg, 256, 0, sm>>>(a, B.z, B.p);
-    }
-    PT_CUDA(cudaMemcpyAsync(&B.host[s], B.st, sizeof(PcgState), cudaMemcpyDeviceToHost, sm));
-  });
-
-  auto internal = [&](const std::string& what, const PcgState& s) {
+  [[noreturn]] void internal(const std::string& what, const PcgState& s) {
     cudaStreamSynchronize(sm);
     cudaGetLastError();
     std::ostringstream os;
     os << "CUDA backend: internal error in linear_pcg (step " << step << "): " << what << " (PCG iteration " << s.it
        << ", active " << s.active << ", ticket " << s.ticket << ")";
     throw RunError(os.str());
-  };
+  }
+
   // PCG on K du = mask F from du = 0 (F in B.F): returns whether it reached target2.
-  auto pcg = [&]() {
-    k_start<<<vg, 256, 0, sm>>>(a, B.F, B.mask, B.inv, B.x, B.r, B.z, B.p);
+  bool pcg() {
+    k_start<<<vg, 256, 0, sm>>>(a, B.F.get(), B.mask.get(), B.inv.get(), B.x.get(), B.r.get(), B.z.get(),
+                                B.p.get());
     PT_CUDA(cudaGetLastError());
-    PT_CUDA(cudaMemcpyAsync(&B.host[1], B.st, sizeof(PcgState), cudaMemcpyDeviceToHost, sm));
+    PT_CUDA(cudaMemcpyAsync(&B.host[1], B.st.get(), sizeof(PcgState), cudaMemcpyDeviceToHost, sm));
     PT_CUDA(cudaStreamSynchronize(sm));
-    ++syncs_;
+    ++S.syncs_;
     PcgState last = B.host[1];
     if (last.ticket != 0) internal("the first reduction did not complete", last);
     // a legal solve ends within max_it iterations: max_it / B + 2 graphs (one queued ahead)
-    const long max_graphs = o_.max_linear_iterations / kIterPerGraph + 3;
+    const long max_graphs = S.o_.max_linear_iterations / kIterPerGraph + 3;
     if (last.active) {
       long k = 0;
       gp.launch(0, sm);
@@ -392,7 +395,7 @@ SolveReport CudaLinearPcgSolver::solve(MechanicsModel& model, std::span<double> 
         const int s = static_cast<int>(k & 1);
         gp.launch(1 - s, sm);  // queue graph k+1 before waiting for graph k
         gp.wait(s);
-        ++syncs_;
+        ++S.syncs_;
         const PcgState prev = last;
         last = B.host[s];
         if (last.ticket != 0) internal("a reduction did not complete (its last block never ran)", last);
@@ -402,49 +405,74 @@ SolveReport CudaLinearPcgSolver::solve(MechanicsModel& model, std::span<double> 
       }
       PT_CUDA(cudaStreamSynchronize(sm));
     }
-    ++pcg_solves_;
-    pcg_iterations_ += last.it;
+    ++S.pcg_solves_;
+    S.pcg_iterations_ += last.it;
     return last.ok != 0;
-  };
-
-  // Modified Newton with the reference stiffness K, as the CPU (linear_pcg.cpp).
-  double res2 = residual();
-  if (!std::isfinite(res2)) return finish("non_finite", res2);
-  long k = 0;
-  std::string why;
-  while (res2 > tol2 && k < o_.max_corrections) {
-    if (!pcg()) {
-      why = "PCG did not converge";
-      break;
-    }
-    PT_CUDA(cudaMemcpyAsync(B.keep, B.u, sizeof(double) * n2, cudaMemcpyDeviceToDevice, sm));
-    k_add<<<std::min<int>((int(n2) + 255) / 256, CudaPmbImpl::kVecBlocksMax), 256, 0, sm>>>(B.u, B.x, int(n2));
-    PT_CUDA(cudaGetLastError());
-    ++k;
-    ++corrections_;
-    const double r2 = residual();
-    if (!std::isfinite(r2) || r2 >= res2) {
-      PT_CUDA(cudaMemcpyAsync(B.u, B.keep, sizeof(double) * n2, cudaMemcpyDeviceToDevice, sm));
-      why = std::isfinite(r2) ? "a correction did not reduce |F|" : "a correction gave a non-finite force";
-      break;
-    }
-    res2 = r2;
   }
-  PT_CUDA(cudaMemcpyAsync(u_host.data(), B.u, sizeof(double) * n2, cudaMemcpyDeviceToHost, sm));
-  PT_CUDA(cudaStreamSynchronize(sm));
-  if (res2 <= tol2) return finish("converged", res2);
+
+  // Modified Newton with the reference stiffness K, as the CPU (linear_pcg.cpp):
+  // returns |F|^2 at the best iterate; `why` says why it stopped short of Eq. 13b.
+  double corrections(std::string& why) {
+    double res2 = residual();
+    if (!std::isfinite(res2)) return res2;
+    long k = 0;
+    while (res2 > tol2 && k < S.o_.max_corrections) {
+      if (!pcg()) {
+        why = "PCG did not converge";
+        break;
+      }
+      PT_CUDA(cudaMemcpyAsync(B.keep.get(), B.u.get(), sizeof(double) * n2, cudaMemcpyDeviceToDevice, sm));
+      k_add<<<std::min<int>((int(n2) + 255) / 256, DeviceMechanics::kVecBlocksMax), 256, 0, sm>>>(B.u.get(), B.x.get(),
+                                                                                                  int(n2));
+      PT_CUDA(cudaGetLastError());
+      ++k;
+      ++S.corrections_;
+      const double r2 = residual();
+      if (!std::isfinite(r2) || r2 >= res2) {
+        PT_CUDA(cudaMemcpyAsync(B.u.get(), B.keep.get(), sizeof(double) * n2, cudaMemcpyDeviceToDevice, sm));
+        why = std::isfinite(r2) ? "a correction did not reduce |F|" : "a correction gave a non-finite force";
+        break;
+      }
+      res2 = r2;
+    }
+    PT_CUDA(cudaMemcpyAsync(u_host.data(), B.u.get(), sizeof(double) * n2, cudaMemcpyDeviceToHost, sm));
+    PT_CUDA(cudaStreamSynchronize(sm));
+    return res2;
+  }
+
+  // The faithful solver (the GPU ncg) from the best iterate, same Eq. 13b.
+  SolveReport fallback(const std::string& why) {
+    ++S.fallbacks_;
+    if (log)
+      log->info("linear_pcg (cuda): step " + std::to_string(step) + ": " + why + "; finishing this solve with ncg");
+    NcgOptions no;
+    no.eps_cg = S.o_.eps_cg;
+    no.stop_on_failure = S.o_.stop_on_failure;
+    CudaNcgSolver ncg{no};
+    const SolveReport nr = ncg.solve(model, u_host, step, log);
+    S.pcg_iterations_ += nr.iterations;  // reported iterations include ncg's, as on the CPU
+    return finish(nr.converged ? "converged" : nr.status, nr.residual2);
+  }
+};
+
+SolveReport CudaLinearPcgSolver::solve(MechanicsModel& model, std::span<double> u_host, int step, Log* log) {
+  DeviceMechanics* dev = model.device_mechanics();
+  if (!dev) throw RunError("solver linear_pcg (cuda backend) needs a mechanics model on the cuda backend (pmb)");
+  PERITHERM_VERIFY(u_host.size() == model.dofs(), "linear_pcg (cuda): u has the wrong size");
+  if (!b_ || b_->N != dev->N) b_ = std::make_unique<Buffers>(dev->N);
+  syncs_ = 0;
+  ++solves_;
+  Run run(*this, model, *dev, *b_, u_host, step, log);
+  for (double v : u_host)
+    if (!std::isfinite(v)) return run.finish("non_finite", NAN);
+  run.setup();
+  std::string why;
+  const double res2 = run.corrections(why);
+  if (!std::isfinite(res2)) return run.finish("non_finite", res2);
+  if (res2 <= run.tol2) return run.finish("converged", res2);
   if (why.empty()) why = "max_corrections reached";
-  if (!o_.fallback_ncg) return finish(why == "max_corrections reached" ? "max_iterations" : "diverged", res2);
-  // Fallback: the faithful solver (the GPU ncg) from the best iterate, same Eq. 13b.
-  ++fallbacks_;
-  if (log) log->info("linear_pcg (cuda): step " + std::to_string(step) + ": " + why + "; finishing this solve with ncg");
-  NcgOptions no;
-  no.eps_cg = o_.eps_cg;
-  no.stop_on_failure = o_.stop_on_failure;
-  CudaNcgSolver ncg{no};
-  const SolveReport nr = ncg.solve(model, u_host, step, log);
-  pcg_iterations_ += nr.iterations;  // reported iterations include ncg's, as on the CPU
-  return finish(nr.converged ? "converged" : nr.status, nr.residual2);
+  if (!o_.fallback_ncg) return run.finish(why == "max_corrections reached" ? "max_iterations" : "diverged", res2);
+  return run.fallback(why);
 }
 
 }  // namespace peritherm::pmb::cuda

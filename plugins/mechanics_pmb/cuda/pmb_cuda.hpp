@@ -5,8 +5,10 @@
 //
 // Same physics as the CPU reference (pmb_model.cpp, ncg_solver.cpp):
 //   F_i = sum_k c mu_k vf_k (s_ik - alpha (T_avg - T_ref)) (xi+eta)/|xi+eta| dV   (Eq. 12)
-// evaluated as a stencil kernel (offsets and reference geometry in __constant__
-// memory, one bit per bond, no per-bond index lists), and Algorithm 1 with the
+// evaluated as a stencil kernel (the bond law of bond_law.hpp; offsets and
+// reference geometry per model instance, staged into shared memory; one bit
+// per bond, no per-bond index lists), and Algorithm 1 (the steps of
+// ncg_steps.hpp) with the
 // same order of steps and the same stopping rules (Eqs. 13a, 13b, 14), with
 // every vector and scalar on the GPU. See docs/performance.md, "CUDA backend".
 #include <cstddef>
@@ -39,8 +41,6 @@ enum class Arithmetic { Fp64 = 0, Fp64Ieee = 1, Fp32 = 2 };
 Arithmetic arithmetic_from(const std::string& precision, const std::string& fp64_variant);
 const char* arithmetic_name(Arithmetic a);
 
-struct CudaPmbImpl;  // device buffers and launches (pmb_cuda_impl.cuh)
-
 class CudaPmbModel final : public MechanicsModel {
  public:
   CudaPmbModel(const Params& p, const Setup& s);
@@ -65,7 +65,9 @@ class CudaPmbModel final : public MechanicsModel {
   double node_volume() const override { return cpu_.node_volume(); }
   long force_evaluations() const override;
 
-  std::size_t free_dofs() const { return cpu_.free_dofs(); }
+  std::size_t free_dofs() const override { return cpu_.free_dofs(); }
+  const LinearBondStiffness* linear_bond_stiffness() const override { return cpu_.linear_bond_stiffness(); }
+  DeviceMechanics* device_mechanics() override { return impl_.get(); }
   std::size_t active_bond_count() const { return cpu_.active_bond_count(); }
   Arithmetic arithmetic() const { return arith_; }
   // Threads per node of the force pass (1, 2, 4; mechanics.cuda_threads_per_node):
@@ -75,16 +77,17 @@ class CudaPmbModel final : public MechanicsModel {
   int threads_per_node() const;
   int auto_threads_per_node() const;
   const PmbModel& cpu() const { return cpu_; }
-  CudaPmbImpl& impl() { return *impl_; }
+  DeviceMechanics& impl() { return *impl_; }
 
  private:
   const Grid& grid_;
   PmbModel cpu_;  // energy, initial guess, counts; shares the CPU's Setup data
   Arithmetic arith_;
-  std::unique_ptr<CudaPmbImpl> impl_;
+  std::unique_ptr<DeviceMechanics> impl_;
 };
 
-// Algorithm 1 on the GPU. Needs a CudaPmbModel (throws RunError otherwise).
+// Algorithm 1 on the GPU. Needs a model with a device view
+// (MechanicsModel::device_mechanics; RunError otherwise).
 class CudaNcgSolver final : public Solver {
  public:
   CudaNcgSolver(const Params& p, const Setup& s);
@@ -98,6 +101,7 @@ class CudaNcgSolver final : public Solver {
   long host_syncs() const { return syncs_; }
 
  private:
+  struct Run;  // one solve (ncg_cuda.cu)
   NcgOptions o_;
   long syncs_ = 0;
 };
@@ -135,6 +139,7 @@ class CudaLinearPcgSolver final : public Solver {
   struct Buffers;  // device vectors, kept between solves (pcg_cuda.cu)
 
  private:
+  struct Run;  // one solve (pcg_cuda.cu)
   CudaPcgOptions o_;
   std::unique_ptr<Buffers> b_;
   long syncs_ = 0;

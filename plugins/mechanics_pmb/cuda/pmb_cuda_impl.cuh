@@ -5,12 +5,90 @@
 #include <cstdint>
 #include <string>
 
+#include "../ncg_steps.hpp"
 #include "pmb_cuda.hpp"
 
 namespace peritherm::pmb::cuda {
 
 void check(cudaError_t e, const char* what);  // throws RunError with the CUDA message
 #define PT_CUDA(call) ::peritherm::pmb::cuda::check((call), #call)
+
+// The one owner of device memory in the CUDA backend: n elements of T from
+// cudaMalloc (Device) or pinned host memory from cudaMallocHost (Pinned),
+// freed by the destructor; movable, not copyable. A constructor that throws
+// half-way leaves nothing behind: every buffer already made is a member that
+// frees itself.
+enum class Memory { Device, Pinned };
+template <class T, Memory M = Memory::Device>
+class Buffer {
+ public:
+  Buffer() = default;
+  explicit Buffer(std::size_t n) { allocate(n); }
+  ~Buffer() { release(); }
+  Buffer(const Buffer&) = delete;
+  Buffer& operator=(const Buffer&) = delete;
+  Buffer(Buffer&& o) noexcept : p_(o.p_), n_(o.n_) { o.p_ = nullptr, o.n_ = 0; }
+  Buffer& operator=(Buffer&& o) noexcept {
+    if (this != &o) {
+      release();
+      p_ = o.p_, n_ = o.n_;
+      o.p_ = nullptr, o.n_ = 0;
+    }
+    return *this;
+  }
+  void allocate(std::size_t n) {
+    release();
+    if (n == 0) return;
+    void* v = nullptr;
+    if constexpr (M == Memory::Device)
+      PT_CUDA(cudaMalloc(&v, sizeof(T) * n));
+    else
+      PT_CUDA(cudaMallocHost(&v, sizeof(T) * n));
+    p_ = static_cast<T*>(v), n_ = n;
+  }
+  // A device buffer holding a copy of host[0, n) (synchronous).
+  static Buffer from_host(const T* host, std::size_t n) {
+    Buffer b(n);
+    if (n) PT_CUDA(cudaMemcpy(b.p_, host, sizeof(T) * n, cudaMemcpyHostToDevice));
+    return b;
+  }
+  void zero() {
+    if (n_) PT_CUDA(cudaMemset(p_, 0, sizeof(T) * n_));
+  }
+  T* get() const { return p_; }
+  T& operator[](std::size_t i) const { return p_[i]; }  // pinned host memory only
+  std::size_t size() const { return n_; }
+  explicit operator bool() const { return p_ != nullptr; }
+
+ private:
+  void release() {
+    if (!p_) return;
+    if constexpr (M == Memory::Device)
+      cudaFree(p_);
+    else
+      cudaFreeHost(p_);
+    p_ = nullptr, n_ = 0;
+  }
+  T* p_ = nullptr;
+  std::size_t n_ = 0;
+};
+template <class T>
+using PinnedBuffer = Buffer<T, Memory::Pinned>;
+
+// A CUDA stream owned like a buffer.
+class Stream {
+ public:
+  Stream() { PT_CUDA(cudaStreamCreateWithFlags(&s_, cudaStreamNonBlocking)); }
+  ~Stream() {
+    if (s_) cudaStreamDestroy(s_);
+  }
+  Stream(const Stream&) = delete;
+  Stream& operator=(const Stream&) = delete;
+  operator cudaStream_t() const { return s_; }
+
+ private:
+  cudaStream_t s_ = nullptr;
+};
 
 // Everything Algorithm 1 keeps between kernels lives here, on the device, so
 // that the line search runs without the host (tiny epilogues update it).
@@ -19,15 +97,16 @@ struct NcgState {
   double tol2, ls_tol2, sigma0, blowup_factor, blowup;
   long long max_iterations, max_ls, n_reset;
   int reuse_first_eta;
-  // Algorithm 1 scalars
-  double alpha, eta, eta_prev, dnew, dold, dmid, beta, dd, rd;
-  long long iterations, i_ls, i_reset, ls_rounds_last;
+  // Algorithm 1 scalars, as the CPU solver keeps them (ncg_steps.hpp)
+  ncg::LineSearch ls;
+  ncg::CgScalars cg;
+  double dd, rd;  // d.d (line 11) and r.d (the reused first eta) from the last d update
+  long long ls_rounds_last;
   int active;     // CG loop still running
   int ls_active;  // secant loop still running
   int do_axpy;    // the round just computed a finite alpha: u += alpha d
-  int reset;      // d = r next (line 29)
   int first;      // first secant step of this line search
-  int status;     // 0 running, 1 converged, 2 max_iterations, 3 non_finite, 4 line_search_diverged
+  int status;     // ncg::Status: 0 running, 1 converged, 2 max_iterations, 3 non_finite, 4 line_search_diverged
   int stalled;    // the speculated secant steps did not finish the line search: the host takes over
   long long stalls;
   // Ticket of the last-block reductions (block_sum2_last: force-pass dots, k_d_update).
@@ -94,6 +173,46 @@ __device__ __forceinline__ void block_sum2_last(double p0, double p1, double* pa
 }
 #endif
 
+#ifdef __CUDACC__
+// The device epilogues of Algorithm 1 (single thread, device scalars): the
+// steps of ncg_steps.hpp on the state, run by the last block of a force pass
+// or by a one-thread kernel.
+// Lines 17-21 of Algorithm 1 for one secant step with eta = F(u).d.
+__device__ inline void ls_round(NcgState* st, double eta) {
+  st->do_axpy = 0;
+  if (!(st->active && !st->stalled && st->ls_active)) return;
+  st->first = 0;
+  const int status = ncg::secant_step(st->ls, eta);  // lines 17, 19, 20
+  if (status != ncg::kRunning) {
+    ++st->cg.iterations;
+    st->status = status;
+    st->active = 0;
+    st->ls_active = 0;
+    return;
+  }
+  st->do_axpy = 1;                                                                  // line 18 (next kernel)
+  st->ls_active = ncg::line_search_continues(st->ls, st->max_ls, st->dd, st->ls_tol2);  // line 21
+}
+
+// Lines 22-33 after r = F(u) with r.r and r.s fused into the pass.
+__device__ inline void end_iteration(NcgState* st, double rr, double rs) {
+  const int status = ncg::end_iteration(st->cg, rr, rs, st->n_reset, st->blowup, st->max_iterations, st->tol2);
+  st->ls_rounds_last = st->ls.i_ls;
+  if (status != ncg::kRunning) st->status = status, st->active = 0;
+}
+
+// Lines 4-9: r = F(u_0), d = s = r, delta_new = r.r.
+__device__ inline void init_solve(NcgState* st, double rr) {
+  st->cg.dnew = rr;
+  const int status = ncg::start_status(rr, st->max_iterations, st->tol2);
+  st->status = status;
+  st->active = status == ncg::kRunning;
+  if (status == ncg::kNonFinite) return;
+  st->blowup = ncg::blowup_bound(st->blowup_factor, rr, st->tol2);
+  st->cg.reset = 1;  // d = r
+}
+#endif
+
 // Two CUDA graphs captured from the same enqueue function (slot 0 and 1) and an
 // event per slot, destroyed with the object: the pipelined host loops of
 // ncg_cuda.cu and pcg_cuda.cu launch slot 1 - s and record its event before
@@ -131,36 +250,49 @@ struct GraphPair {
   void wait(int s) { PT_CUDA(cudaEventSynchronize(ev[s])); }
 };
 
-struct CudaPmbImpl {
+}  // namespace peritherm::pmb::cuda
+
+namespace peritherm {
+
+// The device view of the pmb model (MechanicsModel::device_mechanics): what
+// the GPU solvers (ncg_cuda.cu, pcg_cuda.cu) need of a model on the device,
+// owned by one model instance: its stencil (the reference geometry per
+// offset, in this instance's global memory, staged into shared memory by
+// each block of the force pass: no stencil shared between instances), bond
+// bits, fixed mask, node thermal values, reduction buffers, the Algorithm 1
+// state and the stream, and the force pass on device vectors.
+struct DeviceMechanics {
+  using Arithmetic = pmb::cuda::Arithmetic;
+  template <class T>
+  using Buffer = pmb::cuda::Buffer<T>;
+
   int N = 0, nx = 0, K = 0, W = 0, nw = 0;
   std::uint32_t lastmask = 0;
   Arithmetic arith = Arithmetic::Fp64;
-  double a2 = 0, aref = 0, alpha = 0, T_ref = 0;
-  // device arrays
-  double* T = nullptr;        // N (Fp64Ieee: T as the CPU uses it)
-  double* phi = nullptr;      // N (Fp64: 1/2 + alpha/2 (T - T_ref))
-  float* theta = nullptr;     // N (Fp32: alpha (T - T_ref))
-  std::uint8_t* fixed = nullptr;
-  std::uint32_t* words = nullptr;
-  // the stencil in global memory too: the G > 1 kernels stage it in shared
-  // memory (G lanes of a warp read G different offsets; constant memory
-  // would serialise them)
-  int* g_shift = nullptr;      // K
-  double* g_dbl = nullptr;     // 4K: xi_x, xi_y, 1/|xi|, coef
-  float* g_flt = nullptr;      // 5K: the same in FP32, and |xi|
-  // The linearised bond stiffness A e e^T per offset (A = c mu vf dV / |xi|,
-  // e = xi / |xi|), computed as linear_pcg.cpp does: 3K doubles xx, xy, yy
-  // (the GPU linear_pcg's matrix-free K, pcg_cuda.cu).
-  double* g_lin = nullptr;
-  double* partials = nullptr;  // 2 per block of any reduction kernel: partial_blocks pairs
-  int partial_blocks = 0;       // capacity of partials, in blocks (>= blocks() and vec_blocks())
-  unsigned int* ticket = nullptr;  // = &st->ticket (not a separate allocation)
-  unsigned long long* evals = nullptr;
-  double* out = nullptr;       // kStore results (2)
-  NcgState* st = nullptr;
-  // host staging for the host-vector API
-  double *du = nullptr, *dF = nullptr, *dd = nullptr;
-  cudaStream_t stream = nullptr;
+  pmb::bond::Thermal thermal;
+  // per node
+  Buffer<double> node_d;  // N: the node thermal value of Ieee (T) or Fast (phi) (bond_law.hpp)
+  Buffer<float> node_f;   // N: the same of Fp32 (theta)
+  Buffer<std::uint8_t> fixed;
+  Buffer<std::uint32_t> words;
+  // The stencil of this instance: K shifts, and the reference geometry as
+  // 5K reals (xi_x, xi_y, 1/|xi|, |xi|, coef; bond::Geometry) in FP64 and in FP32.
+  Buffer<int> shift;
+  Buffer<double> geom_d;
+  Buffer<float> geom_f;
+  // The linearised bond stiffness A e e^T per offset (the model's
+  // linear_bond_stiffness, the CPU's values): 3K doubles xx, xy, yy (the GPU
+  // linear_pcg's matrix-free K, pcg_cuda.cu).
+  Buffer<double> lin;
+  Buffer<double> partials;  // 2 per block of any reduction kernel: partial_blocks pairs
+  int partial_blocks = 0;   // capacity of partials, in blocks (>= blocks() and vec_blocks())
+  Buffer<unsigned long long> evals;
+  Buffer<double> out;               // kStore results (2)
+  Buffer<pmb::cuda::NcgState> st;   // Algorithm 1 state (ncg_cuda.cu)
+  unsigned int* ticket = nullptr;   // = &st->ticket (not a separate allocation)
+  // device staging for the host-vector API
+  Buffer<double> du, dF, dd;
+  pmb::cuda::Stream stream;
   bool prepared = false;
   int block = 256;
   // Threads per node of the force pass (G = 1, 2, 4): G lanes split a node's
@@ -172,8 +304,10 @@ struct CudaPmbImpl {
   int group = 1;
   static constexpr int kMaxGroup = 4;
 
-  CudaPmbImpl(const Grid& g, const Stencil& s, const Material& m, Arithmetic a);
-  ~CudaPmbImpl();
+  // c: the model's spring constant (Eq. 8), alpha its thermal expansion;
+  // stiffness: its linearised bond stiffness (the CPU model's values).
+  DeviceMechanics(const Grid& g, const Stencil& s, double c, double alpha, Arithmetic a,
+                  const LinearBondStiffness& stiffness);
   void prepare(const double* T_host, const std::uint32_t* words_host, std::size_t nwords, const std::uint8_t* fixed_host,
                double T_ref);
   int blocks() const { return static_cast<int>((static_cast<long long>(N) * group + block - 1) / block); }
@@ -192,9 +326,12 @@ struct CudaPmbImpl {
   }
   // One force pass F(u) on device vectors. d: the dot partner (mode kDotD:
   // F.d; kDotFF_FS: F.F and F.d); guard: skip the pass when *guard == 0.
-  void launch_force(const double* u, double* F, const double* d, ForceMode mode, Epilogue epi,
-                    Guard guard = kAlways);
-  void upload_constants();  // stencil into __constant__ memory (when another model used it last)
+  void launch_force(const double* u, double* F, const double* d, pmb::cuda::ForceMode mode,
+                    pmb::cuda::Epilogue epi, pmb::cuda::Guard guard = pmb::cuda::kAlways);
+
+ private:
+  void upload_stencil(const Grid& g, const Stencil& s, double c, const LinearBondStiffness& stiffness);
+  void allocate_state();
 };
 
-}  // namespace peritherm::pmb::cuda
+}  // namespace peritherm
