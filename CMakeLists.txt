@@ -24,9 +24,7 @@ list(APPEND CMAKE_MODULE_PATH ${CMAKE_CURRENT_SOURCE_DIR}/cmake)
 if(NOT DEFINED CMAKE_INSTALL_RPATH)
   set(CMAKE_INSTALL_RPATH "$ORIGIN/../${CMAKE_INSTALL_LIBDIR}")
 endif()
-# The plugin ABI, from the one place it is defined (framework/core/version.hpp).
-file(STRINGS ${CMAKE_CURRENT_SOURCE_DIR}/framework/core/version.hpp _abi_line REGEX "^#define PERITHERM_ABI_VERSION ")
-string(REGEX REPLACE "^#define PERITHERM_ABI_VERSION ([0-9]+).*" "\\1" PERITHERM_ABI_VERSION "${_abi_line}")
+# The plugin ABI: set in framework/CMakeLists.txt (configured into core/version.hpp).
 
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(yaml-cpp REQUIRED)
