@@ -12,6 +12,7 @@ material:
   youngs_modulus: 72 GPa          # Table 1
   density: 2440 kg/m^3            # Table 1
   thermal_expansion: 9e-6 1/K     # not in Table 1: soda-lime glass value (about 9e-6 1/K)
+  eq10_modulus: bulk_2d           # k = 3E/4 in Eq. 10: decided on the Fig. 5 scan (docs/validation.md, "Pre-registered"), frozen
   fracture_energy:
     model: constant
     G0: 3.8 J/m^2                 # Table 1 (30 degC)
