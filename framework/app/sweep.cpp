@@ -211,6 +211,20 @@ int Plan::parse(int argc, char** argv) {
       std::stringstream ss(g.substr(eq + 1));
       for (std::string v; std::getline(ss, v, ',');)
         if (!v.empty()) a.values.push_back(v);
+      // Two values that name the same case folder would run into one another (and the
+      // second would overwrite the first's results): a bad grid, refused up front.
+      for (std::size_t x = 0; x < a.values.size(); ++x)
+        for (std::size_t y = 0; y < x; ++y)
+          if (sanitize(a.values[x]) == sanitize(a.values[y])) {
+            std::fprintf(stderr, "error: --grid %s: the values '%s' and '%s' name the same case (%s); no case was run\n",
+                         a.key.c_str(), a.values[y].c_str(), a.values[x].c_str(), sanitize(a.values[x]).c_str());
+            return 2;
+          }
+      for (const auto& b : axes)
+        if (b.key == a.key) {
+          std::fprintf(stderr, "error: --grid %s is given twice; no case was run\n", a.key.c_str());
+          return 2;
+        }
       axes.push_back(a);
     } else if (s == "-j") {
       try {

@@ -76,6 +76,24 @@ struct UnionFind {
   void unite(int a, int b) { p[find(a)] = find(b); }
 };
 
+// Joins the 8-connected nodes with D >= thr in `uf` (each node with the
+// neighbours already visited: (i-1, j), (i-1, j-1), (i, j-1), (i+1, j-1));
+// returns how many nodes are damaged.
+std::size_t connect_damaged(const Grid& g, std::span<const double> D, double thr, UnionFind& uf) {
+  std::size_t damaged = 0;
+  for (int j = 0; j < g.ny; ++j)
+    for (int i = 0; i < g.nx; ++i) {
+      const int n = static_cast<int>(g.index(i, j));
+      if (D[n] < thr) continue;
+      ++damaged;
+      const int nb[4][2] = {{i - 1, j}, {i - 1, j - 1}, {i, j - 1}, {i + 1, j - 1}};
+      for (const auto& q : nb)
+        if (q[0] >= 0 && q[0] < g.nx && q[1] >= 0 && D[g.index(q[0], q[1])] >= thr)
+          uf.unite(n, static_cast<int>(g.index(q[0], q[1])));
+    }
+  return damaged;
+}
+
 double median(std::vector<double> v) {
   if (v.empty()) return nan;
   std::sort(v.begin(), v.end());
@@ -93,17 +111,7 @@ Tip find_tip(const Grid& g, std::span<const double> D, double thr) {
   Tip t;
   const std::size_t N = g.size();
   UnionFind uf(N);
-  for (int j = 0; j < g.ny; ++j)
-    for (int i = 0; i < g.nx; ++i) {
-      const int n = static_cast<int>(g.index(i, j));
-      if (D[n] < thr) continue;
-      ++t.damaged_nodes;
-      // neighbours already visited: (i-1, j), (i-1, j-1), (i, j-1), (i+1, j-1)
-      const int nb[4][2] = {{i - 1, j}, {i - 1, j - 1}, {i, j - 1}, {i + 1, j - 1}};
-      for (const auto& q : nb)
-        if (q[0] >= 0 && q[0] < g.nx && q[1] >= 0 && D[g.index(q[0], q[1])] >= thr)
-          uf.unite(n, static_cast<int>(g.index(q[0], q[1])));
-    }
+  t.damaged_nodes += connect_damaged(g, D, thr, uf);
   if (t.damaged_nodes == 0) return t;
   std::vector<int> count(N, 0);
   int root = -1;  // the largest set; the first found on a tie (deterministic)
@@ -303,16 +311,7 @@ CrackPath analyse_damage(const Grid& g, std::span<const double> D, const CrackOp
   // 7 (first half). Nodes: 8-connected sets of damaged nodes over the whole plate.
   const std::size_t N = g.size();
   UnionFind nodes(N);
-  for (int j = 0; j < g.ny; ++j)
-    for (int i = 0; i < g.nx; ++i) {
-      const int n = static_cast<int>(g.index(i, j));
-      if (D[n] < thr) continue;
-      ++out.damaged_nodes;
-      const int nb[4][2] = {{i - 1, j}, {i - 1, j - 1}, {i, j - 1}, {i + 1, j - 1}};
-      for (const auto& q : nb)
-        if (q[0] >= 0 && q[0] < g.nx && q[1] >= 0 && D[g.index(q[0], q[1])] >= thr)
-          nodes.unite(n, static_cast<int>(g.index(q[0], q[1])));
-    }
+  out.damaged_nodes += connect_damaged(g, D, thr, nodes);
   auto node_of = [&](const Cluster& c) { return static_cast<int>(g.index(c.column, c.j_lo)); };
 
   // 2. links (c -> later column), 3. pieces; a link also joins the crack systems

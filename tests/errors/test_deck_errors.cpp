@@ -4,49 +4,15 @@
 
 #include "core/error.hpp"
 #include "input/deck.hpp"
+#include "support/deck_errors.hpp"
 #include "run/builtin.hpp"
 #include "support/test_plugins.hpp"
 
 using namespace peritherm;
 
+using namespace peritherm::deck_test;
+
 namespace {
-
-const char* kGood = R"(domain:
-  length: 4 mm
-  width: 2 mm
-  horizon: 0.4 mm
-  m: 3
-thermal:
-  type: test_constant
-  value: 30 degC
-active_region:
-  mode: all
-run:
-  steps: 2
-)";
-
-Registry make_registry() {
-  Registry reg;
-  register_builtin_plugins(reg);
-  testing::register_test_plugins(reg);
-  return reg;
-}
-
-std::vector<Diagnostic> errors_of(const std::string& text, std::vector<std::string> sets = {}) {
-  Registry reg = make_registry();
-  try {
-    load_deck_string(text, "deck.yaml", ".", sets, reg);
-  } catch (const InputError& e) {
-    return e.items();
-  }
-  return {};
-}
-
-std::string replace(std::string s, const std::string& from, const std::string& to) {
-  auto p = s.find(from);
-  REQUIRE(p != std::string::npos);
-  return s.replace(p, from.size(), to);
-}
 
 bool has(const std::vector<Diagnostic>& d, const std::string& needle) {
   for (const auto& x : d)

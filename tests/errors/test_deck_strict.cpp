@@ -10,6 +10,7 @@
 #include "core/error.hpp"
 #include "core/log.hpp"
 #include "input/deck.hpp"
+#include "support/deck_errors.hpp"
 #include "run/builtin.hpp"
 #include "run/simulation.hpp"
 #include "support/test_plugins.hpp"
@@ -17,38 +18,9 @@
 using namespace peritherm;
 namespace fs = std::filesystem;
 
+using namespace peritherm::deck_test;
+
 namespace {
-
-const char* kGood = R"(domain:
-  length: 4 mm
-  width: 2 mm
-  horizon: 0.4 mm
-  m: 3
-thermal:
-  type: test_constant
-  value: 30 degC
-active_region:
-  mode: all
-run:
-  steps: 2
-)";
-
-Registry make_registry() {
-  Registry reg;
-  register_builtin_plugins(reg);
-  testing::register_test_plugins(reg);
-  return reg;
-}
-
-std::vector<Diagnostic> errors_of(const std::string& text, std::vector<std::string> sets = {}) {
-  Registry reg = make_registry();
-  try {
-    load_deck_string(text, "deck.yaml", ".", sets, reg);
-  } catch (const InputError& e) {
-    return e.items();
-  }
-  return {};
-}
 
 // As errors_of, and builds the problem as `check` does (plugin constructors,
 // the thermal field at the first and last step).
@@ -67,12 +39,6 @@ std::vector<Diagnostic> check_errors_of(const std::string& text, std::vector<std
 std::vector<std::string> warnings_of(const std::string& text, std::vector<std::string> sets = {}) {
   Registry reg = make_registry();
   return load_deck_string(text, "deck.yaml", ".", sets, reg).warnings;
-}
-
-std::string replace(std::string s, const std::string& from, const std::string& to) {
-  auto p = s.find(from);
-  REQUIRE(p != std::string::npos);
-  return s.replace(p, from.size(), to);
 }
 
 std::string all(const std::vector<Diagnostic>& d) {

@@ -85,7 +85,11 @@ TEST_CASE("mpirun -n 3 sweep gives the serial sweep's table, case for case", "[m
 
 TEST_CASE("mpirun sweep: Ctrl-C on the launcher keeps every result and a restart resumes the rest", "[mpi][restart]") {
   const fs::path d = tmp("mpi_restart");
-  std::ofstream(d / "slow.yaml") << deck(80);
+  // 400 steps of 0.005 mm (the front stays clear of the plate end; about 2 s a case on an idle
+  // core): long enough that the Ctrl-C sent after the
+  // first checkpoints finds the cases running (with 80 steps they had all finished on an idle
+  // machine before it arrived, and nothing was left to resume)
+  std::ofstream(d / "slow.yaml") << deck(400, "0.005 mm");
   const std::vector<std::string> args = {"sweep", (d / "slow.yaml").string(), "--grid", "thermal.T_gap=150,200,250",
                                          "-o", (d / "s").string()};
   const pid_t pid = spawn(mpirun(2, args), d / "mpi1.log", "mpirun");
@@ -120,7 +124,7 @@ TEST_CASE("mpirun sweep: a failing case is recorded and the others run", "[mpi][
   const fs::path d = tmp("mpi_fail");
   std::ofstream(d / "slow.yaml") << deck(3);
   const std::vector<std::string> args = {"sweep", (d / "slow.yaml").string(), "--grid",
-                                         "thermal.T_gap=150,hot,250,300", "-o", (d / "s").string()};
+                                         "solver.max_iterations=100000,1,99999,99998", "-o", (d / "s").string()};
   const int rc = mpirun_sync(3, args, d / "mpi.log");
   INFO(read(d / "mpi.log"));
   CHECK(rc == 1);
@@ -128,7 +132,7 @@ TEST_CASE("mpirun sweep: a failing case is recorded and the others run", "[mpi][
   REQUIRE(rows.size() == 4);
   CHECK(rows[0].status == "completed");
   CHECK(rows[1].status == "failed");
-  CHECK_THAT(rows[1].error, Catch::Contains("bad input"));
+  CHECK_THAT(rows[1].error, Catch::Contains("did not converge"));
   CHECK(rows[2].status == "completed");
   CHECK(rows[3].status == "completed");
 }

@@ -10,29 +10,20 @@
 #include <sstream>
 #include <string>
 
+#include "support/shell.hpp"
+
 namespace fs = std::filesystem;
 
 namespace {
 
-struct Result {
-  int rc;
-  std::string out;
-};
+using Result = peritherm_test::ShellResult;
 
-Result sh(const std::string& args) {
-  const std::string cmd = std::string(PERITHERM_EXE) + " " + args + " 2>&1";
-  Result r{0, ""};
-  FILE* p = popen(cmd.c_str(), "r");
-  REQUIRE(p != nullptr);
-  char buf[4096];
-  while (std::size_t n = fread(buf, 1, sizeof buf, p)) r.out.append(buf, n);
-  const int st = pclose(p);
-  r.rc = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
-  return r;
-}
+// `peritherm ARGS` (stdout and stderr together) and its exit status.
+Result sh(const std::string& args) { return peritherm_test::shell(std::string(PERITHERM_EXE) + " " + args); }
 
 fs::path tmp(const std::string& name) {
-  fs::path d = fs::temp_directory_path() / ("peritherm_test_cli_" + name);
+  // under the build folder: checkouts testing at once on one machine must not share folders
+  fs::path d = fs::path(PERITHERM_BINARY_DIR) / "tests" / "tmp" / ("test_cli_" + name);
   fs::remove_all(d);
   fs::create_directories(d);
   return d;

@@ -11,26 +11,16 @@
 #include <fstream>
 #include <string>
 
+#include "support/shell.hpp"
+
 namespace fs = std::filesystem;
 
 namespace {
 
-struct Result {
-  int rc;
-  std::string out;
-};
+using Result = peritherm_test::ShellResult;
 
-Result sh(const std::string& args) {
-  const std::string cmd = std::string(PERITHERM_EXE) + " " + args + " 2>&1";
-  Result r{0, ""};
-  FILE* p = popen(cmd.c_str(), "r");
-  REQUIRE(p != nullptr);
-  char buf[4096];
-  while (std::size_t n = fread(buf, 1, sizeof buf, p)) r.out.append(buf, n);
-  const int st = pclose(p);
-  r.rc = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
-  return r;
-}
+// `peritherm ARGS` (stdout and stderr together) and its exit status.
+Result sh(const std::string& args) { return peritherm_test::shell(std::string(PERITHERM_EXE) + " " + args); }
 
 struct TempDir {
   fs::path path;
@@ -112,5 +102,24 @@ TEST_CASE("sweep refuses bad grid values before any case starts", "[cli][strict]
   INFO(r.out);
   CHECK(r.rc == 2);
   CHECK_THAT(r.out, Catch::Contains("--grid thermal.T_gap=150,warm,180: thermal.T_gap: value 'warm': "));
+  CHECK_FALSE(fs::exists(out / "cases"));
+}
+
+TEST_CASE("sweep refuses grid values that name the same case, and an axis given twice", "[cli][strict][sweep]") {
+  // Before: `--grid solver.max_iterations=100000,1,100000` ran two cases into one folder; the
+  // table then called one of them failed ("the summary says run.status: (none)").
+  TempDir tmp("sweep_dup");
+  const fs::path deck = tmp.path / "deck.yaml";
+  std::ofstream(deck) << kTiny;
+  const fs::path out = tmp.path / "sweep";
+  Result r = sh("sweep " + q(deck) + " --grid thermal.T_gap=150,180,150 -o " + q(out));
+  INFO(r.out);
+  CHECK(r.rc == 2);
+  CHECK_THAT(r.out, Catch::Contains("the values '150' and '150' name the same case"));
+  CHECK_FALSE(fs::exists(out / "cases"));
+  r = sh("sweep " + q(deck) + " --grid thermal.T_gap=150,180 --grid thermal.T_gap=200 -o " + q(out));
+  INFO(r.out);
+  CHECK(r.rc == 2);
+  CHECK_THAT(r.out, Catch::Contains("--grid thermal.T_gap is given twice"));
   CHECK_FALSE(fs::exists(out / "cases"));
 }

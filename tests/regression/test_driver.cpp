@@ -38,7 +38,8 @@ run: {steps: 16, output_every: 4, checkpoint_every: 0}
 )";
 
 fs::path fresh_dir(const std::string& name) {
-  fs::path d = fs::temp_directory_path() / ("peritherm_test_driver_" + name);
+  // under the build folder: checkouts testing at once on one machine must not share folders
+  fs::path d = fs::path(PERITHERM_BINARY_DIR) / "tests" / "tmp" / ("test_driver_" + name);
   fs::remove_all(d);
   fs::create_directories(d);
   return d;

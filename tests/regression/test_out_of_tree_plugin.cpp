@@ -21,21 +21,15 @@
 #include "run/plugin.hpp"
 #include "unit/failure_scene.hpp"
 
+#include "support/shell.hpp"
+
 namespace fs = std::filesystem;
 using namespace peritherm;
 using peritherm::test::Scene;
 
 namespace {
 
-std::string cache_value(const std::string& key) {
-  std::ifstream in(fs::path(PERITHERM_BINARY_DIR) / "CMakeCache.txt");
-  for (std::string line; std::getline(in, line);) {
-    if (line.rfind(key + ":", 0) != 0) continue;
-    const auto eq = line.find('=');
-    if (eq != std::string::npos) return line.substr(eq + 1);
-  }
-  return {};
-}
+std::string cache_value(const std::string& key) { return peritherm_test::cmake_cache_value(PERITHERM_BINARY_DIR, key); }
 
 std::string slurp(const fs::path& p) {
   std::ifstream in(p);

@@ -17,6 +17,8 @@
 
 #include "core/version.hpp"
 
+#include "support/shell.hpp"
+
 namespace fs = std::filesystem;
 
 namespace {
@@ -49,15 +51,7 @@ std::string slurp(const fs::path& p) {
   return ss.str();
 }
 
-std::string cache_value(const std::string& key) {
-  std::ifstream in(fs::path(PERITHERM_BINARY_DIR) / "CMakeCache.txt");
-  for (std::string line; std::getline(in, line);) {
-    if (line.rfind(key + ":", 0) != 0) continue;
-    const auto eq = line.find('=');
-    if (eq != std::string::npos) return line.substr(eq + 1);
-  }
-  return {};
-}
+std::string cache_value(const std::string& key) { return peritherm_test::cmake_cache_value(PERITHERM_BINARY_DIR, key); }
 
 struct TempDir {
   fs::path path;
@@ -81,6 +75,7 @@ fs::path plugin(const fs::path& dir, const std::string& name, const std::string&
                         "#include \"run/plugin.hpp\"\nusing namespace peritherm;\n"
                      << body;
   const Result r = shell(q(cxx) + " -std=c++20 -O0 -shared -fPIC -I" + q(fs::path(PERITHERM_SOURCE_DIR) / "framework") +
+                         " -I" + q(fs::path(PERITHERM_BINARY_DIR) / "framework" / "configured") +
                          " -o " + q(lib) + " " + q(src));
   INFO(r.out);
   REQUIRE(r.rc == 0);
@@ -92,7 +87,8 @@ namespace {
 class Nothing final : public FailureCriterion {
  public:
   explicit Nothing(double v) : v_(v) {}
-  std::size_t apply(RunState&) override { return 0; }
+  using FailureCriterion::apply;
+  std::size_t apply(const FailureView&, BondBreaker&) override { return 0; }
   std::string name() const override { return "guard_test"; }
   double v_;
 };

@@ -80,10 +80,11 @@ TEST_CASE("sweep: its cases die with it on SIGKILL and a restart completes the s
   CHECK(wait_for(pid, 10) == 128 + SIGKILL);
   // The cases get SIGTERM from the kernel (PR_SET_PDEATHSIG), checkpoint and end.
   CHECK(wait_until([&] { return processes_mentioning((d / "s").string()) == 0; }, 30));
-  // They stopped (checkpoint, no summary), not ran on to the end as orphans.
+  // They stopped (checkpoint; a summary, if any, says interrupted), not ran on to the end as orphans.
   for (const char* c : {"T_gap=150", "T_gap=250"}) {
     INFO(c);
-    CHECK_FALSE(fs::exists(d / "s" / "cases" / c / "slow.summary.yaml"));
+    const fs::path sum = d / "s" / "cases" / c / "slow.summary.yaml";
+    if (fs::exists(sum)) CHECK_THAT(read(sum), Catch::Contains("run.status: \"interrupted\""));
     CHECK(fs::exists(d / "s" / "cases" / c / "slow.checkpoint.h5"));
     CHECK_THAT(read(d / "s" / "cases" / c / "run.log"), Catch::Contains("checkpoint written"));
   }
@@ -134,7 +135,9 @@ TEST_CASE("sweep: a failing case is recorded with its error and only a completed
           "[sweep][faults]") {
   const fs::path d = tmp("fail");
   std::ofstream(d / "slow.yaml") << deck(3);
-  const auto args = sweep_args(d, "thermal.T_gap=150,hot,250", 2);
+  // a grid value the deck check accepts but whose run fails (its first solve cannot converge in
+  // one iteration; on_failure: stop); a value the check rejects stops the sweep before any case
+  const auto args = sweep_args(d, "solver.max_iterations=100000,1,99999", 2);
   const int rc = run_sync(args, d / "sweep1.log");
   INFO(read(d / "sweep1.log"));
   CHECK(rc == 1);
@@ -142,14 +145,13 @@ TEST_CASE("sweep: a failing case is recorded with its error and only a completed
   REQUIRE(rows.size() == 3);
   CHECK(rows[0].status == "completed");
   CHECK(rows[1].status == "failed");
-  CHECK_THAT(rows[1].error, Catch::Contains("bad input"));
-  CHECK_THAT(rows[1].error, Catch::Contains("T_gap"));
+  CHECK_THAT(rows[1].error, Catch::Contains("did not converge"));
   CHECK(rows[2].status == "completed");
   CHECK_FALSE(rows[0].cells[1].empty());  // crack.type of a completed case
 
   // A summary that does not say completed (a zero-filled or unfinished case):
   // not completed, and run again.
-  const fs::path sum = d / "s" / "cases" / "T_gap=250" / "slow.summary.yaml";
+  const fs::path sum = d / "s" / "cases" / "max_iterations=99999" / "slow.summary.yaml";
   REQUIRE(fs::exists(sum));
   std::ofstream(sum) << "run.status: \"running\"\n";
   const int rc2 = run_sync(args, d / "sweep2.log");

@@ -52,4 +52,15 @@ inline std::filesystem::path fresh_dir(const std::string& name) {
   return d;
 }
 
+// A value of the build's CMakeCache.txt (KEY:TYPE=VALUE), empty when absent.
+inline std::string cmake_cache_value(const std::filesystem::path& build_dir, const std::string& key) {
+  std::ifstream in(build_dir / "CMakeCache.txt");
+  for (std::string line; std::getline(in, line);) {
+    if (line.rfind(key + ":", 0) != 0) continue;
+    const auto eq = line.find('=');
+    if (eq != std::string::npos) return line.substr(eq + 1);
+  }
+  return {};
+}
+
 }  // namespace peritherm_test
