@@ -384,12 +384,17 @@ CrackPath analyse_damage(const Grid& g, std::span<const double> D, const CrackOp
     std::vector<int> slot(N, -1);
     std::vector<Box> boxes;
     std::vector<int> roots;
-    for (int j = 0; j < g.ny; ++j)
-      for (int i = 0; i < g.nx; ++i) {
-        const int n = static_cast<int>(g.index(i, j));
-        if (D[n] < thr) continue;
-        const int r = nodes.find(n);
-        if (r == main_sys) continue;
+    // f(i, j, root) for every damaged node that is not on the main crack system
+    auto each_separate_node = [&](auto&& f) {
+      for (int j = 0; j < g.ny; ++j)
+        for (int i = 0; i < g.nx; ++i) {
+          const int n = static_cast<int>(g.index(i, j));
+          if (D[n] < thr) continue;
+          const int r = nodes.find(n);
+          if (r != main_sys) f(i, j, r);
+        }
+    };
+    each_separate_node([&](int i, int j, int r) {
         if (slot[r] < 0) {
           slot[r] = static_cast<int>(boxes.size());
           boxes.emplace_back();
@@ -401,7 +406,7 @@ CrackPath analyse_damage(const Grid& g, std::span<const double> D, const CrackOp
         b.j_lo = std::min(b.j_lo, j);
         b.j_hi = std::max(b.j_hi, j);
         ++b.nodes;
-      }
+      });
     std::vector<std::string> origin(boxes.size());
     for (std::size_t k = 0; k < boxes.size(); ++k) {
       const Box& b = boxes[k];
@@ -413,12 +418,7 @@ CrackPath analyse_damage(const Grid& g, std::span<const double> D, const CrackOp
                                        : "interior";
     }
     // where it starts: the centre of its damaged nodes on that edge row / column
-    for (int j = 0; j < g.ny; ++j)
-      for (int i = 0; i < g.nx; ++i) {
-        const int n = static_cast<int>(g.index(i, j));
-        if (D[n] < thr) continue;
-        const int r = nodes.find(n);
-        if (r == main_sys) continue;
+    each_separate_node([&](int i, int j, int r) {
         const int k = slot[r];
         Box& b = boxes[k];
         const std::string& o = origin[k];
@@ -431,7 +431,7 @@ CrackPath analyse_damage(const Grid& g, std::span<const double> D, const CrackOp
           b.sy += g.y(j);
           ++b.sn;
         }
-      }
+      });
     for (std::size_t k = 0; k < boxes.size(); ++k) {
       const Box& b = boxes[k];
       if ((std::max(b.i_hi - b.i_lo, b.j_hi - b.j_lo) + 1) * dx < opt.min_piece_horizons * delta) continue;
