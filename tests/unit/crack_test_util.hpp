@@ -56,6 +56,9 @@ inline void cut_segment(Plate& p, double ax, double ay, double bx, double by) {
     }
 }
 
+// The tests' pre-crack: a horizontal 1 mm notch from the left edge at height y.
+inline void notch(Plate& p, double y) { cut_segment(p, 0.0, y, 1e-3, y); }
+
 inline void cut_polyline(Plate& p, const std::vector<double>& x, const std::vector<double>& y) {
   for (std::size_t k = 1; k < x.size(); ++k) cut_segment(p, x[k - 1], y[k - 1], x[k], y[k]);
 }

@@ -21,7 +21,7 @@ namespace {
 constexpr double mm = 1e-3;
 constexpr double delta = 0.4 * mm;  // the paper's qualitative horizon (Sect. 4.1)
 
-void notch(Plate& p, double y) { crack_test::cut_segment(p, 0.0, y, 1 * mm, y); }
+using crack_test::notch;
 }  // namespace
 
 TEST_CASE("measure_oscillation on a sampled sine with an offset mean", "[crack]") {

@@ -29,7 +29,7 @@ namespace {
 constexpr double mm = 1e-3;
 constexpr double delta = 0.4 * mm;  // the paper's qualitative horizon (Sect. 4.1)
 
-void notch(Plate& p, double y) { crack_test::cut_segment(p, 0.0, y, 1 * mm, y); }
+using crack_test::notch;
 
 // One-cell grid noise: y + dx * s(x), s in {-1, 0, +1} piecewise constant over
 // stretches of 0.3-1.0 mm (fixed seed), so the cut path has one-cell steps as
