@@ -30,6 +30,7 @@
 #include <vector>
 
 #include "io/h5.hpp"
+#include "support/shell.hpp"
 
 using namespace peritherm;
 namespace fs = std::filesystem;
@@ -72,20 +73,9 @@ failure: [{type: critical_stretch}]
 run: {steps: 200000, output_every: 1, checkpoint_every: 0}
 )";
 
-// Named with the pid: /tmp may be shared with other checkouts running the suite.
-fs::path fresh(const std::string& name) {
-  fs::path d = fs::temp_directory_path() / ("peritherm_test_faults_" + std::to_string(::getpid()) + "_" + name);
-  fs::remove_all(d);
-  fs::create_directories(d);
-  return d;
-}
-
-std::string read_text(const fs::path& p) {
-  std::ifstream in(p);
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
+// Per-process folders (/tmp may be shared with other checkouts running the suite).
+fs::path fresh(const std::string& name) { return peritherm_test::fresh_dir("faults_" + name); }
+using peritherm_test::read_text;
 
 void write_text(const fs::path& p, const std::string& s) { std::ofstream(p) << s; }
 
