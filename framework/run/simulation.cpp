@@ -405,7 +405,11 @@ void Simulation::write_summary(const std::string& status, double wall) {
 // What a kept summary alone must say about what it measured: the deck, the solver, where it
 // ran, the build, and the scene's horizon, width and speed.
 void Simulation::describe_run() {
-  summary_.set("deck.file", fs::absolute(deck_.file).lexically_normal().string());
+  // the non-throwing overload: this also runs on the failure and interrupt paths, whose
+  // summary must still be written (a vanished working folder keeps the path as given)
+  std::error_code ec;
+  const fs::path deck_file = fs::absolute(deck_.file, ec);
+  summary_.set("deck.file", (ec ? fs::path(deck_.file) : deck_file).lexically_normal().string());
   summary_.set("deck.name", deck_.name);
   summary_.set("solver.type", deck_.solver.type);
   if (deck_.solver.params.has("preconditioner"))
