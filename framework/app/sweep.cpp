@@ -25,7 +25,8 @@
 //    its whole life, so a restarted sweep never starts a case whose run from
 //    an earlier (killed) sweep is still finishing: it is recorded as
 //    "running_elsewhere". So is a case whose `peritherm run` exits 2 because
-//    its output folder is locked by a run started by hand.
+//    its output folder is locked by a run started by hand (the sweep asks
+//    the kernel: flock on DIR/.peritherm.lock, not words in the log).
 #include "app/sweep.hpp"
 
 #include <fcntl.h>
@@ -49,6 +50,7 @@
 #include "app/sweep_plot.hpp"
 #include "core/registry.hpp"
 #include "input/deck.hpp"
+#include "io/dir_lock.hpp"
 #include "run/builtin.hpp"
 
 extern char** environ;
@@ -101,18 +103,6 @@ std::string first_error_line(const fs::path& log) {
   return {};
 }
 
-bool log_says_busy(const fs::path& log) {
-  std::ifstream in(log);
-  for (std::string l; std::getline(in, l);) {
-    if (l.rfind("error", 0) != 0) continue;
-    const std::string s = lower(l);
-    if (s.find("busy") != std::string::npos || s.find("locked") != std::string::npos ||
-        s.find("already running") != std::string::npos || s.find("in use") != std::string::npos)
-      return true;
-  }
-  return false;
-}
-
 // flock(LOCK_EX | LOCK_NB) on path: the descriptor (close-on-exec) or -1 when
 // another process holds the lock (-2 when the file cannot be opened).
 int try_lock(const fs::path& path) {
@@ -123,6 +113,15 @@ int try_lock(const fs::path& path) {
     return -1;
   }
   return fd;
+}
+
+// True when another live process holds the run folder's lock
+// (DirLock, DIR/.peritherm.lock) right now: asked of the kernel with the same
+// flock a run takes, not read from the case's log.
+bool run_folder_locked(const fs::path& dir) {
+  const int fd = try_lock(DirLock::lock_file(dir.string()));
+  if (fd >= 0) ::close(fd);
+  return fd == -1;
 }
 }  // namespace
 
@@ -472,7 +471,7 @@ Outcome Executor::classify(const Child& c, int st) const {
       return {"failed", "exit 0 but the summary says run.status: " + (sst.empty() ? std::string("(none)") : sst)};
     }
     if (code == 3) return {"interrupted", "stopped; continues from its checkpoint"};
-    if (code == 2 && log_says_busy(log)) return {"running_elsewhere", first_error_line(log)};
+    if (code == 2 && run_folder_locked(dir)) return {"running_elsewhere", first_error_line(log)};
     if (code == 127 && forwarded_) return {"interrupted", "the sweep stopped before the case started"};
     std::string e = sst.rfind("failed: ", 0) == 0 ? sst.substr(8) : first_error_line(log);
     if (e.empty()) e = "exit code " + std::to_string(code) + " (see run.log)";
