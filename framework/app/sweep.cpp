@@ -90,11 +90,6 @@ std::string csv_field(const std::string& s) {
   return q + "\"";
 }
 
-std::string lower(std::string s) {
-  for (auto& c : s) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
-  return s;
-}
-
 // The first line of the case's log that starts with "error:", without it.
 std::string first_error_line(const fs::path& log) {
   std::ifstream in(log);
