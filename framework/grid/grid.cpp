@@ -1,5 +1,7 @@
 #include "grid/grid.hpp"
 
+#include <atomic>
+
 #include <algorithm>
 #include <cmath>
 
@@ -60,7 +62,15 @@ Stencil Stencil::build(double horizon, int m) {
   return s;
 }
 
+// Versions are drawn from one counter of the process, so that no two states
+// (nor two moments of one state) share one unless one is a copy of the other.
+void BondState::touch() {
+  static std::atomic<std::uint64_t> counter{0};
+  version_ = ++counter;
+}
+
 BondState::BondState(const Grid& g, const Stencil& s) : grid_(&g), stencil_(&s), w_(s.words_per_node()) {
+  touch();
   bits_.assign(g.size() * w_, 0u);
   for (int j = 0; j < g.ny; ++j)
     for (int i = 0; i < g.nx; ++i) {
@@ -79,6 +89,7 @@ std::size_t BondState::neighbour(std::size_t n, int k) const {
 
 bool BondState::break_bond(std::size_t n, int k) {
   if (!intact(n, k)) return false;
+  touch();
   bits_[n * w_ + (k >> 5)] &= ~(1u << (k & 31));
   const std::size_t nb = neighbour(n, k);
   const int kb = stencil_->offsets[k].opposite;
@@ -94,19 +105,17 @@ std::size_t BondState::count_intact() const {
 
 void compute_damage(const Grid& g, const Stencil& s, const BondState& b, std::span<double> damage) {
   PERITHERM_VERIFY(damage.size() == g.size(), "damage array size");
+  const int K = s.force_count;
+  std::vector<int> di(K), dj(K);
+  std::vector<double> vf(K);
+  for (int k = 0; k < K; ++k) di[k] = s.offsets[k].di, dj[k] = s.offsets[k].dj, vf[k] = s.offsets[k].volume_factor;
+  const std::uint32_t* words = b.words().data();
+  const std::size_t W = static_cast<std::size_t>(b.words_per_node());
 #pragma omp parallel for schedule(static)
   for (int j = 0; j < g.ny; ++j)
     for (int i = 0; i < g.nx; ++i) {
       const std::size_t n = g.index(i, j);
-      double all = 0, alive = 0;
-      for (int k = 0; k < s.force_count; ++k) {
-        const int ii = i + s.offsets[k].di, jj = j + s.offsets[k].dj;
-        if (ii < 0 || ii >= g.nx || jj < 0 || jj >= g.ny) continue;
-        const double w = s.offsets[k].volume_factor;
-        all += w;
-        if (b.intact(n, k)) alive += w;
-      }
-      damage[n] = all > 0 ? 1.0 - alive / all : 0.0;
+      damage[n] = node_damage(i, j, g.nx, g.ny, K, di.data(), dj.data(), vf.data(), words + n * W);  // Eq. 11
     }
 }
 

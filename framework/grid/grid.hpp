@@ -7,6 +7,8 @@
 #include <span>
 #include <vector>
 
+#include "core/hd.hpp"
+
 namespace peritherm {
 
 // Nodes sit at cell centres: node (i, j) at (x0 + (i + 1/2) dx, y0 + (j + 1/2) dx),
@@ -67,15 +69,28 @@ class BondState {
   bool break_bond(std::size_t n, int k);
   std::size_t count_intact() const;
   std::span<const std::uint32_t> words() const { return bits_; }
-  std::span<std::uint32_t> words_mut() { return bits_; }
+  // Write access marks the state changed (a new version): take the span, write,
+  // and let it go before the state is next read by a backend (prepare).
+  std::span<std::uint32_t> words_mut() {
+    touch();
+    return bits_;
+  }
   const Grid& grid() const { return *grid_; }
   const Stencil& stencil() const { return *stencil_; }
+  // A number that changes whenever the bits may have changed (break_bond,
+  // words_mut), unique over all bond states of the process: a backend that
+  // holds a copy of the bits (the CUDA model's device bits) compares it with
+  // the version it copied, and copies again only when they differ. A copy of
+  // a state carries its version (and its bits).
+  std::uint64_t version() const { return version_; }
+  void touch();
 
  private:
   const Grid* grid_ = nullptr;
   const Stencil* stencil_ = nullptr;
   int w_ = 0;
   std::vector<std::uint32_t> bits_;
+  std::uint64_t version_ = 0;
 };
 
 // Calls f(k) for every set bit k of one node's bond words, in increasing k:
@@ -99,6 +114,22 @@ inline void for_each_set_bond(const std::uint32_t* node_words, int nwords, std::
 // partial volumes; the denominator counts the bonds that existed initially
 // (inside the grid), so an intact boundary node has D = 0.
 void compute_damage(const Grid& g, const Stencil& s, const BondState& b, std::span<double> damage);
+
+// Eq. 11 at node (i, j) of an nx x ny grid, the one definition (host-device:
+// compute_damage and the CUDA backend's damage kernel call it). K force-
+// carrying offsets (di, dj, HHB volume factor vf); `words` the node's bond
+// words. Additions in increasing k, then one division: the same bits on both.
+PERITHERM_HD inline double node_damage(int i, int j, int nx, int ny, int K, const int* di, const int* dj,
+                                       const double* vf, const std::uint32_t* words) {
+  double all = 0, alive = 0;
+  for (int k = 0; k < K; ++k) {
+    const int ii = i + di[k], jj = j + dj[k];
+    if (ii < 0 || ii >= nx || jj < 0 || jj >= ny) continue;
+    all = hd::add_rn(all, vf[k]);
+    if ((words[k >> 5] >> (k & 31)) & 1u) alive = hd::add_rn(alive, vf[k]);
+  }
+  return all > 0 ? hd::sub_rn(1.0, hd::div_rn(alive, all)) : 0.0;
+}
 
 // A straight pre-crack: every bond whose segment crosses it starts broken.
 // Returns the number of bonds broken.

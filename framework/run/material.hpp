@@ -3,6 +3,8 @@
 #include <cmath>
 #include <optional>
 
+#include "core/hd.hpp"
+
 namespace peritherm {
 
 class Params;
@@ -19,14 +21,22 @@ struct FractureEnergy {
   // so by default G0 is held at G0_max there (docs/validation.md, "Pre-registered").
   bool clamp_below_T0 = true;
 
-  double at(double T) const {
+  // Host-device (core/hd.hpp): the CPU criterion and the CUDA kernels take
+  // the same bits (hd::exp, IEEE operations one by one).
+  PERITHERM_HD double at(double T) const {
     if (!temperature_dependent) return G0;
-    const double dT = clamp_below_T0 && T < T0 ? 0.0 : T - T0;
-    return G0_min + (G0_max - G0_min) * std::exp(-beta * dT);  // Eq. A2
+    const double dT = clamp_below_T0 && T < T0 ? 0.0 : hd::sub_rn(T, T0);
+    return hd::add_rn(G0_min, hd::mul_rn(hd::sub_rn(G0_max, G0_min), hd::exp(hd::mul_rn(-beta, dT))));  // Eq. A2
   }
   // Largest G0 over temperature (used for the solver scales of Eq. 13/14).
   double reference() const { return temperature_dependent ? G0_max : G0; }
 };
+
+// Eq. 10: s0 = sqrt(5 pi G0 / (9 k delta)), host-device (the CPU criterion
+// and the CUDA kernels: the same bits).
+PERITHERM_HD inline double eq10_critical_stretch(double G0, double k, double horizon) {
+  return hd::sqrt_rn(hd::div_rn(hd::mul_rn(5.0 * M_PI, G0), hd::mul_rn(hd::mul_rn(9.0, k), horizon)));
+}
 
 struct Material {
   double youngs_modulus = 72e9;    // E (Pa)
@@ -51,7 +61,7 @@ struct Material {
   bool eq10_bulk_2d = false;
   double eq10_modulus() const { return eq10_bulk_2d ? bulk_modulus() : youngs_modulus; }
   double critical_stretch(double G0, double horizon) const {
-    return std::sqrt(5.0 * M_PI * G0 / (9.0 * eq10_modulus() * horizon));
+    return eq10_critical_stretch(G0, eq10_modulus(), horizon);
   }
 };
 

@@ -47,31 +47,35 @@ std::size_t BridgingBonds::apply(const FailureView& st, BondBreaker& breaker) {
   const std::span<const double> v = st.velocity;
   const std::span<const double> D = st.damage;
   // Unit 'velocity' vectors, or (0, 0) where |v| is at or below the floor
-  // (then the bond never breaks: no NaN from 0/0). Normalising first keeps
-  // the cosine finite for any finite v (no underflow of |v_i| |v_j|).
+  // (then the bond never breaks). The decisions: criteria_law.hpp.
   double vmax = 0;
   const long long NN = static_cast<long long>(N);
 #pragma omp parallel for schedule(static) reduction(max : vmax)
   for (long long n = 0; n < NN; ++n) {
-    const double a = std::hypot(v[n], v[N + n]);
+    const double a = law::bridging_speed(v[n], v[N + n]);
     if (std::isfinite(a)) vmax = std::max(vmax, a);
   }
-  const double floor = std::max(min_velocity_, relative_min_velocity_ * vmax);
+  const double floor = law::bridging_floor(min_velocity_, relative_min_velocity_, vmax);
   std::vector<double> ex(N), ey(N);
   std::vector<std::uint8_t> has(N);
 #pragma omp parallel for schedule(static)
   for (long long nn = 0; nn < NN; ++nn) {
     const std::size_t n = static_cast<std::size_t>(nn);
-    const double a = std::hypot(v[n], v[N + n]);
-    has[n] = (std::isfinite(a) && a > floor && D[n] > d_min_) ? 1 : 0;  // Eq. 16a per node
-    ex[n] = has[n] ? v[n] / a : 0.0;
-    ey[n] = has[n] ? v[N + n] / a : 0.0;
+    has[n] = law::bridging_node(v[n], v[N + n], D[n], floor, d_min_, ex[n], ey[n]) ? 1 : 0;  // Eq. 16a
   }
   const double cmin = cos_min_;
   return decide_then_break(st.grid, st.stencil, breaker, [&](std::size_t n, std::size_t nb, int) {
-    if (!has[n] || !has[nb]) return false;          // Eq. 16a (and a direction at both ends)
-    return ex[n] * ex[nb] + ey[n] * ey[nb] < cmin;  // Eq. 16b, strict
+    if (!has[n] || !has[nb]) return false;                      // Eq. 16a (and a direction at both ends)
+    return law::bridging_pair(ex[n], ey[n], ex[nb], ey[nb], cmin);  // Eq. 16b, strict
   });
+}
+
+std::unique_ptr<DeviceFailure> BridgingBonds::device_failure(const Setup& setup) const {
+#ifdef PERITHERM_HAVE_CUDA
+  if (setup.backend == "cuda") return cuda::make_bridging_bonds(*this, setup);
+#endif
+  (void)setup;
+  return nullptr;
 }
 
 }  // namespace peritherm::failure

@@ -46,26 +46,21 @@ std::size_t CriticalStretch::apply(const FailureView& st, BondBreaker& breaker) 
   check_sizes(st);
   const std::size_t N = st.grid.size();
   const Stencil& S = st.stencil;
-  const Material& mat = st.material;
-  const pmb::bond::Thermal th = pmb::bond::Thermal::of(mat.thermal_expansion, st.reference_temperature);
-  const double delta = S.horizon;
+  const law::CriticalStretch c = law::CriticalStretch::of(st.material, S.horizon, s0_fixed_, st.reference_temperature);
   const std::span<const double> u = st.u;
   const std::span<const double> T = st.T;
-  const FractureEnergy& fe = mat.fracture_energy;
-  const bool variable = !s0_fixed_ && fe.temperature_dependent;
-  // A lower bound of s0 over all temperatures: G0(T) >= G0_min in Eq. A2
-  // (G0_max >= G0_min is checked when the material is read), and Eq. 10 is
-  // monotone in G0. Bonds below it are rejected without the exp() of Eq. A2.
-  const double s0_const =
-      s0_fixed_ ? *s0_fixed_ : mat.critical_stretch(variable ? std::min(fe.G0_min, fe.G0_max) : fe.G0, delta);
   return decide_then_break(st.grid, S, breaker, [&](std::size_t n, std::size_t nb, int k) {
-    // Eqs. 6, 7, 9: the mechanical part of the stretch, by the pmb bond law.
-    const double seff = bond_mechanical_stretch(S, N, u, T, th, n, nb, k);
-    const double Tavg = 0.5 * (T[n] + T[nb]);
-    if (!(seff >= s0_const)) return false;          // also rejects NaN
-    if (!variable) return true;
-    return seff >= mat.critical_stretch(fe.at(Tavg), delta);  // Eq. 10 with G0(T_avg), Eq. A2
+    return c.breaks(stretch_geometry(S.offsets[k]), hd::sub_rn(u[nb], u[n]), hd::sub_rn(u[N + nb], u[N + n]), T[n],
+                    T[nb]);  // Eqs. 6, 7, 9, 10, A2 (criteria_law.hpp)
   });
+}
+
+std::unique_ptr<DeviceFailure> CriticalStretch::device_failure(const Setup& setup) const {
+#ifdef PERITHERM_HAVE_CUDA
+  if (setup.backend == "cuda") return cuda::make_critical_stretch(*this, setup);
+#endif
+  (void)setup;
+  return nullptr;
 }
 
 }  // namespace peritherm::failure

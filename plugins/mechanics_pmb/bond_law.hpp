@@ -65,11 +65,11 @@ struct Thermal {
 struct Ieee {
   using real = double;
   using node = double;  // the node's temperature T (K)
-  static PERITHERM_HD double add(double a, double b) { return PERITHERM_PICK(__dadd_rn(a, b), a + b); }
-  static PERITHERM_HD double sub(double a, double b) { return PERITHERM_PICK(__dsub_rn(a, b), a - b); }
-  static PERITHERM_HD double mul(double a, double b) { return PERITHERM_PICK(__dmul_rn(a, b), a * b); }
-  static PERITHERM_HD double div(double a, double b) { return PERITHERM_PICK(__ddiv_rn(a, b), a / b); }
-  static PERITHERM_HD double sqrt(double a) { return PERITHERM_PICK(__dsqrt_rn(a), std::sqrt(a)); }
+  static PERITHERM_HD double add(double a, double b) { return hd::add_rn(a, b); }  // core/hd.hpp
+  static PERITHERM_HD double sub(double a, double b) { return hd::sub_rn(a, b); }
+  static PERITHERM_HD double mul(double a, double b) { return hd::mul_rn(a, b); }
+  static PERITHERM_HD double div(double a, double b) { return hd::div_rn(a, b); }
+  static PERITHERM_HD double sqrt(double a) { return hd::sqrt_rn(a); }
   static node node_thermal(double T, const Thermal&) { return T; }
   // alpha_T (T_avg - T_ref) as 1/2 alpha (T_i + T_j) - alpha T_ref (Eq. 7)
   static PERITHERM_HD double thermal_strain(node Ti, node Tj, const Thermal& t) {
