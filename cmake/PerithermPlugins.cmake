@@ -1,3 +1,9 @@
+if(PERITHERM_HAVE_CUDA AND NOT DEFINED CMAKE_CUDA20_STANDARD_COMPILE_OPTION)
+  # CMake < 3.27 does not know that nvcc >= 12 takes -std=c++20 (the kernel
+  # headers need C++20: std::span); tell it, for every plugin's CUDA sources.
+  set(CMAKE_CUDA20_STANDARD_COMPILE_OPTION "-std=c++20")
+  set(CMAKE_CUDA20_EXTENSION_COMPILE_OPTION "-std=c++20")
+endif()
 # peritherm_add_plugin(NAME name SOURCES ... [CUDA_SOURCES ...] [LIBRARIES ...])
 # Declares an in-tree plugin: a static library whose entry function
 #   void peritherm::plugins::register_<name>(peritherm::Registry&)

@@ -85,6 +85,10 @@ Schema execution_schema() {
   s.add_choice("backend", "cpu", {"cpu", "cuda"}, "cpu (reference, OpenMP) or cuda");
   s.add_choice("precision", "fp64", {"fp64", "fp32"}, "floating point of the force kernel (fp32: cuda only)");
   s.add_int("threads", 0, "OpenMP threads (0: OMP_NUM_THREADS or all cores)").range(0, 4096);
+  s.add_choice("failure_rounds", "auto", {"auto", "host"},
+               "where the failure criteria, the damage and the velocity are computed on the cuda backend: "
+               "auto (on the device when every criterion has a device implementation, else on the host) or "
+               "host (always on the host: the reference path)");
   return s;
 }
 

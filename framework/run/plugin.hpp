@@ -35,6 +35,12 @@ class H5File;
 // device vectors. Opaque here; the CUDA backend defines it
 // (plugins/mechanics_pmb/cuda/pmb_cuda_impl.cuh).
 struct DeviceMechanics;
+// The fields of a failure round resident on a GPU backend (u, u_prev, the
+// velocity, T, the damage, the bond bits and the stencil data a criterion
+// needs), handed to a criterion's device implementation. Opaque here; the
+// CUDA backend defines it (plugins/mechanics_pmb/cuda/pmb_cuda_impl.cuh).
+struct DeviceFields;
+class DeviceStep;
 
 // A bond force linearised about the reference configuration, per
 // force-carrying stencil offset k: the 2x2 bond stiffness A_k e_k e_k^T as
@@ -162,6 +168,37 @@ class MechanicsModel {
   // The device view on a GPU backend (null on the CPU): the GPU solvers run
   // on it and refuse a model without one.
   virtual DeviceMechanics* device_mechanics() { return nullptr; }
+  // The failure rounds on the device (DeviceStep below; null on the CPU and
+  // for a model without one). Built on first call; valid as long as the model.
+  virtual DeviceStep* device_step() { return nullptr; }
+};
+
+// The model's side of the failure rounds on a GPU backend, as the step
+// driver uses it (framework/run/simulation.cpp): u, u_prev and T stay on the
+// device; the velocity v = u - u_prev and the damage (Eq. 11) are computed
+// there over the device bond bits, which the criteria's device
+// implementations change; the host gets the bits and the damage only when
+// bonds broke, the velocity only when it asks (output, checkpoint).
+class DeviceStep {
+ public:
+  virtual ~DeviceStep() = default;
+  // Start a round: u of the state on the device (the last solve's result
+  // where a GPU solver left it there, else copied), u_prev (kept on the
+  // device from end_step, else copied), the bond bits (copied only when the
+  // host's are newer: BondState::version), then v = u - u_prev and the damage.
+  virtual void begin_round(const RunState& state) = 0;
+  // The damage again, after a criterion broke bonds on the device.
+  virtual void update_damage() = 0;
+  // The device bits into the host state (which is then current on both sides).
+  virtual void bonds_to_host(BondState& bonds) = 0;
+  virtual void damage_to_host(std::span<double> damage) = 0;
+  virtual void velocity_to_host(std::span<double> velocity) = 0;
+  // The step is done: its u becomes the next step's u_prev on the device.
+  virtual void end_step() = 0;
+  // The host changed u or u_prev itself (not through a solve or the step's
+  // end): the next round copies both from the host.
+  virtual void host_fields_changed() = 0;
+  virtual DeviceFields& fields() = 0;
 };
 
 struct SolveReport {
@@ -224,9 +261,28 @@ class BondBreaker {
   std::size_t W_;
 };
 
+// A failure criterion's implementation on a GPU backend: the same decisions
+// as its apply() (the same host-device functions), made on the resident
+// device fields with decide-then-break on the device bond bits.
+class DeviceFailure {
+ public:
+  virtual ~DeviceFailure() = default;
+  // Break the bonds that qualify; returns how many were broken (damage is
+  // current when this is called, as for apply()).
+  virtual std::size_t apply(DeviceFields& fields) = 0;
+};
+
 class FailureCriterion {
  public:
   virtual ~FailureCriterion() = default;
+  // The device implementation of this criterion, or null (the default): a
+  // run on a GPU backend whose criteria all have one keeps the failure
+  // rounds on the device; otherwise they run on the host (apply()), with the
+  // fields copied between host and device each round. `setup` is the run's.
+  virtual std::unique_ptr<DeviceFailure> device_failure(const Setup& setup) const {
+    (void)setup;
+    return nullptr;
+  }
   // Break the bonds that qualify, through `breaker`; return how many were
   // broken. Runs between solves only; sees the state read-only (damage is
   // current when this is called). The kernel counts the bonds broken per

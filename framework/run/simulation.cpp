@@ -88,6 +88,32 @@ Simulation::Simulation(Deck deck, Registry& reg, Log& log)
   solver_ = build(deck_.solver, [&] { return deck_.solver.entry->solver(deck_.solver.params, setup); });
   for (const auto& f : deck_.failure) failure_.push_back(build(f, [&] { return f.entry->failure(f.params, setup); }));
   broken_by_criterion_.assign(failure_.size(), 0);
+  // The failure rounds on the device where the model and every criterion
+  // offer it; otherwise on the host (said once).
+  if (deck_.execution.string("failure_rounds") == "auto" && setup.backend != "cpu") {
+    if (DeviceStep* ds = model_->device_step()) {
+      std::vector<std::unique_ptr<DeviceFailure>> dev;
+      std::string missing;
+      for (const auto& c : failure_) {
+        auto d = c->device_failure(setup);
+        if (!d) {
+          missing = c->name();
+          break;
+        }
+        dev.push_back(std::move(d));
+      }
+      if (missing.empty()) {
+        device_step_ = ds;
+        device_failure_ = std::move(dev);
+        log_.info("failure rounds on the device (" + std::to_string(failure_.size()) +
+                  " criteria; velocity and damage there; bond bits and damage to the host when bonds break)");
+      } else {
+        log_.info("failure criterion '" + missing +
+                  "' has no device path: the failure rounds run on the host (u, T and the bond bits copied "
+                  "between host and device each round)");
+      }
+    }
+  }
   for (const auto& a : deck_.analysis)
     analysis_.push_back(build(a, [&] { return a.entry->analysis(a.params, setup); }));
   T_ref_ = material_.reference_temperature ? *material_.reference_temperature
@@ -258,15 +284,19 @@ void Simulation::do_step(int k, RunState& state) {
   const bool resolve = deck_.run.boolean("resolve");
   const int max_rounds = static_cast<int>(deck_.run.integer("max_rounds"));
   for (int round = 0;; ++round) {
-    for (std::size_t i = 0; i < 2 * N; ++i) fields_.velocity[i] = fields_.u[i] - fields_.u_prev[i];
-    compute_damage(grid_, stencil_, bonds_, fields_.damage);
     long broken = 0;
-    for (std::size_t ci = 0; ci < failure_.size(); ++ci) {
-      auto& c = failure_[ci];
-      const std::size_t b = c->apply(state);  // a read-only view and a bond breaker (plugin.hpp)
-      broken += static_cast<long>(b);
-      broken_by_criterion_[ci] += static_cast<long long>(b);
-      if (b) compute_damage(grid_, stencil_, bonds_, fields_.damage);
+    if (device_step_) {
+      broken = device_round(state);
+    } else {
+      for (std::size_t i = 0; i < 2 * N; ++i) fields_.velocity[i] = fields_.u[i] - fields_.u_prev[i];
+      compute_damage(grid_, stencil_, bonds_, fields_.damage);
+      for (std::size_t ci = 0; ci < failure_.size(); ++ci) {
+        auto& c = failure_[ci];
+        const std::size_t b = c->apply(state);  // a read-only view and a bond breaker (plugin.hpp)
+        broken += static_cast<long>(b);
+        broken_by_criterion_[ci] += static_cast<long long>(b);
+        if (b) compute_damage(grid_, stencil_, bonds_, fields_.damage);
+      }
     }
     rec.bonds_broken += broken;
     rec.rounds = round + 1;
@@ -282,12 +312,49 @@ void Simulation::do_step(int k, RunState& state) {
   }
   for (auto& a : analysis_) a->on_step(state);
   fields_.u_prev = fields_.u;
+  if (device_step_) device_step_->end_step();  // the same on the device
   lap(times_.analysis);
   rec.seconds = now_seconds() - t0;
   records_.push_back(rec);
 }
 
+// The failure round on the device: the same steps as the host's (velocity,
+// damage, the criteria in deck order with the damage refreshed after each that
+// broke bonds), on the resident fields. The host keeps the bond bits current
+// (the model's prepare, checkpoints, output and the CPU model's energy read
+// them) and needs the damage for the per-step crack analysis: both come back
+// only in a round where bonds broke (the damage also once at the start, when
+// the host's is not the device's yet). The velocity comes back only when the
+// host asks for it (sync_host_velocity: output, checkpoint, end of the run).
+// Remaining (issue 15, item 2): the crack analysis's per-step tip and counts
+// on the device, so that the damage need not come back either.
+long Simulation::device_round(RunState& state) {
+  DeviceStep& ds = *device_step_;
+  ds.begin_round(state);
+  long broken = 0;
+  for (std::size_t ci = 0; ci < device_failure_.size(); ++ci) {
+    const std::size_t b = device_failure_[ci]->apply(ds.fields());
+    broken += static_cast<long>(b);
+    broken_by_criterion_[ci] += static_cast<long long>(b);
+    if (b) ds.update_damage();
+  }
+  if (broken) ds.bonds_to_host(bonds_);
+  if (broken || !host_damage_current_) {
+    ds.damage_to_host(fields_.damage);
+    host_damage_current_ = true;
+  }
+  host_velocity_stale_ = true;
+  return broken;
+}
+
+void Simulation::sync_host_velocity() {
+  if (!device_step_ || !host_velocity_stale_) return;
+  device_step_->velocity_to_host(fields_.velocity);
+  host_velocity_stale_ = false;
+}
+
 void Simulation::save_checkpoint(int k, double wall_so_far) {
+  sync_host_velocity();
   const std::string path = output_path(".checkpoint.h5");
   write_checkpoint_file(path, [&](CheckpointWriter& w) {
     std::vector<std::int64_t> meta = {k, static_cast<std::int64_t>(grid_.size()), steps_};
@@ -364,6 +431,7 @@ int Simulation::load_checkpoint() {
   fields_.T.assign(grid_.size(), 0.0);
   thermal_->evaluate(step_info(k), fields_.T);
   compute_damage(grid_, stencil_, bonds_, fields_.damage);
+  host_damage_current_ = true;  // the bits are the checkpoint's on both sides (prepare copies them)
   set_active_region(step_info(k));
   return k;
 }
@@ -418,6 +486,7 @@ void Simulation::describe_run() {
   summary_.set("thermal.type", deck_.thermal.type);
   summary_.set("execution.backend", deck_.execution.string("backend"));
   summary_.set("execution.precision", deck_.execution.string("precision"));
+  summary_.set("execution.failure_rounds", device_step_ ? "device" : "host");
   summary_.set("execution.threads", static_cast<long long>(omp_get_max_threads()));
   summary_.set("execution.device", run_info_.count("execution.device") ? run_info_.at("execution.device")
                                                                         : std::string("cpu"));
@@ -508,7 +577,10 @@ int Simulation::run(const RunOptions& opt) {
                                          {"rounds", double(r.rounds)},
                                          {"converged", double(r.converged)},
                                          {"seconds", r.seconds}});
-        if ((out_every > 0 && k % out_every == 0) || k == steps_) output_->write_step(state, out_fields, out_bonds);
+        if ((out_every > 0 && k % out_every == 0) || k == steps_) {
+          sync_host_velocity();
+          output_->write_step(state, out_fields, out_bonds);
+        }
       }
       const double t_ck = now_seconds();
       times_.output += t_ck - t_out;
@@ -549,6 +621,11 @@ int Simulation::run(const RunOptions& opt) {
     throw;
   }
   const double wall = wall_before_ + (now_seconds() - t_start);
+  try {
+    sync_host_velocity();  // the final state whole on the host
+  } catch (const RunError& e) {
+    failed(e.what());
+  }
   try {
     for (auto& a : analysis_) a->finish(state, summary_);
   } catch (const RunError& e) {

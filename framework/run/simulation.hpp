@@ -81,6 +81,10 @@ class Simulation {
   int load_checkpoint();
   void write_summary(const std::string& status, double wall);
   void describe_run();
+  // One failure round on the device (device_step_ and device_failure_ set): returns the bonds broken.
+  long device_round(RunState& state);
+  // The host's velocity from the device (the failure rounds on the device keep it there).
+  void sync_host_velocity();
 
   Deck deck_;
   Registry& reg_;
@@ -100,6 +104,14 @@ class Simulation {
   std::unique_ptr<Solver> solver_;
   std::vector<std::unique_ptr<FailureCriterion>> failure_;
   std::vector<long long> broken_by_criterion_;  // per entry of failure_, over the run (checkpointed)
+  // The failure rounds on the device (execution.failure_rounds: auto on a
+  // backend whose model has a DeviceStep and whose criteria all have a
+  // device implementation): the model's step (not owned) and each
+  // criterion's device implementation (deck order). Null / empty: on the host.
+  DeviceStep* device_step_ = nullptr;
+  std::vector<std::unique_ptr<DeviceFailure>> device_failure_;
+  bool host_damage_current_ = false;  // fields_.damage is the device's (device rounds)
+  bool host_velocity_stale_ = false;  // fields_.velocity lags the device's (device rounds)
   std::vector<std::unique_ptr<Analysis>> analysis_;
   std::vector<StepRecord> records_;
   // Wall seconds per phase of the step cycle since the process started (the

@@ -20,6 +20,7 @@
 
 #include "bond_law.hpp"
 #include "core/schema.hpp"
+#include "criteria_law.hpp"
 #include "run/plugin.hpp"
 
 namespace peritherm {
@@ -34,18 +35,19 @@ inline pmb::bond::Geometry<double> stretch_geometry(const StencilOffset& o) {
   return {o.xi_x, o.xi_y, 1.0 / o.length, o.length, 0.0};
 }
 
-// Eq. 7 / 9: the mechanical stretch s - alpha_T (T_avg - T_ref) of bond
-// (n, offset k), formed exactly as the pmb force kernel forms it.
-inline double bond_mechanical_stretch(const Stencil& s, std::size_t N, std::span<const double> u,
-                                      std::span<const double> T, const pmb::bond::Thermal& th, std::size_t n,
-                                      std::size_t nb, int k) {
-  return pmb::bond::mechanical_stretch(stretch_geometry(s.offsets[k]), u[nb] - u[n], u[N + nb] - u[N + n], T[n],
-                                       T[nb], th);
-}
-
 // True for the one offset of each opposite pair that this node "owns"
 // (its neighbour has the larger node index): dj > 0, or dj == 0 and di > 0.
 inline bool owns_bond(const StencilOffset& o) { return o.dj > 0 || (o.dj == 0 && o.di > 0); }
+
+// Per word of the force-carrying offsets [0, force_count): the bits of the
+// owned ones (decide_then_break here and on the device, cuda/criteria_cuda.cu).
+inline std::vector<std::uint32_t> owned_masks(const Stencil& s) {
+  const int K = s.force_count;
+  std::vector<std::uint32_t> m((K + 31) / 32, 0u);
+  for (int k = 0; k < K; ++k)
+    if (owns_bond(s.offsets[k])) m[k >> 5] |= 1u << (k & 31);
+  return m;
+}
 
 // Decide-then-break over the intact force-carrying bonds. `decide(n, nb, k)`
 // is called once per intact bond (from the node that owns it) and must only
@@ -62,11 +64,8 @@ std::size_t decide_then_break(const Grid& g, const Stencil& s, BondBreaker& brea
   // owned_mask: per word, the bits of the owned force-carrying offsets.
   std::vector<long long> shift(K);
   const int KW = (K + 31) / 32;
-  std::vector<std::uint32_t> owned_mask(KW, 0u);
-  for (int k = 0; k < K; ++k) {
-    shift[k] = static_cast<long long>(s.offsets[k].dj) * g.nx + s.offsets[k].di;
-    if (owns_bond(s.offsets[k])) owned_mask[k >> 5] |= 1u << (k & 31);
-  }
+  const std::vector<std::uint32_t> owned_mask = owned_masks(s);
+  for (int k = 0; k < K; ++k) shift[k] = static_cast<long long>(s.offsets[k].dj) * g.nx + s.offsets[k].di;
   const std::uint32_t* bits = b.words().data();
   std::vector<std::uint32_t> mark(N * static_cast<std::size_t>(W), 0u);
   std::size_t count = 0;
@@ -125,6 +124,11 @@ class CriticalStretch final : public FailureCriterion {
   std::size_t apply(const FailureView& view, BondBreaker& breaker) override;
   std::string name() const override { return "critical_stretch"; }
   static Schema schema();
+  // cuda builds: the device implementation (cuda/criteria_cuda.cu); else null
+  std::unique_ptr<DeviceFailure> device_failure(const Setup& setup) const override;
+
+  bool enabled() const { return enabled_; }
+  const std::optional<double>& s0_fixed() const { return s0_fixed_; }
 
  private:
   bool enabled_ = true;
@@ -138,8 +142,13 @@ class BridgingBonds final : public FailureCriterion {
   std::size_t apply(const FailureView& view, BondBreaker& breaker) override;
   std::string name() const override { return "bridging_bonds"; }
   static Schema schema();
+  std::unique_ptr<DeviceFailure> device_failure(const Setup& setup) const override;
 
   double cos_min() const { return cos_min_; }
+  bool enabled() const { return enabled_; }
+  double d_min() const { return d_min_; }
+  double min_velocity() const { return min_velocity_; }
+  double relative_min_velocity() const { return relative_min_velocity_; }
 
  private:
   bool enabled_ = true;
@@ -151,6 +160,12 @@ class BridgingBonds final : public FailureCriterion {
 };
 
 }  // namespace peritherm::failure
+
+namespace peritherm::failure::cuda {
+// The device implementations (cuda/criteria_cuda.cu; cuda builds only).
+std::unique_ptr<DeviceFailure> make_critical_stretch(const CriticalStretch& c, const Setup& s);
+std::unique_ptr<DeviceFailure> make_bridging_bonds(const BridgingBonds& c, const Setup& s);
+}  // namespace peritherm::failure::cuda
 
 namespace peritherm::plugins {
 void register_failure_criteria(Registry& reg);

@@ -13,14 +13,19 @@
 
 #include <cmath>
 #include <cstdio>
+#include <cstring>
+#include <filesystem>
 #include <limits>
 #include <memory>
+#include <optional>
 #include <vector>
 
 #include "core/error.hpp"
 #include "core/registry.hpp"
 #include "core/schema.hpp"
 #include "cuda/pmb_cuda.hpp"
+#include "input/deck.hpp"
+#include "run/simulation.hpp"
 #include "linear_pcg.hpp"
 #include "ncg_solver.hpp"
 #include "pmb_model.hpp"
@@ -432,6 +437,203 @@ TEST_CASE("cuda linear_pcg matches the CPU linear_pcg", "[cuda][parity]") {
   CHECK(b.differ <= 2 * (b.cpu / 100));  // as for ncg: 1 % of the broken bonds
 }
 
+
+// ---------------------------------------------------------------------------
+// The failure rounds on the device (issue 15, item 2): critical_stretch with
+// G0(T) (Eq. A2), bridging_bonds (Eq. 16), the velocity and the damage
+// (Eq. 11) computed on the GPU over the device bond bits, against the CPU
+// criteria on the same u, u_prev and T.
+
+namespace {
+
+// The host's round on a copy of the state: v, damage, each criterion then the damage again.
+struct HostRound {
+  BondState bonds;
+  Fields fields;
+  std::size_t broken[2] = {0, 0};
+};
+HostRound host_round(const Quench& q, std::vector<std::unique_ptr<FailureCriterion>>& crit) {
+  HostRound h{q.bonds, q.fields};
+  const std::size_t N = q.N();
+  for (std::size_t i = 0; i < 2 * N; ++i) h.fields.velocity[i] = h.fields.u[i] - h.fields.u_prev[i];
+  compute_damage(q.g, q.st, h.bonds, h.fields.damage);
+  Log log{Log::Quiet};
+  for (std::size_t c = 0; c < crit.size(); ++c) {
+    RunState st{q.g, q.st, q.mat, h.bonds, h.fields, StepInfo{0, 3, 0.0, 0.0}, q.T_ref, log};
+    h.broken[c] = crit[c]->apply(st);
+    if (h.broken[c]) compute_damage(q.g, q.st, h.bonds, h.fields.damage);
+  }
+  return h;
+}
+
+bool same_bits(const std::vector<double>& a, const std::vector<double>& b) {
+  return a.size() == b.size() && std::memcmp(a.data(), b.data(), sizeof(double) * a.size()) == 0;
+}
+
+}  // namespace
+
+TEST_CASE("cuda failure rounds on the device break exactly the CPU criteria's bonds", "[cuda][parity][failure]") {
+  if (!have_device()) return;
+  Quench q;
+  q.mat.fracture_energy.temperature_dependent = true;  // s0(T) by Eqs. 10, A2
+  const std::size_t N = q.N();
+  auto setup = q.setup("cuda");
+  auto gm = registry().find(PluginKind::Mechanics, "pmb")->mechanics(params(PluginKind::Mechanics, "pmb", "{}"), setup);
+  auto gs = registry().find(PluginKind::Solver, "ncg")->solver(params(PluginKind::Solver, "ncg", "{}"), setup);
+  DeviceStep* ds = gm->device_step();
+  REQUIRE(ds != nullptr);
+  // bridging_bonds with d_min 0.05 (the notch's neighbours are damaged up to 0.5)
+  const char* decks[2] = {"{}", "{d_min: 0.05}"};
+  const char* types[2] = {"critical_stretch", "bridging_bonds"};
+  std::vector<std::unique_ptr<FailureCriterion>> host;
+  std::vector<std::unique_ptr<DeviceFailure>> dev;
+  for (int c = 0; c < 2; ++c) {
+    host.push_back(registry().find(PluginKind::Failure, types[c])->failure(params(PluginKind::Failure, types[c], decks[c]),
+                                                                          setup));
+    dev.push_back(host.back()->device_failure(setup));
+    REQUIRE(dev.back() != nullptr);
+  }
+  std::size_t total[2] = {0, 0}, rounds = 0;
+  std::vector<double> vel(2 * N);
+  // Six steps of the quench, each re-solved until no bond breaks (at most 3
+  // rounds); at every round the host's criteria run on a copy of the state
+  // with the same u, u_prev, T and bits, and the device's must give the same
+  // bits. Exact: the decisions are the same host-device functions
+  // (criteria_law.hpp, node_damage, hd::exp, hd::hypot: IEEE operations one
+  // by one), decide-then-break makes them independent of the order of nodes,
+  // and v = u - u_prev is one subtraction. Steps 2 and 4 also get a swirling
+  // u_prev (v = a vortex about the notch tip) so that Eq. 16 breaks bonds.
+  for (int step = 0; step < 6; ++step) {
+    q.temperature(step);
+    auto st = q.state(step);
+    gm->prepare(st);
+    if (step == 0) gm->thermal_expansion_guess(q.fields.u);
+    for (int round = 0; round < 3; ++round) {
+      auto r = gs->solve(*gm, q.fields.u, st);
+      REQUIRE(r.converged);
+      if (round == 0 && (step == 2 || step == 4)) {
+        const double a = 1e-3 * maxabs(q.fields.u);
+        for (std::size_t n = 0; n < N; ++n) {
+          const double x = q.g.xn(n) - 1.0e-3, y = q.g.yn(n);  // about the notch tip (1 mm, 0)
+          q.fields.u_prev[n] = q.fields.u[n] + a * y / 1e-3;
+          q.fields.u_prev[n + N] = q.fields.u[n + N] - a * x / 1e-3;
+        }
+        ds->host_fields_changed();  // u_prev changed on the host: copied at the next round
+      }
+      const HostRound h = host_round(q, host);
+      ds->begin_round(st);
+      std::size_t b[2];
+      for (int c = 0; c < 2; ++c) {
+        b[c] = dev[c]->apply(ds->fields());
+        if (b[c]) ds->update_damage();
+      }
+      ds->bonds_to_host(q.bonds);
+      ds->damage_to_host(q.fields.damage);
+      ds->velocity_to_host(vel);
+      INFO("step " << step << " round " << round);
+      CHECK(b[0] == h.broken[0]);
+      CHECK(b[1] == h.broken[1]);
+      CHECK(std::equal(q.bonds.words().begin(), q.bonds.words().end(), h.bonds.words().begin()));
+      CHECK(same_bits(q.fields.damage, h.fields.damage));
+      CHECK(same_bits(vel, h.fields.velocity));
+      total[0] += b[0], total[1] += b[1], ++rounds;
+      if (b[0] + b[1] == 0) break;
+      gm->prepare(st);  // the device bits are the host's version: not copied again
+    }
+    q.fields.u_prev = q.fields.u;
+    ds->end_step();
+  }
+  std::printf("device failure rounds: %zu rounds, critical_stretch %zu, bridging_bonds %zu bonds, bit-identical "
+              "to the CPU criteria\n", rounds, total[0], total[1]);
+  REQUIRE(total[0] > 0);  // both criteria exercised
+  REQUIRE(total[1] > 0);
+}
+
+namespace {
+// A small quench deck (12 x 4 mm, delta 0.4 mm, m 6: 180 x 60 nodes), G0(T),
+// both criteria, the crack analysis; breaks bonds within a few steps.
+const char* kDeviceQuench = R"(domain: {length: 12 mm, width: 4 mm, horizon: 0.4 mm, m: 6}
+material: {thermal_expansion: 9e-6 1/K, fracture_energy: {model: temperature_dependent}}
+precracks:
+  - {start: [0 mm, 0 mm], length: 1 mm, angle: 45}
+cold_front: {start: -3 mm, increment: 0.12 mm}
+active_region: {mode: front, inactive_beyond: 7 mm}
+thermal: {type: analytical, T0: 20 degC, T_gap: 300 degC, H: 4 mm, L_D: 1 mm}
+failure:
+  - type: critical_stretch
+  - type: bridging_bonds
+analysis:
+  - type: crack
+execution: {backend: cuda}
+run: {steps: 24, output_every: 8, checkpoint_every: 0}
+)";
+
+std::filesystem::path fresh_dir(const std::string& name) {
+  auto d = std::filesystem::path(PERITHERM_BINARY_DIR) / "tests" / "tmp" / ("test_cuda_parity_" + name);
+  std::filesystem::remove_all(d);
+  std::filesystem::create_directories(d);
+  return d;
+}
+
+struct RunResult {
+  std::vector<StepRecord> records;
+  std::vector<std::uint32_t> bonds;
+  Fields fields;
+  std::string rounds;
+};
+RunResult run_deck(const std::vector<std::string>& sets, const std::string& dir, std::optional<int> stop_after = {},
+                   bool resume = false) {
+  Log quiet(Log::Quiet);
+  Simulation s(load_deck_string(kDeviceQuench, "q.yaml", ".", sets, registry()), registry(), quiet);
+  RunOptions o;
+  o.output_dir = dir;
+  o.stop_after = stop_after;
+  o.resume = resume;
+  const int rc = s.run(o);
+  REQUIRE(rc == (stop_after ? 3 : 0));
+  RunResult r{s.records(), {s.bonds().words().begin(), s.bonds().words().end()}, s.fields(),
+              s.summary().text("execution.failure_rounds")};
+  return r;
+}
+}  // namespace
+
+TEST_CASE("cuda run: failure rounds on the device give the host path's run step by step", "[cuda][parity][failure]") {
+  if (!have_device()) return;
+  for (const char* solver : {"solver.type=linear_pcg", "solver.type=ncg"}) {
+    INFO(solver);
+    const RunResult d = run_deck({solver}, fresh_dir("device").string());
+    const RunResult h = run_deck({solver, "execution.failure_rounds=host"}, fresh_dir("host").string());
+    CHECK(d.rounds == "\"device\"");
+    CHECK(h.rounds == "\"host\"");
+    // The same GPU solver on both (deterministic: fixed-order reductions), the
+    // same decisions in the failure rounds (previous test case): the two runs
+    // are the same run, bit for bit, step by step.
+    REQUIRE(d.records.size() == h.records.size());
+    long broken = 0;
+    for (std::size_t i = 0; i < d.records.size(); ++i) {
+      INFO("step " << d.records[i].step);
+      CHECK(d.records[i].bonds_broken == h.records[i].bonds_broken);
+      CHECK(d.records[i].rounds == h.records[i].rounds);
+      CHECK(d.records[i].iterations == h.records[i].iterations);
+      broken += d.records[i].bonds_broken;
+    }
+    CHECK(d.bonds == h.bonds);
+    CHECK(same_bits(d.fields.u, h.fields.u));
+    CHECK(same_bits(d.fields.damage, h.fields.damage));
+    CHECK(same_bits(d.fields.velocity, h.fields.velocity));
+    std::printf("cuda run (%s): %zu steps, %ld bonds broken, device rounds == host rounds bit for bit\n", solver,
+                d.records.size(), broken);
+    REQUIRE(broken > 0);
+    // Stopped after step 11 and resumed (a fresh device: u_prev and the bits
+    // come from the checkpoint): the same run again.
+    const std::string dir = fresh_dir("resume").string();
+    run_deck({solver}, dir, 11);
+    const RunResult r = run_deck({solver}, dir, {}, true);
+    CHECK(r.bonds == d.bonds);
+    CHECK(same_bits(r.fields.u, d.fields.u));
+    CHECK(same_bits(r.fields.damage, d.fields.damage));
+  }
+}
 #else
 TEST_CASE("cuda parity (no CUDA in this build)", "[cuda][parity]") {
   peritherm_test::skip("this build has no CUDA backend (configure with PERITHERM_ENABLE_CUDA=ON and nvcc)");

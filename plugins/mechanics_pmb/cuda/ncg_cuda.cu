@@ -309,6 +309,7 @@ struct CudaNcgSolver::Run {
     PT_CUDA(cudaStreamSynchronize(sm));
     PT_CUDA(cudaMemcpy(&last, I.st.get(), sizeof(NcgState), cudaMemcpyDeviceToHost));
     PT_CUDA(cudaMemcpy(u_host.data(), u.get(), sizeof(double) * n, cudaMemcpyDeviceToHost));
+    I.keep_solution(u.get(), u_host.data());  // for the failure rounds on the device (no copy of u back)
     check_ticket(last);
     if (!bounded_out && last.status == ncg::kRunning) fail("the solve ended without a status", last);
     if (bounded_out && last.status == ncg::kRunning) {

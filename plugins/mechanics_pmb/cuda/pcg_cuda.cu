@@ -437,6 +437,7 @@ struct CudaLinearPcgSolver::Run {
     }
     PT_CUDA(cudaMemcpyAsync(u_host.data(), B.u.get(), sizeof(double) * n2, cudaMemcpyDeviceToHost, sm));
     PT_CUDA(cudaStreamSynchronize(sm));
+    I.keep_solution(B.u.get(), u_host.data());  // for the failure rounds on the device (no copy of u back)
     return res2;
   }
 

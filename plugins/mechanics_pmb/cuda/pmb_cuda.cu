@@ -314,18 +314,39 @@ static void upload_node_values(const double* T_host, int N, const pmb::bond::The
 }
 
 void DeviceMechanics::prepare(const double* T_host, const std::uint32_t* words_host, std::size_t nwords,
-                              const std::uint8_t* fixed_host, double T_ref) {
+                              const std::uint8_t* fixed_host, double T_ref, std::uint64_t bonds_version) {
   PERITHERM_VERIFY(nwords == std::size_t(N) * W, "pmb (cuda): bond state does not match the grid");
   thermal = pmb::bond::Thermal::of(thermal.alpha, T_ref);
   PT_CUDA(cudaStreamSynchronize(stream));
-  PT_CUDA(cudaMemcpy(words.get(), words_host, sizeof(std::uint32_t) * nwords, cudaMemcpyHostToDevice));
+  // The device bits are copied from the host unless they already are this
+  // version of these host bits (the failure rounds on the device changed
+  // them and refreshed the host from them: DeviceStep::bonds_to_host).
+  if (bonds_version == 0 || this->words_host != words_host || words_version != bonds_version) {
+    PT_CUDA(cudaMemcpy(words.get(), words_host, sizeof(std::uint32_t) * nwords, cudaMemcpyHostToDevice));
+    this->words_host = words_host;
+    words_version = bonds_version;
+  }
   PT_CUDA(cudaMemcpy(fixed.get(), fixed_host, N, cudaMemcpyHostToDevice));
   switch (arith) {
     case Arithmetic::Fp64Ieee: upload_node_values<pmb::bond::Ieee>(T_host, N, thermal, node_d); break;
     case Arithmetic::Fp64: upload_node_values<pmb::bond::Fast>(T_host, N, thermal, node_d); break;
     case Arithmetic::Fp32: upload_node_values<pmb::bond::Fp32>(T_host, N, thermal, node_f); break;
   }
+  if (keep_T && arith != Arithmetic::Fp64Ieee) {
+    if (!T) T.allocate(N);
+    PT_CUDA(cudaMemcpy(T.get(), T_host, sizeof(double) * N, cudaMemcpyHostToDevice));
+  }
+  T_prepared = keep_T || arith == Arithmetic::Fp64Ieee;
+  u_solved_for = nullptr;  // a solve follows: the last one's u is no longer current
   prepared = true;
+}
+
+void DeviceMechanics::keep_solution(const double* d_u, const double* host_u) {
+  if (!u_solved) u_solved.allocate(2 * std::size_t(N));
+  PT_CUDA(cudaMemcpyAsync(u_solved.get(), d_u, sizeof(double) * 2 * std::size_t(N), cudaMemcpyDeviceToDevice, stream));
+  // the solver frees its buffers after this: the copy must be done first
+  PT_CUDA(cudaStreamSynchronize(stream));
+  u_solved_for = host_u;
 }
 
 void DeviceMechanics::set_group(int g) {
@@ -395,7 +416,7 @@ static const std::string& option_or(const Params& p, const char* key, const std:
 }
 
 CudaPmbModel::CudaPmbModel(const Params& p, const Setup& s)
-    : grid_(s.grid), cpu_(s.grid, s.stencil, s.material, s.threads) {
+    : grid_(s.grid), stencil_(s.stencil), cpu_(s.grid, s.stencil, s.material, s.threads) {
   if (p.has("kernel") && p.string("kernel") != "conical") p.error("kernel", "only the conical kernel is implemented");
   std::string buf;
   arith_ = arithmetic_from(s.precision, option_or(p, "cuda_fp64", "fast", buf));
@@ -418,6 +439,7 @@ CudaPmbModel::CudaPmbModel(const Params& p, const Setup& s)
 
 CudaPmbModel::CudaPmbModel(const Grid& g, const Stencil& st, const Material& mat, Arithmetic a)
     : grid_(g),
+      stencil_(st),
       cpu_(g, st, mat),
       arith_(a),
       impl_(std::make_unique<DeviceMechanics>(g, st, cpu_.spring_constant(), mat.thermal_expansion, a,
@@ -432,7 +454,16 @@ void CudaPmbModel::prepare(const RunState& state) {
 void CudaPmbModel::prepare(std::span<const double> T, const BondState& bonds, std::span<const std::uint8_t> fixed,
                            double T_ref) {
   cpu_.prepare(T, bonds, fixed, T_ref);  // checks sizes and finiteness; keeps the mask
-  impl_->prepare(T.data(), bonds.words().data(), bonds.words().size(), cpu_.fixed_mask().data(), T_ref);
+  impl_->prepare(T.data(), bonds.words().data(), bonds.words().size(), cpu_.fixed_mask().data(), T_ref,
+                 bonds.version());
+}
+
+DeviceStep* CudaPmbModel::device_step() {
+  if (!step_) {
+    impl_->keep_T = true;  // from the next prepare on, T itself is on the device too
+    step_ = std::make_unique<CudaDeviceStep>(*impl_, grid_, stencil_);
+  }
+  return step_.get();
 }
 
 void CudaPmbModel::force(std::span<const double> u, std::span<double> F) {

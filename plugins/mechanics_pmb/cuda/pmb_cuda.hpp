@@ -68,6 +68,8 @@ class CudaPmbModel final : public MechanicsModel {
   std::size_t free_dofs() const override { return cpu_.free_dofs(); }
   const LinearBondStiffness* linear_bond_stiffness() const override { return cpu_.linear_bond_stiffness(); }
   DeviceMechanics* device_mechanics() override { return impl_.get(); }
+  // The failure rounds on the device (CudaDeviceStep, step_cuda.cu), built on first call.
+  DeviceStep* device_step() override;
   std::size_t active_bond_count() const { return cpu_.active_bond_count(); }
   Arithmetic arithmetic() const { return arith_; }
   // Threads per node of the force pass (1, 2, 4; mechanics.cuda_threads_per_node):
@@ -81,9 +83,11 @@ class CudaPmbModel final : public MechanicsModel {
 
  private:
   const Grid& grid_;
+  const Stencil& stencil_;
   PmbModel cpu_;  // energy, initial guess, counts; shares the CPU's Setup data
   Arithmetic arith_;
   std::unique_ptr<DeviceMechanics> impl_;
+  std::unique_ptr<DeviceStep> step_;  // after impl_: destroyed first (it refers to it)
 };
 
 // Algorithm 1 on the GPU. Needs a model with a device view

@@ -3,6 +3,7 @@
 #include <cuda_runtime.h>
 
 #include <cstdint>
+#include <span>
 #include <string>
 
 #include "../ncg_steps.hpp"
@@ -308,8 +309,32 @@ struct DeviceMechanics {
   // stiffness: its linearised bond stiffness (the CPU model's values).
   DeviceMechanics(const Grid& g, const Stencil& s, double c, double alpha, Arithmetic a,
                   const LinearBondStiffness& stiffness);
+  // bonds_version: BondState::version() of the host bits (0: unknown, always
+  // copied). The bits are copied only when the device does not hold that
+  // version of these host bits already (words_host, words_version below).
   void prepare(const double* T_host, const std::uint32_t* words_host, std::size_t nwords, const std::uint8_t* fixed_host,
-               double T_ref);
+               double T_ref, std::uint64_t bonds_version = 0);
+
+  // --- the resident step fields (issue 15; DeviceStep, step_cuda.cu) ---
+  // Which host bits the device bits equal: the host array and its
+  // BondState::version. Set by prepare (after a copy) and by whoever changes
+  // the device bits and refreshes the host from them (DeviceStep::bonds_to_host).
+  const std::uint32_t* words_host = nullptr;
+  std::uint64_t words_version = 0;
+  // The temperature itself (K) on the device, exactly the host's: the
+  // criteria need T, and the Fast / Fp32 node values are not T. Copied by
+  // prepare while keep_T is set (the Ieee node value is T: no copy).
+  bool keep_T = false;
+  bool T_prepared = false;  // prepare copied this step's T (or node_d is T)
+  Buffer<double> T;
+  const double* T_device() const { return arith == Arithmetic::Fp64Ieee ? node_d.get() : T.get(); }
+  // The last solve's u on the device (2N), and the host array the solver
+  // copied it into; null when it is not current (prepare clears it: a step
+  // or a re-solve begins). The GPU solvers call keep_solution where they
+  // copy u back to the host, so that the failure round needs no copy of u.
+  Buffer<double> u_solved;
+  const double* u_solved_for = nullptr;
+  void keep_solution(const double* d_u, const double* host_u);
   int blocks() const { return static_cast<int>((static_cast<long long>(N) * group + block - 1) / block); }
   // Sets G (1, 2 or 4; RunError otherwise, or G > 1 with Fp64Ieee).
   void set_group(int g);
@@ -332,6 +357,46 @@ struct DeviceMechanics {
  private:
   void upload_stencil(const Grid& g, const Stencil& s, double c, const LinearBondStiffness& stiffness);
   void allocate_state();
+};
+
+// The fields of a failure round on the device (run/plugin.hpp), what a
+// criterion's device implementation reads: the model's device view (bond
+// bits `words`, stencil `shift` / `geom_d`, N, nx, K, W, nw, stream) and the
+// resident fields, [x | y] layout as the host's Fields.
+struct DeviceFields {
+  DeviceMechanics* dev = nullptr;
+  const double* u = nullptr;       // 2N: this round's solution
+  const double* u_prev = nullptr;  // 2N: the previous step's
+  const double* v = nullptr;       // 2N: u - u_prev
+  const double* T = nullptr;       // N: temperature (K)
+  const double* damage = nullptr;  // N: Eq. 11 of the current bits
+  int ny = 0;
+  double T_ref = 0;  // stress-free temperature (K)
+  StepInfo step;
+};
+
+// The model's DeviceStep (step_cuda.cu): see run/plugin.hpp.
+class CudaDeviceStep final : public DeviceStep {
+ public:
+  CudaDeviceStep(DeviceMechanics& dev, const Grid& g, const Stencil& s);
+  void begin_round(const RunState& state) override;
+  void update_damage() override;
+  void bonds_to_host(BondState& bonds) override;
+  void damage_to_host(std::span<double> damage) override;
+  void velocity_to_host(std::span<double> velocity) override;
+  void end_step() override;
+  void host_fields_changed() override;
+  DeviceFields& fields() override { return f_; }
+
+ private:
+  DeviceMechanics& dev_;
+  int ny_;
+  pmb::cuda::Buffer<int> di_, dj_;  // K force offsets (Eq. 11)
+  pmb::cuda::Buffer<double> vf_;    // their HHB volume factors
+  pmb::cuda::Buffer<double> u_prev_, v_, damage_;
+  bool u_prev_valid_ = false;  // u_prev_ holds the previous step's u (end_step)
+  bool round_begun_ = false;
+  DeviceFields f_;
 };
 
 }  // namespace peritherm
