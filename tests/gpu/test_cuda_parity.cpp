@@ -20,6 +20,8 @@
 #include <optional>
 #include <vector>
 
+#include <unistd.h>
+
 #include "core/error.hpp"
 #include "core/registry.hpp"
 #include "core/schema.hpp"
@@ -569,7 +571,9 @@ run: {steps: 24, output_every: 8, checkpoint_every: 0}
 )";
 
 std::filesystem::path fresh_dir(const std::string& name) {
-  auto d = std::filesystem::path(PERITHERM_BINARY_DIR) / "tests" / "tmp" / ("test_cuda_parity_" + name);
+  // under the temporary folder (the carried binary runs where its build folder does not exist)
+  auto d = std::filesystem::temp_directory_path() /
+           ("peritherm_cuda_parity_" + std::to_string(::getpid()) + "_" + name);
   std::filesystem::remove_all(d);
   std::filesystem::create_directories(d);
   return d;
