@@ -248,6 +248,8 @@ struct FailureView {
 // different threads is safe (each node's bits are its own words).
 class BondBreaker {
  public:
+  // (words_mut() gives the state a new version here, before any bond breaks:
+  // a breaker lives for one apply(), between two prepares of the model.)
   explicit BondBreaker(BondState& b) : b_(b), w_(b.words_mut().data()), W_(b.words_per_node()) {}
   const BondState& bonds() const { return b_; }
   // Both halves of bond (n, k); false when it was already broken.
