@@ -91,6 +91,21 @@ struct Setup {
   std::map<std::string, std::string>* run_info = nullptr;
 };
 
+// Bonds breaking inside a solve (a dynamic solver breaks bonds as it goes):
+// the kernel hands every solver this hook through RunState::failure. One call
+// runs the deck's failure criteria, in deck order, on the run's current fields
+// (RunState::fields.u is the u the solver was given and moves; the "velocity"
+// u - u_prev and the damage are brought up to date first), counts what they
+// broke (the step's bonds_broken, failure.NAME.bonds_broken) and, when
+// something broke, calls the mechanics model's prepare again so that every
+// backend sees the new bond state. Returns how many bonds broke. Quasi-static
+// solvers never call it (their bonds break between solves).
+class FailureHook {
+ public:
+  virtual ~FailureHook() = default;
+  virtual long break_bonds() = 0;
+};
+
 // The state of the run handed to plugins during the step cycle.
 struct RunState {
   const Grid& grid;
@@ -101,6 +116,7 @@ struct RunState {
   StepInfo step;
   double reference_temperature = 0;  // stress-free temperature (K)
   Log& log;
+  FailureHook* failure = nullptr;  // set by the kernel during a run; null in tests that build a RunState
 };
 
 // ----------------------------------------------------------------------------
@@ -184,6 +200,10 @@ class Solver {
   // Counters and timings for the summary ("solver." + key), since the process
   // started (a resumed run counts from the resume).
   virtual std::map<std::string, double> statistics() const { return {}; }
+  // State a solver carries from one step to the next (a dynamic solver's
+  // velocities), kept in the checkpoint so that --resume goes on from it.
+  virtual void save(CheckpointWriter&) const {}
+  virtual void load(CheckpointReader&) {}
 };
 
 // ----------------------------------------------------------------------------

@@ -128,6 +128,33 @@ void Simulation::check_temperatures() {
 
 Simulation::~Simulation() = default;
 
+struct Simulation::SolveFailure final : FailureHook {
+  Simulation& sim;
+  RunState& state;
+  SolveFailure(Simulation& s, RunState& st) : sim(s), state(st) {}
+  long break_bonds() override { return sim.break_bonds_in_solve(state); }
+};
+
+// The failure criteria inside a solve (a dynamic solver's time loop): the
+// same criteria, in the same order, on the same read-only view as the rounds
+// after the solve (do_step); what they break is counted as theirs.
+long Simulation::break_bonds_in_solve(RunState& state) {
+  const std::size_t N2 = fields_.u.size();
+  for (std::size_t i = 0; i < N2; ++i) fields_.velocity[i] = fields_.u[i] - fields_.u_prev[i];
+  if (!damage_current_) compute_damage(grid_, stencil_, bonds_, fields_.damage);
+  damage_current_ = true;
+  long broken = 0;
+  for (std::size_t ci = 0; ci < failure_.size(); ++ci) {
+    const std::size_t b = failure_[ci]->apply(state);
+    broken += static_cast<long>(b);
+    broken_by_criterion_[ci] += static_cast<long long>(b);
+    if (b) compute_damage(grid_, stencil_, bonds_, fields_.damage);
+  }
+  if (broken) model_->prepare(state);
+  broken_in_solve_ += broken;
+  return broken;
+}
+
 StepInfo Simulation::step_info(int k) const {
   StepInfo s;
   s.step = k;
@@ -226,8 +253,11 @@ void Simulation::do_step(int k, RunState& state) {
   const bool stop_on_fail = solver_->stop_on_failure();  // the solver's on_failure option
   auto solve = [&]() {
     lap(times_.prepare);  // the model's prepare and the guess before each solve
+    broken_in_solve_ = 0;
+    damage_current_ = false;
     SolveReport r = solver_->solve(*model_, fields_.u, state);
-    lap(times_.solve);
+    lap(times_.solve);  // includes the failure criteria a dynamic solver calls (FailureHook)
+    rec.bonds_broken += broken_in_solve_;
     rec.iterations += r.iterations;
     rec.force_evaluations += r.force_evaluations;
     rec.residual2 = r.residual2;
@@ -311,6 +341,8 @@ void Simulation::save_checkpoint(int k, double wall_so_far) {
     w.write("failure_broken", std::span<const double>(by_criterion));
     CheckpointWriter tw = w.sub("thermal");
     thermal_->save(tw);
+    CheckpointWriter sw = w.sub("solver");
+    solver_->save(sw);
     for (std::size_t i = 0; i < analysis_.size(); ++i) {
       CheckpointWriter aw = w.sub("analysis" + std::to_string(i));
       analysis_[i]->save(aw);
@@ -356,6 +388,8 @@ int Simulation::load_checkpoint() {
   }
   CheckpointReader tr = r.sub("thermal");
   thermal_->load(tr);
+  CheckpointReader sr = r.sub("solver");
+  solver_->load(sr);
   for (std::size_t i = 0; i < analysis_.size(); ++i) {
     CheckpointReader ar = r.sub("analysis" + std::to_string(i));
     analysis_[i]->load(ar);
@@ -458,6 +492,8 @@ int Simulation::run(const RunOptions& opt) {
   const double t_start = now_seconds();
   int first = 0;
   RunState state{grid_, stencil_, material_, bonds_, fields_, step_info(0), T_ref_, log_};
+  SolveFailure in_solve(*this, state);
+  state.failure = &in_solve;
   const std::string h5 = output_path(".h5");
   if (opt.resume) {
     last_done_ = load_checkpoint();

@@ -4,7 +4,9 @@
 //   for each step k = 0..steps:
 //     thermal plugin:   T_i for the cold front at start + k * increment
 //     active region:    nodes beyond front + inactive_beyond are fixed (u = 0)
-//     mechanics/solver: solve F(u; T) = 0 (warm start from the previous step)
+//     mechanics/solver: solve F(u; T) = 0 (warm start from the previous step); a
+//                       dynamic solver (verlet) integrates the load step in time
+//                       instead and breaks bonds as it goes (RunState::failure)
 //     velocity:         v = u - u_prev (Sect. 4.1)
 //     failure plugins:  break qualified bonds, in deck order (damage, Eq. 11, kept current)
 //     (run.resolve)     re-solve and re-check until no bond breaks (capped)
@@ -77,6 +79,9 @@ class Simulation {
   void set_active_region(const StepInfo& s);
   void check_temperatures();
   void do_step(int k, RunState& state);
+  // The FailureHook of RunState (plugin.hpp): the failure criteria inside a solve.
+  struct SolveFailure;
+  long break_bonds_in_solve(RunState& state);
   void save_checkpoint(int k, double wall_so_far);
   int load_checkpoint();
   void write_summary(const std::string& status, double wall);
@@ -100,6 +105,8 @@ class Simulation {
   std::unique_ptr<Solver> solver_;
   std::vector<std::unique_ptr<FailureCriterion>> failure_;
   std::vector<long long> broken_by_criterion_;  // per entry of failure_, over the run (checkpointed)
+  long broken_in_solve_ = 0;   // bonds the FailureHook broke during the current solve
+  bool damage_current_ = false;  // fields_.damage matches the bonds (for the FailureHook)
   std::vector<std::unique_ptr<Analysis>> analysis_;
   std::vector<StepRecord> records_;
   // Wall seconds per phase of the step cycle since the process started (the

@@ -1,0 +1,25 @@
+// Registration of the dynamic solvers (issue 22): `verlet` (explicit
+// dynamics, velocity Verlet) and `adr` (adaptive dynamic relaxation). Both
+// run on the host through the MechanicsModel interface; with
+// execution.backend cuda they call the GPU model's host-vector force (a
+// warning says so): no device time loop is built.
+#include "core/log.hpp"
+#include "core/registry.hpp"
+#include "core/schema.hpp"
+#include "dynamic_solvers.hpp"
+
+namespace peritherm::plugins {
+
+void register_solver_dynamic(Registry& reg) {
+  reg.add_solver(dynamic::adr_schema(), [](const Params& p, const Setup& s) -> std::unique_ptr<Solver> {
+    if (s.backend == "cuda")
+      s.log.warn("solver.adr: runs on the host through the model's host-vector force (each force evaluation "
+                 "copies u and F between host and GPU); a device ADR loop is not built");
+    return std::make_unique<dynamic::AdrSolver>(p, s);
+  });
+  reg.add_solver(dynamic::verlet_schema(), [](const Params& p, const Setup& s) -> std::unique_ptr<Solver> {
+    return std::make_unique<dynamic::VerletSolver>(p, s);
+  });
+}
+
+}  // namespace peritherm::plugins
