@@ -52,6 +52,9 @@ CASES = [
     ("pcg_amg", "solver", "linear_pcg amg", ["solver.type=linear_pcg", "solver.preconditioner=amg"], 1.0),
     ("pcg_amg_lag", "solver", "linear_pcg amg lag 20", ["solver.type=linear_pcg", "solver.preconditioner=amg",
                                                         "solver.amg_lag=20"], 1.0),
+    # adaptive dynamic relaxation (solver_dynamic, issue 22), Eq. 13b as ncg
+    ("adr", "solver", "adr", ["solver={type: adr}"], 1.0),
+    ("adr_1e-5", "solver", "adr eps 1e-5", ["solver={type: adr, eps_cg: 1e-5}"], 1.0),
     # the reference again on one thread: its seconds are comparable with the rows above
     ("ref_t1", "reference", "eps 1e-7", ["solver.eps_cg=1e-7", "solver.eps_ls=1e-7"], 1.0),
 ]

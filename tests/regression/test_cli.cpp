@@ -73,7 +73,7 @@ TEST_CASE("check prints the resolved deck, which checks again", "[cli]") {
   REQUIRE(r.rc == 0);
   CHECK_THAT(r.out, Catch::Contains("max_rounds: 20"));
   // every shipped deck passes check
-  for (const char* sub : {"quick", "paper", "verification"})
+  for (const char* sub : {"quick", "paper", "verification", "dynamic"})
     for (const auto& e : fs::directory_iterator(src + "/inputs/" + sub)) {
       if (e.path().extension() != ".yaml") continue;
       Result c = sh("check " + e.path().string() + " -q");
@@ -86,7 +86,7 @@ TEST_CASE("describe documents every plugin type", "[cli]") {
   Result r = sh("describe");
   REQUIRE(r.rc == 0);
   for (const char* t : {"analytical", "tabulated", "uniform", "ramp", "pmb", "ncg", "critical_stretch",
-                        "bridging_bonds", "crack"}) {
+                        "bridging_bonds", "crack", "verlet", "adr"}) {
     CHECK_THAT(r.out, Catch::Contains(t));
     Result one = sh(std::string("describe ") + t);
     CHECK(one.rc == 0);
