@@ -313,3 +313,21 @@ TEST_CASE("verlet refuses a deck without a duration for its load step", "[dynami
     CHECK(std::string(e.what()).find("cold_front.speed") != std::string::npos);
   }
 }
+
+TEST_CASE("verlet at the paper's speed: a load step too long is refused with what to change", "[dynamic][verlet][errors]") {
+  // 0.12 mm at 0.3 mm/s is 0.4 s: ~1.3e7 time steps of ~3e-8 s, over max_time_steps (1e6)
+  Log quiet(Log::Quiet);
+  Registry reg;
+  register_builtin_plugins(reg);
+  std::string deck = kDynQuench;
+  deck.replace(deck.find("time_steps: 150, "), std::string("time_steps: 150, ").size(), "");
+  deck.replace(deck.find("increment: 0.12 mm}"), std::string("increment: 0.12 mm}").size(),
+               "increment: 0.12 mm, speed: 0.3 mm/s}");
+  Simulation sim(load_deck_string(deck, "q.yaml", ".", {}, reg), reg, quiet);
+  RunOptions o;
+  o.output_dir = dyn_dir("too_long").string();
+  CHECK(sim.run(o) == 1);
+  const std::string status = sim.summary().text("run.status");
+  CHECK(status.find("max_time_steps") != std::string::npos);
+  CHECK(status.find("speedup") != std::string::npos);
+}
