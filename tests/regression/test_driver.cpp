@@ -12,6 +12,7 @@
 #include "io/h5.hpp"
 #include "run/builtin.hpp"
 #include "run/simulation.hpp"
+#include "support/small_quench.hpp"
 #include "support/test_plugins.hpp"
 
 using namespace peritherm;
@@ -19,23 +20,8 @@ namespace fs = std::filesystem;
 
 namespace {
 
-// A small quench: 12 x 4 mm plate, delta 0.8 mm, m 3 (45 x 15 nodes), the
-// analytical field sweeping past a 45-degree notch. Big steps so bonds break
-// within a few dozen steps.
-const char* kQuench = R"(domain: {length: 12 mm, width: 4 mm, horizon: 0.8 mm, m: 3}
-material: {thermal_expansion: 9e-6 1/K}
-precracks:
-  - {start: [0 mm, 0 mm], length: 1 mm, angle: 45}
-cold_front: {start: -3 mm, increment: 0.12 mm}
-active_region: {mode: front, inactive_beyond: 7 mm}
-thermal: {type: analytical, T0: 20 degC, T_gap: 300 degC, H: 4 mm, L_D: 1 mm}
-failure:
-  - type: critical_stretch
-  - type: bridging_bonds
-analysis:
-  - type: crack
-run: {steps: 16, output_every: 4, checkpoint_every: 0}
-)";
+// The small quench of tests/support/small_quench.hpp.
+const char* kQuench = peritherm_test::kSmallQuench;
 
 fs::path fresh_dir(const std::string& name) {
   // under the build folder: checkouts testing at once on one machine must not share folders

@@ -5,6 +5,7 @@
 // (the reference the NCG solver and the classical solutions are compared to).
 #include <Eigen/Sparse>
 #include <Eigen/SparseLU>
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -40,6 +41,18 @@ struct Plate {
   void prepare() { model->prepare(T, bonds, fixed, T_ref); }
   double Fbmax() const { return model->spring_constant() * model->critical_stretch_ref() * g.node_volume(); }
 };
+
+// Largest |v_i|, and largest |a_i - b_i| (the solver comparisons' error measures).
+inline double maxabs(const std::vector<double>& v) {
+  double m = 0;
+  for (double x : v) m = std::max(m, std::abs(x));
+  return m;
+}
+inline double maxdiff(const std::vector<double>& a, const std::vector<double>& b) {
+  double m = 0;
+  for (std::size_t i = 0; i < a.size(); ++i) m = std::max(m, std::abs(a[i] - b[i]));
+  return m;
+}
 
 // Tangent J = dF/du of the PMB force (Eq. 12) at u, restricted to free dofs
 // (index map free[]); bond tangent c mu vf dV [e e^T/|xi| + e_s/|y| (I - e e^T)].

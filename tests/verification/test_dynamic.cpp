@@ -15,6 +15,7 @@
 #include "pmb_fixture.hpp"
 #include "run/builtin.hpp"
 #include "run/simulation.hpp"
+#include "support/small_quench.hpp"
 
 using namespace pmbtest;
 using peritherm::dynamic::AdrOptions;
@@ -24,16 +25,6 @@ using peritherm::dynamic::VerletSolver;
 
 namespace {
 
-double maxabs(const std::vector<double>& v) {
-  double m = 0;
-  for (double x : v) m = std::max(m, std::abs(x));
-  return m;
-}
-double maxdiff(const std::vector<double>& a, const std::vector<double>& b) {
-  double m = 0;
-  for (std::size_t i = 0; i < a.size(); ++i) m = std::max(m, std::abs(a[i] - b[i]));
-  return m;
-}
 
 // Kinetic plus strain energy per unit thickness (J/m): the Hamiltonian of rho u_tt = F.
 double total_energy(Plate& p, const std::vector<double>& u, const std::vector<double>& v, double rho) {
@@ -237,24 +228,13 @@ TEST_CASE("adr agrees with ncg and the direct solve", "[dynamic][adr][verificati
 }
 
 namespace {
-// The small quench of test_driver (12 x 4 mm, delta 0.8 mm, m 3), with
-// verlet: 150 time steps per load step (front 0.12 mm per ~3.9 us: 31 m/s).
-const char* kDynQuench = R"(domain: {length: 12 mm, width: 4 mm, horizon: 0.8 mm, m: 3}
-material: {thermal_expansion: 9e-6 1/K}
-precracks:
-  - {start: [0 mm, 0 mm], length: 1 mm, angle: 45}
-cold_front: {start: -3 mm, increment: 0.12 mm}
-active_region: {mode: front, inactive_beyond: 7 mm}
-thermal: {type: analytical, T0: 20 degC, T_gap: 300 degC, H: 4 mm, L_D: 1 mm}
-solver: {type: verlet, time_steps: 150, damping: 1e5}
-failure:
-  - type: critical_stretch
-  - type: bridging_bonds
-analysis:
-  - type: crack
-run: {steps: 24, output_every: 8, checkpoint_every: 0}
-execution: {threads: 1}
-)";
+// The small quench of tests/support/small_quench.hpp with verlet: 150 time steps per load
+// step (front 0.12 mm per 4.6 us: 26 m/s), 24 load steps, one thread.
+const std::vector<std::string> kVerlet = {"solver={type: verlet, time_steps: 150, damping: 1e5}", "run.steps=24",
+                                          "run.output_every=8", "execution.threads=1"};
+Deck dyn_deck(Registry& reg, std::vector<std::string> sets = kVerlet) {
+  return load_deck_string(peritherm_test::kSmallQuench, "q.yaml", ".", sets, reg);
+}
 
 std::filesystem::path dyn_dir(const std::string& name) {
   auto d = std::filesystem::path(PERITHERM_BINARY_DIR) / "tests" / "tmp" / ("test_dynamic_" + name);
@@ -269,7 +249,7 @@ TEST_CASE("verlet in the step driver: bonds break in the time loop; resume equal
   Registry reg;
   register_builtin_plugins(reg);
   const auto a = dyn_dir("full"), b = dyn_dir("resumed");
-  Simulation full(load_deck_string(kDynQuench, "q.yaml", ".", {}, reg), reg, quiet);
+  Simulation full(dyn_deck(reg), reg, quiet);
   RunOptions oa;
   oa.output_dir = a.string();
   REQUIRE(full.run(oa) == 0);
@@ -283,13 +263,13 @@ TEST_CASE("verlet in the step driver: bonds break in the time loop; resume equal
   CHECK(s.number("solver.adr_solves") == 1);
 
   {
-    Simulation first(load_deck_string(kDynQuench, "q.yaml", ".", {}, reg), reg, quiet);
+    Simulation first(dyn_deck(reg), reg, quiet);
     RunOptions ob;
     ob.output_dir = b.string();
     ob.stop_after = 11;
     REQUIRE(first.run(ob) == 3);
   }
-  Simulation second(load_deck_string(kDynQuench, "q.yaml", ".", {}, reg), reg, quiet);
+  Simulation second(dyn_deck(reg), reg, quiet);
   RunOptions oc;
   oc.output_dir = b.string();
   oc.resume = true;
@@ -304,10 +284,8 @@ TEST_CASE("verlet refuses a deck without a duration for its load step", "[dynami
   Log quiet(Log::Quiet);
   Registry reg;
   register_builtin_plugins(reg);
-  std::string deck = kDynQuench;
-  deck.replace(deck.find("time_steps: 150, "), std::string("time_steps: 150, ").size(), "");
   try {
-    Simulation sim(load_deck_string(deck, "q.yaml", ".", {}, reg), reg, quiet);
+    Simulation sim(dyn_deck(reg, {"solver={type: verlet, damping: 1e5}"}), reg, quiet);
     FAIL("no error");
   } catch (const InputError& e) {
     CHECK(std::string(e.what()).find("cold_front.speed") != std::string::npos);
@@ -319,11 +297,7 @@ TEST_CASE("verlet at the paper's speed: a load step too long is refused with wha
   Log quiet(Log::Quiet);
   Registry reg;
   register_builtin_plugins(reg);
-  std::string deck = kDynQuench;
-  deck.replace(deck.find("time_steps: 150, "), std::string("time_steps: 150, ").size(), "");
-  deck.replace(deck.find("increment: 0.12 mm}"), std::string("increment: 0.12 mm}").size(),
-               "increment: 0.12 mm, speed: 0.3 mm/s}");
-  Simulation sim(load_deck_string(deck, "q.yaml", ".", {}, reg), reg, quiet);
+  Simulation sim(dyn_deck(reg, {"solver={type: verlet}", "cold_front.speed=0.3e-3"}), reg, quiet);
   RunOptions o;
   o.output_dir = dyn_dir("too_long").string();
   CHECK(sim.run(o) == 1);

@@ -46,17 +46,6 @@ static void quench_like(Plate& p, double L) {
   p.prepare();
 }
 
-static double maxabs(const std::vector<double>& v) {
-  double m = 0;
-  for (double x : v) m = std::max(m, std::abs(x));
-  return m;
-}
-static double maxdiff(const std::vector<double>& a, const std::vector<double>& b) {
-  double m = 0;
-  for (std::size_t i = 0; i < a.size(); ++i) m = std::max(m, std::abs(a[i] - b[i]));
-  return m;
-}
-
 TEST_CASE("linear_pcg agrees with ncg and the direct solve", "[linear_pcg][verification]") {
   // Catch runs this body once per SECTION: the references are computed once.
   static Plate p(6e-3, 3e-3, 0.5e-3, 4, 0.0, -1.5e-3);

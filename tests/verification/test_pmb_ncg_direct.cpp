@@ -22,12 +22,6 @@ static void setup(Plate& p) {
   p.prepare();
 }
 
-static double maxabs(const std::vector<double>& v) {
-  double m = 0;
-  for (double x : v) m = std::max(m, std::abs(x));
-  return m;
-}
-
 TEST_CASE("pmb NCG agrees with a sparse direct solve", "[pmb][verification]") {
   Plate p(6e-3, 3e-3, 0.5e-3, 4, 0.0, -1.5e-3);
   setup(p);
