@@ -5,6 +5,8 @@
 // bonds breaking inside the time loop, kill-and-resume equal to one run.
 #include <catch2/catch.hpp>
 
+#include <omp.h>
+
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -25,6 +27,14 @@ using peritherm::dynamic::VerletSolver;
 
 namespace {
 
+// One OpenMP thread for the small plates of these tests: thousands of short parallel loops
+// per solve cost more in barriers than they gain, and under ctest -j2 two tests' spinning
+// threads share two cores (the adr test took 144 s there with the default, 3 s alone).
+struct OneThread {
+  int before = omp_get_max_threads();
+  OneThread() { omp_set_num_threads(1); }
+  ~OneThread() { omp_set_num_threads(before); }
+};
 
 // Kinetic plus strain energy per unit thickness (J/m): the Hamiltonian of rho u_tt = F.
 double total_energy(Plate& p, const std::vector<double>& u, const std::vector<double>& v, double rho) {
@@ -49,6 +59,7 @@ double pulse_peak(const Plate& p, const std::vector<double>& u, double x_min) {
 }  // namespace
 
 TEST_CASE("verlet: a pulse in a bar travels at sqrt(E / rho)", "[dynamic][verlet][verification]") {
+  OneThread one;
   // A strip 60 x 2 mm (delta 0.5 mm, m 3: 360 x 12 nodes), free edges, no
   // thermal load. A smooth longitudinal pulse u_x = A exp(-((x - x_c)/w)^2)
   // released at rest splits into two halves moving at the bar speed
@@ -102,6 +113,7 @@ TEST_CASE("verlet: a pulse in a bar travels at sqrt(E / rho)", "[dynamic][verlet
 }
 
 TEST_CASE("verlet: energy is conserved without breaking, error O(dt^2)", "[dynamic][verlet][verification]") {
+  OneThread one;
   // A free 5 x 3 mm plate (delta 0.5 mm, m 3), no thermal load, an initial
   // smooth displacement (strain ~ 1e-3, where the PMB force is nonlinear)
   // released at rest. Velocity Verlet is symplectic and second order: the
@@ -140,6 +152,7 @@ TEST_CASE("verlet: energy is conserved without breaking, error O(dt^2)", "[dynam
 }
 
 TEST_CASE("verlet: viscous damping removes energy", "[dynamic][verlet]") {
+  OneThread one;
   Plate p(5e-3, 3e-3, 0.5e-3, 3, 0.0, -1.5e-3);
   p.prepare();
   const std::size_t N = p.N();
@@ -175,6 +188,7 @@ void elastic_scene(Plate& p) {
 }  // namespace
 
 TEST_CASE("adr agrees with ncg and the direct solve", "[dynamic][adr][verification]") {
+  OneThread one;
   Plate p(6e-3, 3e-3, 0.5e-3, 4, 0.0, -1.5e-3);
   elastic_scene(p);
   const std::size_t N = p.N();
@@ -244,7 +258,7 @@ std::filesystem::path dyn_dir(const std::string& name) {
 }
 }  // namespace
 
-TEST_CASE("verlet in the step driver: bonds break in the time loop; resume equals one run", "[dynamic][verlet][resume]") {
+TEST_CASE("verlet in the step driver: bonds break in the time loop, resume equals one run", "[dynamic][verlet][resume]") {
   Log quiet(Log::Quiet);
   Registry reg;
   register_builtin_plugins(reg);
