@@ -239,7 +239,22 @@ static PluginSection plugin_section(PluginKind kind, const YAML::Node& node, con
     diag.add(has_type ? mark_of(tnode, file) : m, path + ".type", msg);
     return ps;
   }
-  ps.params = ps.entry->schema.validate(node, path, file, diag, {"type"});
+  std::vector<std::string> extra{"type"};
+  // `coupling` belongs to fields that compute T (pd_heat): a field that prescribes T
+  // cannot follow the cracks, so say that instead of "unknown key".
+  if (kind == PluginKind::Thermal && node.IsMap() && node["coupling"].IsDefined() &&
+      !ps.entry->schema.find("coupling")) {
+    const YAML::Node c = node["coupling"];
+    const std::string val = c.IsScalar() ? c.Scalar() : std::string("?");
+    diag.add(mark_of(c, file), path + ".coupling",
+             "the " + type + " field prescribes the temperature (T does not depend on the cracks), so it has no "
+             "'coupling' key" + (val == "two_way" ? std::string(" and cannot be coupled two-way") : std::string()) +
+             ": two-way coupling (a broken bond conducts no heat) needs a computed field, "
+             "'thermal: {type: pd_heat, coupling: two_way}'; a prescribed field is one-way by construction "
+             "(remove the key)");
+    extra.push_back("coupling");
+  }
+  ps.params = ps.entry->schema.validate(node, path, file, diag, extra);
   ps.params.set_first("type", type, has_type ? mark_of(tnode, file) : m, has_type);
   return ps;
 }

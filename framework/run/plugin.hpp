@@ -89,6 +89,13 @@ struct Setup {
   // Facts a plugin reports about where the run happens (e.g. "execution.device": the GPU's
   // name); the kernel writes them into the run summary. May be null.
   std::map<std::string, std::string>* run_info = nullptr;
+  // The run's mechanical bond state, read-only (null where there is none, e.g. a tool that
+  // builds a field alone). It lives as long as the run and is the one the failure criteria
+  // break: a field that follows the cracks (pd_heat, coupling: two_way) reads it in
+  // evaluate(). Step cycle (simulation.cpp): the thermal field of step k is evaluated first,
+  // before the solve and the failure rounds of step k, so it sees the bonds as they were at
+  // the end of step k-1 (at step 0: the pre-cracks only).
+  const BondState* bonds = nullptr;
 };
 
 // The state of the run handed to plugins during the step cycle.

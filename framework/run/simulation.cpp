@@ -64,7 +64,7 @@ Simulation::Simulation(Deck deck, Registry& reg, Log& log)
 
   Setup setup{grid_, stencil_, material_, front_, deck_.dir, log_, steps_,
               deck_.execution.string("backend"), deck_.execution.string("precision"), threads,
-              &run_info_};
+              &run_info_, &bonds_};
   // A plugin's constructor that reads a parameter its schema does not declare
   // (or reads one as the wrong type) is the plugin's error: report it naming
   // the plugin and its library, at the deck's section (exit 2).

@@ -164,6 +164,16 @@ Schema pd_heat_schema() {
             "half-bandwidth of the spgmr_band preconditioner (0 = the stencil reach m)")
       .range(0, std::nullopt);
   s.add_int("max_steps", 100000, "CVODE step limit per mechanics step").range(1, std::nullopt);
+  s.add_choice("coupling", "one_way", {"one_way", "two_way"},
+               "one_way: every heat bond conducts, cracks or not (the paper's coupling); two_way: a heat "
+               "bond conducts iff its mechanical bond is intact, so a crack is an insulating cut (Bobaru & "
+               "Duangpanya 2012); the heat bonds of step k follow the bond state at the end of step k-1 "
+               "(docs/heat.md)");
+  s.add_choice("heat_bonds", "auto", {"auto", "all_offsets", "force_carrying"},
+               "which stencil offsets conduct: all_offsets (every offset with an HHB volume factor > 0, "
+               "including the partial ring delta <= |xi| < delta + dx/2 that carries no force and that no "
+               "failure criterion breaks) or force_carrying (|xi| < delta: exactly the mechanical bonds); "
+               "auto = all_offsets for one_way, force_carrying for two_way (two_way refuses all_offsets)");
   s.add_choice("restart", "every_step", {"every_step", "on_region_change"},
                "re-initialise CVODE at every mechanics step (a resumed checkpoint then gives the same "
                "result bit for bit) or only when a node changes region");
@@ -201,6 +211,28 @@ PdHeat::PdHeat(const Params& p, const Setup& s) : grid_(s.grid), stencil_(s.sten
   restart_every_step_ = p.string("restart") == "every_step";
   speed_ = s.front.speed;
   threads_ = s.threads;
+  two_way_ = p.string("coupling") == "two_way";
+  {
+    const std::string hb = p.string("heat_bonds");
+    if (two_way_ && hb == "all_offsets")
+      p.error("heat_bonds",
+              "coupling: two_way needs heat_bonds: force_carrying (or auto): the partial-ring offsets "
+              "delta <= |xi| < delta + dx/2 carry no force, so no failure criterion ever breaks them, and they "
+              "would keep conducting heat across every grown crack");
+    force_only_ = hb == "force_carrying" || (hb == "auto" && two_way_);
+  }
+  if (two_way_) {
+    if (!s.bonds)
+      throw RunError("pd_heat: coupling: two_way needs the run's mechanical bond state (Setup::bonds), and "
+                     "this caller gave none");
+    const Stencil& ms = s.bonds->stencil();
+    if (ms.size() != stencil_.size() || ms.m != stencil_.m ||
+        std::abs(ms.horizon - stencil_.horizon) > 1e-12 * stencil_.horizon ||
+        s.bonds->grid().nx != grid_.nx || s.bonds->grid().ny != grid_.ny)
+      throw RunError("pd_heat: coupling: two_way shares the mechanics' stencil and bond bits, but the bond "
+                     "state given has another grid or stencil");
+    mech_ = s.bonds;
+  }
   if (!(speed_ > 0))
     throw InputError(SourceMark{}, "cold_front.speed",
                      "the thermal field pd_heat integrates in time and needs cold_front.speed > 0 "
@@ -222,15 +254,24 @@ PdHeat::PdHeat(const Params& p, const Setup& s) : grid_(s.grid), stencil_(s.sten
   // Calibration (docs/heat.md): for T = q x^2 the PD term is
   //   kappa q sum_k vf_k dV xi_x^2 / |xi|  =  2 q k_eff,  k_eff = kappa * moment,
   // continuum (disk of radius delta, constant kappa): k = pi kappa delta^3 / 6.
+  // The heat bonds: offsets with an HHB volume factor > 0, and with heat_bonds:
+  // force_carrying only the first force_count (|xi| < delta), the mechanical bonds.
+  auto conducting_offset = [&](int k) {
+    return stencil_.offsets[k].volume_factor > 0 && (!force_only_ || k < stencil_.force_count);
+  };
   moment_ = 0;
-  for (const auto& o : stencil_.offsets)
-    if (o.volume_factor > 0) moment_ += o.volume_factor * dV * o.xi_x * o.xi_x / (2.0 * o.length);
+  for (int k = 0; k < stencil_.size(); ++k) {
+    const auto& o = stencil_.offsets[k];
+    if (conducting_offset(k)) moment_ += o.volume_factor * dV * o.xi_x * o.xi_x / (2.0 * o.length);
+  }
   kappa_continuum_ = 6.0 * k_ / (M_PI * delta * delta * delta);
   kappa_ = calibration_ == "continuum" ? kappa_continuum_ : k_ / moment_;
   reach_ = 0;
-  for (const auto& o : stencil_.offsets) {
-    if (!(o.volume_factor > 0)) continue;
+  for (int k = 0; k < stencil_.size(); ++k) {
+    const auto& o = stencil_.offsets[k];
+    if (!conducting_offset(k)) continue;
     Bond b;
+    b.k = k;
     b.di = o.di, b.dj = o.dj;
     b.doff = static_cast<long>(o.di) * si_ + static_cast<long>(o.dj) * sj_;
     b.w = kappa_ * o.volume_factor * dV / (o.length * rho_c_);
@@ -238,16 +279,8 @@ PdHeat::PdHeat(const Params& p, const Setup& s) : grid_(s.grid), stencil_(s.sten
     reach_ = std::max({reach_, std::abs(o.di), std::abs(o.dj)});
   }
   const std::size_t N = grid_.size();
-  wsum_.assign(N, 0.0);
-  for (int j = 0; j < grid_.ny; ++j)
-    for (int i = 0; i < grid_.nx; ++i) {
-      double sw = 0;
-      for (const auto& b : bonds_) {
-        const int ii = i + b.di, jj = j + b.dj;
-        if (ii >= 0 && ii < grid_.nx && jj >= 0 && jj < grid_.ny) sw += b.w;
-      }
-      wsum_[to_state(i, j)] = sw;
-    }
+  if (two_way_) refresh_bonds();
+  else rebuild_weights();
   xs_.resize(grid_.nx), ys_.resize(grid_.ny);
   for (int i = 0; i < grid_.nx; ++i) xs_[i] = grid_.x(i);
   for (int j = 0; j < grid_.ny; ++j) ys_[j] = grid_.y(j);
@@ -273,6 +306,59 @@ PdHeat::Region PdHeat::region_of(double x, double front) const {
   return Region::Oven;
 }
 
+// Does the heat bond b of node (i, j) conduct? One-way: iff its other end is
+// on the grid. Two-way: iff the mechanical bond (n, b.k) is intact in the
+// snapshot taken at the start of the step (an intact bit implies an in-grid
+// neighbour: BondState starts off-grid bonds cleared).
+bool PdHeat::conducts(int i, int j, const Bond& b) const {
+  if (two_way_) {
+    const std::size_t n = grid_.index(i, j);
+    return (bond_words_[n * words_ + (b.k >> 5)] >> (b.k & 31)) & 1u;
+  }
+  const int ii = i + b.di, jj = j + b.dj;
+  return ii >= 0 && ii < grid_.nx && jj >= 0 && jj < grid_.ny;
+}
+
+// Per node: the sum of the conducting bonds' weights (the diagonal of the
+// conduction operator), and whether the node takes the fast path (interior,
+// every bond conducts: sum w T_j - wsum T_i).
+void PdHeat::rebuild_weights() {
+  const std::size_t N = grid_.size();
+  wsum_.assign(N, 0.0);
+  simple_.assign(N, 0);
+  long cut = 0;
+  const int R = reach_;
+  for (int j = 0; j < grid_.ny; ++j)
+    for (int i = 0; i < grid_.nx; ++i) {
+      double sw = 0;
+      bool all = true;
+      for (const auto& b : bonds_) {
+        const int ii = i + b.di, jj = j + b.dj;
+        const bool in = ii >= 0 && ii < grid_.nx && jj >= 0 && jj < grid_.ny;
+        if (conducts(i, j, b)) {
+          sw += b.w;
+        } else {
+          all = false;
+          if (in) ++cut;
+        }
+      }
+      const long p = to_state(i, j);
+      wsum_[p] = sw;
+      simple_[p] = (all && i >= R && i < grid_.nx - R && j >= R && j < grid_.ny - R) ? 1 : 0;
+    }
+  heat_bonds_cut_ = cut / 2;  // each pair is counted from both ends
+}
+
+bool PdHeat::refresh_bonds() {
+  if (!two_way_) return false;
+  const auto w = mech_->words();
+  if (w.size() == bond_words_.size() && std::equal(w.begin(), w.end(), bond_words_.begin())) return false;
+  bond_words_.assign(w.begin(), w.end());
+  words_ = static_cast<std::size_t>(mech_->words_per_node());
+  rebuild_weights();
+  return true;
+}
+
 void PdHeat::classify(double front, std::vector<std::uint8_t>& reg) const {
   reg.resize(grid_.nx);
   for (int i = 0; i < grid_.nx; ++i) reg[i] = static_cast<std::uint8_t>(region_of(xs_[i], front));
@@ -294,7 +380,7 @@ void PdHeat::rhs(double t, const double* y, double* ydot) const { rhs_impl(t, y,
 void PdHeat::rhs_linear(const double* v, double* out) const { rhs_impl(0.0, v, out, false); }
 
 void PdHeat::rhs_impl(double t, const double* y, double* ydot, bool affine) const {
-  const int nx = grid_.nx, ny = grid_.ny, R = reach_;
+  const int nx = grid_.nx, ny = grid_.ny;
   const bool yfast = sj_ == 1;
   const int ns = yfast ? nx : ny, nf = yfast ? ny : nx;
   const int nb = static_cast<int>(bonds_.size());
@@ -316,14 +402,12 @@ void PdHeat::rhs_impl(double t, const double* y, double* ydot, bool affine) cons
       }
       const double Tp = y[p];
       double s = 0;
-      if (i >= R && i < nx - R && j >= R && j < ny - R) {
+      if (simple_[p]) {
         for (int k = 0; k < nb; ++k) s += bonds[k].w * y[p + bonds[k].doff];
         s -= wsum_[p] * Tp;
       } else {
-        for (int k = 0; k < nb; ++k) {
-          const int ii = i + bonds[k].di, jj = j + bonds[k].dj;
-          if (ii >= 0 && ii < nx && jj >= 0 && jj < ny) s += bonds[k].w * (y[p + bonds[k].doff] - Tp);
-        }
+        for (int k = 0; k < nb; ++k)
+          if (conducts(i, j, bonds[k])) s += bonds[k].w * (y[p + bonds[k].doff] - Tp);
       }
       if (mode_[r] == Mode::Convective) s -= beta_[r] * (affine ? Tp - Tenv_[r] : Tp);
       if (affine && source_) s += source_(xs_[i], ys_[j], t) * inv_rc;
@@ -338,10 +422,8 @@ void PdHeat::apply_conduction(std::span<const double> T, std::span<double> out) 
     for (int i = 0; i < grid_.nx; ++i) {
       const std::size_t n = grid_.index(i, j);
       double s = 0;
-      for (const auto& b : bonds_) {
-        const int ii = i + b.di, jj = j + b.dj;
-        if (ii >= 0 && ii < grid_.nx && jj >= 0 && jj < grid_.ny) s += b.w * (T[grid_.index(ii, jj)] - T[n]);
-      }
+      for (const auto& b : bonds_)
+        if (conducts(i, j, b)) s += b.w * (T[grid_.index(i + b.di, j + b.dj)] - T[n]);
       out[n] = s * rho_c_;
     }
 }
@@ -371,10 +453,8 @@ void PdHeat::band_jacobian(void* Jm) const {
     for (int j = 0; j < grid_.ny; ++j) {
       const long p = to_state(i, j);
       SM_ELEMENT_B(J, p, p) += jac_diag(p, i);
-      for (const auto& b : bonds_) {
-        const int ii = i + b.di, jj = j + b.dj;
-        if (ii >= 0 && ii < grid_.nx && jj >= 0 && jj < grid_.ny) SM_ELEMENT_B(J, p, p + b.doff) += b.w;
-      }
+      for (const auto& b : bonds_)
+        if (conducts(i, j, b)) SM_ELEMENT_B(J, p, p + b.doff) += b.w;
     }
   }
 }
@@ -467,6 +547,9 @@ void PdHeat::evaluate(const StepInfo& step, std::span<double> T) {
   for (double b : bp)
     if (b - pts.back() > tiny) pts.push_back(b);
   if (pts.size() == 1) pts.push_back(t1);  // no time advance: classify at f1 only
+  // Two-way: the heat bonds follow the mechanical bonds as they are now (the
+  // end of the previous step); a change is a discontinuity of the rhs.
+  if (refresh_bonds()) need_init_ = true;
   if (restart_every_step_) need_init_ = true;
 
   std::vector<std::uint8_t> reg;
@@ -518,6 +601,9 @@ std::map<std::string, double> PdHeat::statistics() const {
   out["heat.time"] = t_;
   out["heat.kappa"] = kappa_;
   out["heat.calibration_ratio_continuum"] = continuum_calibration_ratio();
+  out["heat.two_way"] = two_way_ ? 1.0 : 0.0;
+  out["heat.bonds_per_node"] = static_cast<double>(bonds_.size());
+  if (two_way_) out["heat.bonds_cut"] = static_cast<double>(heat_bonds_cut_);
   return out;
 }
 

@@ -67,9 +67,20 @@ class PdHeat : public ThermalField {
   const std::string& linear_solver() const { return solver_name_; }
   Region region_of(double x, double front) const;
   double heat_seconds() const { return seconds_; }
+  bool two_way() const { return two_way_; }
+  // Heat bonds (pairs) that do not conduct because their mechanical bond is broken (two-way).
+  long heat_bonds_cut() const { return heat_bonds_cut_; }
+  std::size_t bonds_per_node() const { return bonds_.size(); }
 
  private:
   struct Cv;  // SUNDIALS objects
+  struct Bond {
+    int k;       // stencil offset index (the bit in BondState)
+    int di, dj;
+    long doff;   // state-index offset
+    double w;    // kappa vf dV / (|xi| rho c)  (1/s)
+  };
+
   friend struct PdHeatCallbacks;
 
   void init_cvode(double t0);
@@ -81,6 +92,9 @@ class PdHeat : public ThermalField {
   void rhs_linear(const double* v, double* out) const;  // J v (the T-linear part)
   void rhs_impl(double t, const double* y, double* ydot, bool affine) const;
   double jac_diag(long p, int i) const;
+  bool conducts(int i, int j, const Bond& b) const;
+  void rebuild_weights();
+  bool refresh_bonds();  // two-way: re-read the bond state; true if it changed
   void jacobi_setup(double gamma);
   void band_jacobian(void* A) const;
   int to_state(int i, int j) const { return i * si_ + j * sj_; }
@@ -104,13 +118,16 @@ class PdHeat : public ThermalField {
 
   // State-vector layout: p = i * si_ + j * sj_ (the shorter grid direction is fastest).
   int si_ = 1, sj_ = 1, reach_ = 0;
-  struct Bond {
-    int di, dj;
-    long doff;   // state-index offset
-    double w;    // kappa vf dV / (|xi| rho c)  (1/s)
-  };
   std::vector<Bond> bonds_;
-  std::vector<double> wsum_;  // per state index: sum of w over in-grid neighbours
+  std::vector<double> wsum_;  // per state index: sum of w over the conducting bonds
+  std::vector<std::uint8_t> simple_;  // per state index: interior and every bond conducts (fast path)
+  // Two-way coupling: the mechanics' bond state, and the snapshot of its words
+  // the conduction uses (taken at the start of each evaluate).
+  bool two_way_ = false, force_only_ = false;
+  const BondState* mech_ = nullptr;
+  std::vector<std::uint32_t> bond_words_;
+  std::size_t words_ = 0;
+  long heat_bonds_cut_ = 0;
   std::vector<double> xs_, ys_;  // node coordinates by grid index
   std::vector<std::uint8_t> region_;  // per column i: Region
   std::vector<double> jdiag_inv_;     // Jacobi preconditioner

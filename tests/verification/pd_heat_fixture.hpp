@@ -3,6 +3,7 @@
 // material and cold front that live as long as the PdHeat built on them.
 #include <yaml-cpp/yaml.h>
 
+#include <functional>
 #include <memory>
 #include <string>
 
@@ -35,14 +36,22 @@ struct HeatCase {
   Log log{Log::Quiet};
   std::unique_ptr<PdHeat> heat;
 
+  // The mechanical bond state the field sees (Setup::bonds; two-way coupling reads it).
+  BondState bonds;
+
+  // `cut` (optional) breaks bonds of `bonds` before the field is built (a prescribed crack).
   HeatCase(double length, double width, double x0, double delta, int m, const std::string& yaml,
-           double speed = 1e-3, double front_start = 0.0, double increment = 1e-5) {
+           double speed = 1e-3, double front_start = 0.0, double increment = 1e-5,
+           const std::function<void(HeatCase&)>& cut = {}) {
     stencil = Stencil::build(delta, m);
     grid = Grid::rectangle(length, width, stencil.dx, x0, -0.5 * width);
+    bonds = BondState(grid, stencil);
+    if (cut) cut(*this);
     front.start = front_start;
     front.increment = increment;
     front.speed = speed;
     Setup s{grid, stencil, mat, front, "", log};
+    s.bonds = &bonds;
     heat = std::make_unique<PdHeat>(heat_params(yaml), s);
   }
   HeatCase(const HeatCase&) = delete;
