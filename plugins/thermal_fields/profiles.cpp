@@ -5,6 +5,7 @@
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
+#include <cstdio>
 #include <fstream>
 #include <sstream>
 
@@ -261,6 +262,68 @@ MovingFinSolution solve_moving_fin(const MovingFinParams& p) {
   sol.T[m] = rhs[m - 1] / di[m - 1];
   for (long k = m - 2; k >= 0; --k) sol.T[k + 1] = (rhs[k] - up[k] * sol.T[k + 2]) / di[k];
   return sol;
+}
+
+// Output sampling of a moving-fin profile: 0.05 mm from 3 mm into the bath to
+// 10 mm past the gap, 0.5 mm elsewhere, within [x_min, x_max].
+std::vector<double> moving_fin_sample_points(const MovingFinParams& p) {
+  std::vector<double> xs;
+  const double lo = p.x_min - 1e-12, hi = p.x_max + 1e-12;
+  auto add = [&](double x) {
+    if (x >= lo && x <= hi) xs.push_back(x);
+  };
+  const double fine_lo = -3e-3, fine_hi = p.gap + 10e-3;
+  for (double x = p.x_min; x < fine_lo - 1e-12; x += 0.5e-3) add(x);
+  for (long k = 0;; ++k) {
+    const double x = fine_lo + 0.05e-3 * k;
+    if (x > fine_hi + 1e-12) break;
+    add(x);
+  }
+  for (double x = fine_hi + 0.5e-3; x <= p.x_max + 1e-12; x += 0.5e-3) add(x);
+  if (xs.empty() || xs.front() > p.x_min + 1e-9) xs.insert(xs.begin(), p.x_min);
+  if (xs.back() < p.x_max - 1e-9) xs.push_back(p.x_max);
+  return xs;
+}
+
+void write_moving_fin_profile(std::ostream& f, const MovingFinParams& p, const MovingFinSolution& sol,
+                              const std::string& source, const std::vector<std::string>& notes) {
+  auto g = [](double v) {
+    std::ostringstream o;
+    o.precision(6);
+    o << v;
+    return o.str();
+  };
+  const double vmm = p.speed * 1e3;
+  const double Tair = p.T_env(0.5 * p.gap);
+  f << "# source: " << source << "\n"
+    << "# kind: computed\n"
+    << "# speed: " << g(vmm) << " mm/s\n"
+    << "# x_unit: mm\n"
+    << "# T_unit: degC\n"
+    << "# model: D T'' + v T' - beta(x) (T - T_env(x)) = 0 in the front frame, beta = 2 h_c / (rho c_p e)\n"
+    << "# regions: bath x < 0 (water), gap 0 <= x < h (air), oven x >= h (oven air); docs/thermal.md\n";
+  for (const auto& n : notes) f << "# " << n << "\n";
+  f << "# parameter diffusivity D = " << g(p.diffusivity * 1e6) << " mm^2/s\n"
+    << "# parameter conductivity k = " << g(p.conductivity) << " W/(m K)  (rho c_p = k / D = "
+    << g(p.conductivity / p.diffusivity) << " J/(m^3 K))\n"
+    << "# parameter thickness e = " << g(p.thickness * 1e3) << " mm\n"
+    << "# parameter h_water = " << g(p.h_water) << " W/(m^2 K), beta = " << g(p.beta(-1)) << " 1/s\n"
+    << "# parameter h_air = " << g(p.h_air) << " W/(m^2 K), beta = " << g(p.beta(0.5 * p.gap)) << " 1/s\n"
+    << "# parameter h_oven = " << g(p.h_oven) << " W/(m^2 K), beta = " << g(p.beta(p.gap + 1)) << " 1/s\n"
+    << "# parameter T_bath = " << g(p.T_bath - 273.15) << " degC, T_air = " << g(Tair - 273.15)
+    << " degC, T_oven = " << g(p.T_oven - 273.15) << " degC\n"
+    << "# parameter gap h = " << g(p.gap * 1e3) << " mm\n"
+    << "# parameter domain = [" << g(p.x_min * 1e3) << ", " << g(p.x_max * 1e3)
+    << "] mm with T(x_min) = T_bath, T(x_max) = T_oven; FD spacing " << g(p.dx * 1e3) << " mm\n"
+    << "# columns x T\n";
+  const double hfd = sol.x[1] - sol.x[0];
+  const long last = static_cast<long>(sol.x.size()) - 1;
+  for (double x : moving_fin_sample_points(p)) {
+    const long i = std::clamp<long>(std::lround((x - p.x_min) / hfd), 0, last);
+    char line[64];
+    std::snprintf(line, sizeof line, "%.3f %.4f\n", x * 1e3, sol.T[i] - 273.15);
+    f << line;
+  }
 }
 
 }  // namespace peritherm::plugins::thermal

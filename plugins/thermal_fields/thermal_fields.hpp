@@ -11,6 +11,7 @@
 // The 1D building blocks (analytical_profile, local_cubic, eq15_blend,
 // read_profile_file, solve_moving_fin) are public so tests, tools and other
 // plugins (the heat module's verification) can use them directly.
+#include <ostream>
 #include <string>
 #include <vector>
 
@@ -100,6 +101,12 @@ struct MovingFinSolution {
   std::vector<double> x, T;
 };
 MovingFinSolution solve_moving_fin(const MovingFinParams& p);
+// Writes a solution in the tabulated format (docs/thermal.md, "File format"):
+// header (source, kind: computed, speed, units, model, `notes` as comment lines,
+// every parameter), then x (mm) T (degC) at moving_fin_sample_points(p).
+std::vector<double> moving_fin_sample_points(const MovingFinParams& p);
+void write_moving_fin_profile(std::ostream& out, const MovingFinParams& p, const MovingFinSolution& sol,
+                              const std::string& source, const std::vector<std::string>& notes = {});
 
 }  // namespace thermal
 }  // namespace peritherm::plugins

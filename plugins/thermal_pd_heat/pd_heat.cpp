@@ -659,6 +659,7 @@ void PdHeat::load(CheckpointReader& r) {
 // ----------------------------------------------------------------------------
 void register_thermal_pd_heat(Registry& reg) {
   reg.add_thermal(pd_heat_schema(), [](const Params& p, const Setup& s) { return std::make_unique<PdHeat>(p, s); });
+  register_thermal_profile_command(reg);
 }
 
 }  // namespace peritherm::plugins

@@ -23,6 +23,7 @@
 
 #include "core/schema.hpp"
 #include "run/plugin.hpp"
+#include "thermal_fields.hpp"
 
 namespace peritherm {
 class Registry;
@@ -144,5 +145,13 @@ class PdHeat : public ThermalField {
 };
 
 void register_thermal_pd_heat(Registry& reg);
+
+// The steady moving-plate profile of pd_heat's model at speed v in its 1D limit
+// (steady_profile.cpp, docs/heat.md): the moving-fin parameters the pd_heat block
+// and the material map to, and the profile as the text of a tabulated file.
+thermal::MovingFinParams steady_profile_params(const Params& heat, const Material& mat, double speed, double dx);
+std::string steady_profile_text(const Params& heat, const Material& mat, double speed, double dx,
+                                const std::string& origin = "");
+void register_thermal_profile_command(Registry& reg);
 
 }  // namespace peritherm::plugins

@@ -50,20 +50,6 @@ int usage() {
   return 2;
 }
 
-// Output sampling: 0.05 mm from 3 mm into the bath to 10 mm past the gap, 0.5 mm elsewhere.
-std::vector<double> sample_points(const MovingFinParams& p) {
-  std::vector<double> xs;
-  const double fine_lo = -3e-3, fine_hi = p.gap + 10e-3;
-  for (double x = p.x_min; x < fine_lo - 1e-12; x += 0.5e-3) xs.push_back(x);
-  for (long k = 0;; ++k) {
-    const double x = fine_lo + 0.05e-3 * k;
-    if (x > fine_hi + 1e-12) break;
-    xs.push_back(x);
-  }
-  for (double x = fine_hi + 0.5e-3; x <= p.x_max + 1e-12; x += 0.5e-3) xs.push_back(x);
-  return xs;
-}
-
 int write_profiles(const std::string& out_dir, const std::vector<double>& speeds_mm, MovingFinParams base) {
   std::filesystem::create_directories(out_dir);
   for (double vmm : speeds_mm) {
@@ -76,34 +62,8 @@ int write_profiles(const std::string& out_dir, const std::vector<double>& speeds
       std::cerr << "make_profiles: cannot write " << name << "\n";
       return 1;
     }
-    const double Tair = p.T_env(0.5 * p.gap);
-    f << "# source: computed by data/thermal/generator/make_profiles (Peritherm), 1D moving-fin model; NOT measured data\n"
-      << "# kind: computed\n"
-      << "# speed: " << g(vmm) << " mm/s\n"
-      << "# x_unit: mm\n"
-      << "# T_unit: degC\n"
-      << "# model: D T'' + v T' - beta(x) (T - T_env(x)) = 0 in the front frame, beta = 2 h_c / (rho c_p e)\n"
-      << "# regions: bath x < 0 (water), gap 0 <= x < h (air), oven x >= h (oven air); docs/thermal.md\n"
-      << "# parameter diffusivity D = " << g(p.diffusivity * 1e6) << " mm^2/s\n"
-      << "# parameter conductivity k = " << g(p.conductivity) << " W/(m K)  (rho c_p = k / D = "
-      << g(p.conductivity / p.diffusivity) << " J/(m^3 K))\n"
-      << "# parameter thickness e = " << g(p.thickness * 1e3) << " mm\n"
-      << "# parameter h_water = " << g(p.h_water) << " W/(m^2 K), beta = " << g(p.beta(-1)) << " 1/s\n"
-      << "# parameter h_air = " << g(p.h_air) << " W/(m^2 K), beta = " << g(p.beta(0.5 * p.gap)) << " 1/s\n"
-      << "# parameter h_oven = " << g(p.h_oven) << " W/(m^2 K), beta = " << g(p.beta(p.gap + 1)) << " 1/s\n"
-      << "# parameter T_bath = " << g(p.T_bath - 273.15) << " degC, T_air = " << g(Tair - 273.15)
-      << " degC, T_oven = " << g(p.T_oven - 273.15) << " degC\n"
-      << "# parameter gap h = " << g(p.gap * 1e3) << " mm\n"
-      << "# parameter domain = [" << g(p.x_min * 1e3) << ", " << g(p.x_max * 1e3)
-      << "] mm with T(x_min) = T_bath, T(x_max) = T_oven; FD spacing " << g(p.dx * 1e3) << " mm\n"
-      << "# columns x T\n";
-    const double hfd = sol.x[1] - sol.x[0];
-    for (double x : sample_points(p)) {
-      const long i = std::lround((x - p.x_min) / hfd);
-      char line[64];
-      std::snprintf(line, sizeof line, "%.3f %.4f\n", x * 1e3, sol.T[i] - 273.15);
-      f << line;
-    }
+    write_moving_fin_profile(
+        f, p, sol, "computed by data/thermal/generator/make_profiles (Peritherm), 1D moving-fin model; NOT measured data");
     std::cout << "wrote " << name << "\n";
   }
   return 0;
