@@ -72,3 +72,43 @@ TEST_CASE("thermal-profile honours pd_heat's region modes and refuses other fiel
   CHECK(r.rc == 2);
   CHECK(r.out.find("no speed") != std::string::npos);
 }
+
+#include "pd_heat_fixture.hpp"
+
+TEST_CASE("the transient pd_heat plate settles on the 1D steady profile", "[pd_heat][steady_profile]") {
+  // The claim behind thermal-profile: pd_heat's steady state in the front frame is the 1D
+  // profile. A 26 x 2 mm plate at T_oven enters the water at v = 0.5 mm/s (bath, gap and oven
+  // all convective: no volume-constraint layer), delta = 0.2 mm, m = 3; after 28 s (14 mm of
+  // travel, 14 D/v^2) the centre row, in x - x_front, is compared with the 1D profile.
+  using namespace pd_heat_test;
+  const double v = 0.5e-3, t_end = 28.0;
+  const std::string yaml = "{bath: convective, gap_mode: convective, oven: convective, h_oven: 50}";
+  HeatCase c(26e-3, 2e-3, 0.0, 0.2e-3, 3, yaml, v, 0.0, v * 0.5);
+  const auto f = peritherm::plugins::steady_profile_params(heat_params(yaml), c.mat, v, 5e-6);
+  const th::MovingFinSolution sol = th::solve_moving_fin(f);
+  std::vector<double> T(c.grid.size());
+  double err_prev = 0, err = 0;
+  for (int k = 0; k <= 56; ++k) {  // 0.5 s a step
+    peritherm::StepInfo st;
+    st.step = k, st.time = 0.5 * k, st.front = v * st.time;
+    c.heat->evaluate(st, T);
+    if (k != 48 && k != 56) continue;
+    double e = 0;
+    const int j = c.grid.ny / 2;
+    for (int i = 0; i < c.grid.nx; ++i) {
+      const double xl = c.grid.x(i) - st.front;
+      if (xl < -4e-3 || xl > 10e-3) continue;
+      e = std::max(e, std::abs(T[c.grid.index(i, j)] - th::local_cubic(sol.x, sol.T, xl)));
+    }
+    std::printf("transient vs 1D steady: t = %.0f s, max |T - T_1D| over -4 <= x - x_front <= 10 mm: %.4f K\n",
+                st.time, e);
+    (k == 48 ? err_prev : err) = e;
+  }
+  // What separates them: the PD consistency error ((3/80) k delta^2 T'''' in the bulk,
+  // docs/heat.md), the PD free surface of the plate's ends, the integrator (rtol 1e-6) and
+  // the approach to the steady state (measured: 1.00 K at 24 s, 0.90 K at 28 s: still
+  // falling, the approach dominates). Bound: 1 % of the 135 K span, and a change of less
+  // than 0.5 K over the last 4 s (settled to that level).
+  CHECK(err < 1.35);
+  CHECK(std::abs(err - err_prev) < 0.5);
+}
