@@ -11,11 +11,6 @@ using namespace peritherm;
 using namespace peritherm::deck_test;
 
 namespace {
-bool has(const std::vector<Diagnostic>& d, const std::string& needle) {
-  for (const auto& x : d)
-    if (x.str().find(needle) != std::string::npos) return true;
-  return false;
-}
 const char* const kAnalytical = R"(domain:
   length: 4 mm
   width: 2 mm

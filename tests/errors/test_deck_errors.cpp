@@ -12,15 +12,6 @@ using namespace peritherm;
 
 using namespace peritherm::deck_test;
 
-namespace {
-
-bool has(const std::vector<Diagnostic>& d, const std::string& needle) {
-  for (const auto& x : d)
-    if (x.str().find(needle) != std::string::npos) return true;
-  return false;
-}
-
-}  // namespace
 
 TEST_CASE("a valid deck loads and resolves every default", "[deck]") {
   Registry reg = make_registry();

@@ -44,6 +44,13 @@ inline std::vector<Diagnostic> errors_of(const std::string& text, std::vector<st
   return {};
 }
 
+// Does some diagnostic's text contain `needle`?
+inline bool has(const std::vector<Diagnostic>& d, const std::string& needle) {
+  for (const auto& x : d)
+    if (x.str().find(needle) != std::string::npos) return true;
+  return false;
+}
+
 // `s` with the first `from` replaced by `to` (which must be there).
 inline std::string replace(std::string s, const std::string& from, const std::string& to) {
   auto p = s.find(from);

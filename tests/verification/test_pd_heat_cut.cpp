@@ -7,7 +7,9 @@
 // intact bonds is antisymmetric, and the energy gained equals the heat put in.
 #include <catch2/catch.hpp>
 
+#include <chrono>
 #include <cmath>
+#include <cstdlib>
 #include <cstdio>
 #include <random>
 #include <vector>
@@ -259,4 +261,47 @@ TEST_CASE("pd_heat two-way: the heat bonds are the force-carrying mechanical bon
   // two_way with the partial ring is refused (no failure criterion breaks those bonds).
   CHECK_THROWS_WITH(HeatCase(2e-3, 2e-3, 0.0, 0.2e-3, 6, "{coupling: two_way, heat_bonds: all_offsets}"),
                     Catch::Contains("heat_bonds: force_carrying"));
+}
+
+// Cost of the coupling (hidden; docs/heat.md "Cost of the two-way coupling"): the docs
+// plate (delta = 0.4 mm, m = 6, w = 10 mm, L = PD_HEAT_BENCH_LENGTH mm, 30 by default:
+// 67,500 nodes), front from 5 mm advancing 0.015 mm a step at 0.1 mm/s, a crack along the
+// centre line from x = 0 that grows by one grid spacing every step (so the two-way field
+// re-reads the bonds every step), heat_bonds: force_carrying; one_way and two_way
+// alternate in rounds (PD_HEAT_BENCH_ROUNDS, 2) of PD_HEAT_BENCH_STEPS steps (20) so that
+// the load of a shared machine hits both alike.
+TEST_CASE("pd_heat two-way cost", "[.bench]") {
+  auto env = [](const char* k, double d) {
+    const char* v = std::getenv(k);
+    return v ? std::atof(v) : d;
+  };
+  const double L = env("PD_HEAT_BENCH_LENGTH", 30) * 1e-3;
+  const int steps = static_cast<int>(env("PD_HEAT_BENCH_STEPS", 20));
+  const int rounds = static_cast<int>(env("PD_HEAT_BENCH_ROUNDS", 2));
+  for (int round = 0; round < rounds; ++round)
+    for (const char* coupling : {"one_way", "two_way"}) {
+      HeatCase c(L, 10e-3, 0.0, 0.4e-3, 6,
+                 std::string("{bath: convective, gap_mode: convective, oven: prescribed, h_water: 1000, h_air: 20, "
+                             "heat_bonds: force_carrying, coupling: ") +
+                     coupling + "}",
+                 0.1e-3, 5e-3, 0.015e-3);
+      std::vector<double> T(c.grid.size());
+      double tip = 1e-3;
+      cut_bonds_crossing(c.grid, c.stencil, c.bonds, 0.0, 0.0, tip, 0.0);
+      const auto t0 = std::chrono::steady_clock::now();
+      for (int k = 0; k <= steps; ++k) {
+        StepInfo st;
+        st.step = k, st.front = c.front.at(k), st.time = c.front.time_at(k);
+        c.heat->evaluate(st, T);
+        cut_bonds_crossing(c.grid, c.stencil, c.bonds, tip, 0.0, tip + c.grid.dx, 0.0);  // the crack grows
+        tip += c.grid.dx;
+      }
+      const double sec = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+      const auto s = c.heat->statistics();
+      std::printf("two-way cost: %s, %zu nodes, %d steps: %.4f s/step (heat solve); CVODE steps %.0f, rhs %.0f, "
+                  "heat bond pairs cut %ld\n",
+                  coupling, c.grid.size(), steps, sec / (steps + 1), s.at("cvode.steps"), s.at("cvode.rhs_evals"),
+                  c.heat->heat_bonds_cut());
+      std::fflush(stdout);
+    }
 }
