@@ -278,6 +278,16 @@ PdHeat::PdHeat(const Params& p, const Setup& s) : grid_(s.grid), stencil_(s.sten
     bonds_.push_back(b);
     reach_ = std::max({reach_, std::abs(o.di), std::abs(o.dj)});
   }
+  // By stencil offset k: the weight and state offset of the heat bond, and the bits of
+  // the conducting offsets (the two-way kernel walks a node's intact bits).
+  w_of_.assign(stencil_.size(), 0.0);
+  doff_of_.assign(stencil_.size(), 0);
+  heat_mask_.assign(static_cast<std::size_t>(stencil_.words_per_node()), 0u);
+  for (const auto& b : bonds_) {
+    w_of_[b.k] = b.w;
+    doff_of_[b.k] = b.doff;
+    heat_mask_[b.k >> 5] |= 1u << (b.k & 31);
+  }
   const std::size_t N = grid_.size();
   if (two_way_) refresh_bonds();
   else rebuild_weights();
@@ -405,6 +415,17 @@ void PdHeat::rhs_impl(double t, const double* y, double* ydot, bool affine) cons
       if (simple_[p]) {
         for (int k = 0; k < nb; ++k) s += bonds[k].w * y[p + bonds[k].doff];
         s -= wsum_[p] * Tp;
+      } else if (two_way_) {
+        // the node's intact heat bonds, by their bits (in increasing k: the order of bonds_)
+        const std::uint32_t* nw = bond_words_.data() + grid_.index(i, j) * words_;
+        for (std::size_t q = 0; q < words_; ++q) {
+          std::uint32_t w = nw[q] & heat_mask_[q];
+          while (w) {
+            const int k = 32 * static_cast<int>(q) + __builtin_ctz(w);
+            w &= w - 1;
+            s += w_of_[k] * (y[p + doff_of_[k]] - Tp);
+          }
+        }
       } else {
         for (int k = 0; k < nb; ++k)
           if (conducts(i, j, bonds[k])) s += bonds[k].w * (y[p + bonds[k].doff] - Tp);

@@ -127,6 +127,9 @@ class PdHeat : public ThermalField {
   bool two_way_ = false, force_only_ = false;
   const BondState* mech_ = nullptr;
   std::vector<std::uint32_t> bond_words_;
+  std::vector<std::uint32_t> heat_mask_;  // per word of a node: the bits of the heat offsets
+  std::vector<double> w_of_;              // by offset k: the heat bond's w (0 if it does not conduct)
+  std::vector<long> doff_of_;             // by offset k: its state-index offset
   std::size_t words_ = 0;
   long heat_bonds_cut_ = 0;
   std::vector<double> xs_, ys_;  // node coordinates by grid index

@@ -11,6 +11,7 @@
 #include <cmath>
 #include <cstdlib>
 #include <cstdio>
+#include <ctime>
 #include <random>
 #include <vector>
 
@@ -289,6 +290,7 @@ TEST_CASE("pd_heat two-way cost", "[.bench]") {
       double tip = 1e-3;
       cut_bonds_crossing(c.grid, c.stencil, c.bonds, 0.0, 0.0, tip, 0.0);
       const auto t0 = std::chrono::steady_clock::now();
+      const std::clock_t c0 = std::clock();
       for (int k = 0; k <= steps; ++k) {
         StepInfo st;
         st.step = k, st.front = c.front.at(k), st.time = c.front.time_at(k);
@@ -297,10 +299,12 @@ TEST_CASE("pd_heat two-way cost", "[.bench]") {
         tip += c.grid.dx;
       }
       const double sec = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+      const double cpu = static_cast<double>(std::clock() - c0) / CLOCKS_PER_SEC;
       const auto s = c.heat->statistics();
-      std::printf("two-way cost: %s, %zu nodes, %d steps: %.4f s/step (heat solve); CVODE steps %.0f, rhs %.0f, "
-                  "heat bond pairs cut %ld\n",
-                  coupling, c.grid.size(), steps, sec / (steps + 1), s.at("cvode.steps"), s.at("cvode.rhs_evals"),
+      std::printf("two-way cost: %s, %zu nodes, %d steps: %.4f s/step wall, %.4f s/step CPU (heat solve); CVODE "
+                  "steps %.0f, rhs %.0f, heat bond pairs cut %ld\n",
+                  coupling, c.grid.size(), steps, sec / (steps + 1), cpu / (steps + 1), s.at("cvode.steps"),
+                  s.at("cvode.rhs_evals"),
                   c.heat->heat_bonds_cut());
       std::fflush(stdout);
     }
