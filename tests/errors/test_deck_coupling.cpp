@@ -46,7 +46,7 @@ TEST_CASE("two-way coupling with a prescribed field is refused by name", "[deck]
   CHECK(has(o, "one-way by construction (remove the key)"));
 }
 
-TEST_CASE("pd_heat accepts two-way coupling; two-way with the partial ring is refused", "[deck][errors][two_way]") {
+TEST_CASE("pd_heat accepts two-way coupling, and refuses it with the partial ring", "[deck][errors][two_way]") {
   Registry reg = make_registry();
   if (!reg.find(PluginKind::Thermal, "pd_heat")) peritherm_test::skip("pd_heat not built (no SUNDIALS)");
   const std::string deck = replace(kAnalytical, "type: analytical", "type: pd_heat\n  coupling: two_way");

@@ -106,9 +106,10 @@ TEST_CASE("the transient pd_heat plate settles on the 1D steady profile", "[pd_h
   }
   // What separates them: the PD consistency error ((3/80) k delta^2 T'''' in the bulk,
   // docs/heat.md), the PD free surface of the plate's ends, the integrator (rtol 1e-6) and
-  // the approach to the steady state (measured: 1.00 K at 24 s, 0.90 K at 28 s: still
-  // falling, the approach dominates). Bound: 1 % of the 135 K span, and a change of less
-  // than 0.5 K over the last 4 s (settled to that level).
+  // the approach to the steady state. Measured: 1.00 K at 24 s, 0.90 K at 28 s; at
+  // delta = 0.4 mm 1.91 K and 1.82 K: the difference halves with delta, so it is the PD
+  // discretisation (first order here), not the 1D reduction. Bound: 1 % of the 135 K span,
+  // and a change of less than 0.5 K over the last 4 s (settled to that level).
   CHECK(err < 1.35);
   CHECK(std::abs(err - err_prev) < 0.5);
 }
