@@ -553,7 +553,8 @@ TEST_CASE("cuda failure rounds on the device break exactly the CPU criteria's bo
 
 namespace {
 // A small quench deck (12 x 4 mm, delta 0.4 mm, m 6: 180 x 60 nodes), G0(T),
-// both criteria, the crack analysis; breaks bonds within a few steps.
+// both criteria, the crack analysis; the front passes the notch (x = 0) at
+// step 25 and ends 1.8 mm past it, so bonds break (REQUIRE below).
 const char* kDeviceQuench = R"(domain: {length: 12 mm, width: 4 mm, horizon: 0.4 mm, m: 6}
 material: {thermal_expansion: 9e-6 1/K, fracture_energy: {model: temperature_dependent}}
 precracks:
@@ -567,7 +568,7 @@ failure:
 analysis:
   - type: crack
 execution: {backend: cuda}
-run: {steps: 24, output_every: 8, checkpoint_every: 0}
+run: {steps: 40, output_every: 10, checkpoint_every: 0}
 )";
 
 std::filesystem::path fresh_dir(const std::string& name) {
@@ -628,10 +629,11 @@ TEST_CASE("cuda run: failure rounds on the device give the host path's run step 
     std::printf("cuda run (%s): %zu steps, %ld bonds broken, device rounds == host rounds bit for bit\n", solver,
                 d.records.size(), broken);
     REQUIRE(broken > 0);
-    // Stopped after step 11 and resumed (a fresh device: u_prev and the bits
-    // come from the checkpoint): the same run again.
+    // Stopped after step 28 (bonds break from step 25 on: 2918 by step 40 in a CPU
+    // linear_pcg run of this deck) and resumed (a fresh device: u_prev and the
+    // bits come from the checkpoint): the same run again.
     const std::string dir = fresh_dir("resume").string();
-    run_deck({solver}, dir, 11);
+    run_deck({solver}, dir, 28);
     const RunResult r = run_deck({solver}, dir, {}, true);
     CHECK(r.bonds == d.bonds);
     CHECK(same_bits(r.fields.u, d.fields.u));
