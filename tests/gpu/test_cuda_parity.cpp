@@ -471,6 +471,10 @@ HostRound host_round(const Quench& q, std::vector<std::unique_ptr<FailureCriteri
 bool same_bits(const std::vector<double>& a, const std::vector<double>& b) {
   return a.size() == b.size() && std::memcmp(a.data(), b.data(), sizeof(double) * a.size()) == 0;
 }
+// Bond words compared as one boolean: Catch2 would print both vectors (tens of
+// thousands of words) for every assertion under -s, which took the device
+// step past its time limit in session 6 (data/device/session6/README.md).
+bool same_words(const std::vector<std::uint32_t>& a, const std::vector<std::uint32_t>& b) { return a == b; }
 
 }  // namespace
 
@@ -622,7 +626,7 @@ TEST_CASE("cuda run: failure rounds on the device give the host path's run step 
       CHECK(d.records[i].iterations == h.records[i].iterations);
       broken += d.records[i].bonds_broken;
     }
-    CHECK(d.bonds == h.bonds);
+    CHECK(same_words(d.bonds, h.bonds));
     CHECK(same_bits(d.fields.u, h.fields.u));
     CHECK(same_bits(d.fields.damage, h.fields.damage));
     CHECK(same_bits(d.fields.velocity, h.fields.velocity));
@@ -635,7 +639,7 @@ TEST_CASE("cuda run: failure rounds on the device give the host path's run step 
     const std::string dir = fresh_dir("resume").string();
     run_deck({solver}, dir, 28);
     const RunResult r = run_deck({solver}, dir, {}, true);
-    CHECK(r.bonds == d.bonds);
+    CHECK(same_words(r.bonds, d.bonds));
     CHECK(same_bits(r.fields.u, d.fields.u));
     CHECK(same_bits(r.fields.damage, d.fields.damage));
   }
