@@ -74,8 +74,15 @@ struct LinearPcgSolver::Impl {
   // while K_ changes under it; it is rebuilt when the unknowns change, after
   // amg_lag lagged setups, or when a PCG solve needs more than 2x + 5 the
   // iterations of the first solve after the build (it no longer fits K).
+  // amg_remap: a lagged hierarchy built on other unknowns (the front moved a
+  // column, a node lost its last bond) acts on the unknowns it shares with the
+  // current ones; the others get the inverse diagonal. remap[r] = the
+  // hierarchy's unknown of the current unknown r, or -1; empty: the same unknowns.
   Eigen::SparseMatrix<double, Eigen::RowMajor> amg_K;
   std::vector<long> amg_rows;
+  std::vector<long> amg_node_unknown;  // grid node -> the hierarchy's unknown, or -1
+  std::vector<long> remap;
+  mutable Eigen::VectorXd r_old, z_old;  // scratch of the remapped cycle
   long amg_age = 0, amg_fresh_iterations = -1;
   bool amg_stale = false;
 };
@@ -139,6 +146,19 @@ Schema linear_pcg_schema() {
             "definite); rebuilt earlier when a PCG solve needs more than 2x + 5 the iterations of the "
             "first solve after the build. 0: rebuild with K")
       .range(0, std::nullopt);
+  s.add_bool("amg_remap", false,
+             "amg with amg_lag > 0: a lagged hierarchy also survives a change of the unknowns (the active "
+             "region's front frees a grid column about every 4.4 steps on the Fig. 5 decks; a node loses its "
+             "last bond): it preconditions the unknowns it shares with K, the new ones get the inverse "
+             "diagonal (still a symmetric positive definite preconditioner); the same rebuild rules as "
+             "amg_lag. false: rebuild whenever the unknowns change. Changes the iterates, not the stopping "
+             "rule (Eq. 13b): docs/performance.md");
+  s.add_bool("incremental", true,
+             "after bonds broke (same unknowns and pinned rows), update K in place: the broken bonds' "
+             "entries set to zero (kept in the pattern) and the touched diagonal blocks recomputed, instead "
+             "of assembling K again. Exact: the same operator as a fresh assembly (explicit zeros add "
+             "nothing to a product; preconditioners are built from K without them). false: assemble at "
+             "every setup");
   s.add_bool("reuse", true,
              "reuse K and the preconditioner between solves while the bond bits and the fixed mask are "
              "unchanged (only the thermal load changes); false rebuilds every solve (same results)");
@@ -162,6 +182,8 @@ LinearPcgSolver::LinearPcgSolver(const Params& p, const Setup&) {
   o_.amg_filter = static_cast<int>(p.integer("amg_filter"));
   o_.amg_lag = static_cast<int>(p.integer("amg_lag"));
   o_.reuse = p.boolean("reuse");
+  o_.incremental = p.boolean("incremental");
+  o_.amg_remap = p.boolean("amg_remap");
   o_.fallback_ncg = p.string("fallback") == "ncg";
   o_.stop_on_failure = p.string("on_failure") == "stop";
   if (o_.op == Operator::MatrixFree &&
@@ -188,11 +210,14 @@ std::map<std::string, double> LinearPcgSolver::statistics() const {
                                   {"linear_corrections", double(st_.corrections)},
                                   {"linear_fallbacks", double(st_.fallbacks)},
                                   {"linear_setup_seconds", st_.setup_seconds},
+                                  {"linear_incremental_updates", double(st_.incremental_updates)},
+                                  {"linear_precond_seconds", st_.precond_seconds},
                                   {"linear_assembly_seconds", st_.assembly_seconds},
                                   {"linear_pcg_seconds", st_.pcg_seconds}};
   if (o_.preconditioner == Precond::Amg) {
     m["amg_builds"] = double(st_.amg_builds);
     m["amg_lagged"] = double(st_.amg_lagged);
+    m["amg_remapped"] = double(st_.amg_remapped);
   }
   return m;
 }
@@ -240,21 +265,136 @@ bool LinearPcgSolver::setup(const LinearProblem& pb, const LinearBondStiffness& 
   }
   const auto t0 = Clock::now();
   ++st_.setups;
-  remember_key(pb);
-  set_operator_stencil(pb, ks);
-  number_unknowns(pb);
-  const std::vector<double> dg = diagonal_blocks(pb);
-  pin_rows(dg);
-  if (o_.op == Operator::Assembled) {
-    assemble(pb, dg);
+  if (o_.incremental && o_.op == Operator::Assembled && have_setup_ && key_stencil_ == &pb.stencil &&
+      pb.grid.size() == N_ && ks.xx == mf_xx_ && ks.xy == mf_xy_ && ks.yy == mf_yy_ && update_incrementally(pb)) {
+    ++st_.incremental_updates;
   } else {
-    K_.resize(0, 0);
-    K_.data().squeeze();
+    remember_key(pb);
+    set_operator_stencil(pb, ks);
+    number_unknowns(pb);
+    dg_ = diagonal_blocks(pb);
+    pin_rows(dg_);
+    if (o_.op == Operator::Assembled) {
+      assemble(pb, dg_);
+    } else {
+      K_.resize(0, 0);
+      K_.data().squeeze();
+    }
   }
-  build_preconditioner(pb, dg);
+  build_preconditioner(pb, dg_);
   have_setup_ = true;
   st_.setup_seconds += since(t0);
   return false;
+}
+
+bool LinearPcgSolver::update_incrementally(const LinearProblem& pb) {
+  const std::size_t N = pb.grid.size();
+  for (std::size_t n = 0; n < N; ++n)
+    if ((key_fixed_[n] != 0) != (!pb.fixed.empty() && pb.fixed[n])) return false;
+  const int W = pb.bonds.words_per_node();
+  const std::uint32_t* now = pb.bonds.words().data();
+  const std::uint32_t* was = key_bonds_.data();
+  // nodes whose bond bits changed; a bit that came back (healed) needs the full setup
+  std::vector<long> changed;
+  for (std::size_t n = 0; n < N; ++n) {
+    bool diff = false;
+    for (int q = 0; q < W; ++q) {
+      const std::uint32_t a = was[n * W + q], b = now[n * W + q];
+      if (b & ~a) return false;
+      diff = diff || a != b;
+    }
+    if (diff) changed.push_back(static_cast<long>(n));
+  }
+  const long R = static_cast<long>(row_node_.size());
+  // a large change, or K mostly zeros by now: assembling is as cheap
+  if (static_cast<long>(changed.size()) > R / 4 + 1 || dead_count_ > K_.nonZeros() / 4) return false;
+  const int nk = pb.stencil.force_count;
+  // The touched diagonal blocks, summed as diagonal_blocks() does (same order: bit-identical).
+  std::vector<double> dg = dg_;
+  for (long n : changed) {
+    const long r = node_unknown_[static_cast<std::size_t>(n)];
+    if (r < 0) continue;  // fixed or bond-less node: no row (bits only clear, so it stays bond-less)
+    double a = 0, b = 0, d = 0;
+    bool any = false;
+    for (int k = 0; k < nk; ++k)
+      if (pb.bonds.intact(static_cast<std::size_t>(n), k)) a += mf_xx_[k], b += mf_xy_[k], d += mf_yy_[k], any = true;
+    if (!any) return false;  // lost its last bond: the unknowns change
+    dg[3 * r] = a, dg[3 * r + 1] = b, dg[3 * r + 2] = d;
+  }
+  if (pin_flags(dg) != row_active_) return false;
+  if (dead_.size() != static_cast<std::size_t>(K_.nonZeros())) dead_.assign(static_cast<std::size_t>(K_.nonZeros()), 0);
+  using SI = Eigen::SparseMatrix<double, Eigen::RowMajor>::StorageIndex;
+  const SI* op = K_.outerIndexPtr();
+  const SI* ip = K_.innerIndexPtr();
+  double* vp = K_.valuePtr();
+  auto at = [&](long row, long col) -> long long {  // position of (row, col) in K_ (always there)
+    const SI* b = ip + op[row];
+    const SI* e = ip + op[row + 1];
+    const SI* f = std::lower_bound(b, e, static_cast<SI>(col));
+    PERITHERM_VERIFY(f != e && *f == col, "linear_pcg: incremental update outside the pattern of K");
+    return f - ip;
+  };
+  for (long n : changed) {
+    const long r = node_unknown_[static_cast<std::size_t>(n)];
+    if (r < 0) continue;
+    const long rx = 2 * r, ry = 2 * r + 1;
+    const bool ax = row_active_[rx], ay = row_active_[ry];
+    if (ax) vp[at(rx, rx)] = dg[3 * r];
+    if (ax && ay) vp[at(rx, ry)] = dg[3 * r + 1], vp[at(ry, rx)] = dg[3 * r + 1];
+    if (ay) vp[at(ry, ry)] = dg[3 * r + 2];
+    for (int k = 0; k < nk; ++k) {
+      const std::uint32_t bit = 1u << (k & 31);
+      const std::size_t w = static_cast<std::size_t>(n) * W + (k >> 5);
+      if (!(was[w] & bit) || (now[w] & bit)) continue;  // not broken since the last setup
+      const long q = node_unknown_[static_cast<std::size_t>(n + mf_shift_[k])];
+      if (q < 0) continue;
+      const long qx = 2 * q, qy = 2 * q + 1;
+      const bool bx = row_active_[qx], by = row_active_[qy];
+      auto kill = [&](long row, long col) {
+        const long long p = at(row, col);
+        vp[p] = 0.0;
+        if (!dead_[p]) dead_[p] = 1, ++dead_count_;
+      };
+      if (ax && bx) kill(rx, qx);
+      if (ax && by) kill(rx, qy);
+      if (ay && bx) kill(ry, qx);
+      if (ay && by) kill(ry, qy);
+    }
+  }
+  dg_ = std::move(dg);
+  key_bonds_.assign(pb.bonds.words().begin(), pb.bonds.words().end());
+  return true;
+}
+
+Eigen::SparseMatrix<double, Eigen::RowMajor> LinearPcgSolver::compacted() const {
+  if (dead_count_ == 0) return K_;
+  using SpMat = Eigen::SparseMatrix<double, Eigen::RowMajor>;
+  using SI = SpMat::StorageIndex;
+  const Eigen::Index rows = K_.rows();
+  const SI* op = K_.outerIndexPtr();
+  const SI* ip = K_.innerIndexPtr();
+  const double* vp = K_.valuePtr();
+  std::vector<long long> outer(static_cast<std::size_t>(rows) + 1, 0);
+#pragma omp parallel for schedule(static)
+  for (Eigen::Index i = 0; i < rows; ++i) {
+    long long c = 0;
+    for (SI q = op[i]; q < op[i + 1]; ++q) c += !dead_[q];
+    outer[i + 1] = c;
+  }
+  for (Eigen::Index i = 0; i < rows; ++i) outer[i + 1] += outer[i];
+  SpMat C(rows, K_.cols());
+  C.resizeNonZeros(static_cast<Eigen::Index>(outer[rows]));
+  SI* cop = C.outerIndexPtr();
+  SI* cip = C.innerIndexPtr();
+  double* cvp = C.valuePtr();
+  for (Eigen::Index i = 0; i <= rows; ++i) cop[i] = static_cast<SI>(outer[i]);
+#pragma omp parallel for schedule(static)
+  for (Eigen::Index i = 0; i < rows; ++i) {
+    long long p = outer[i];
+    for (SI q = op[i]; q < op[i + 1]; ++q)
+      if (!dead_[q]) cip[p] = ip[q], cvp[p] = vp[q], ++p;
+  }
+  return C;
 }
 
 bool LinearPcgSolver::can_reuse(const LinearProblem& pb, const LinearBondStiffness& ks) const {
@@ -330,16 +470,19 @@ std::vector<double> LinearPcgSolver::diagonal_blocks(const LinearProblem& pb) co
 // bonds perpendicular to it: the whole row and column of K are zero). It is
 // pinned in the linear solve (K_rr = 1, rhs 0): the linearisation gives it no
 // equation. Its nonlinear (geometric) force still enters Eq. 13b.
-void LinearPcgSolver::pin_rows(const std::vector<double>& dg) {
+std::vector<std::uint8_t> LinearPcgSolver::pin_flags(const std::vector<double>& dg) const {
   const long R = static_cast<long>(row_node_.size());
   double dmax = 0;
   for (long r = 0; r < R; ++r) dmax = std::max({dmax, dg[3 * r], dg[3 * r + 2]});
-  row_active_.assign(2 * static_cast<std::size_t>(R), 1);
+  std::vector<std::uint8_t> active(2 * static_cast<std::size_t>(R), 1);
   for (long r = 0; r < R; ++r) {
-    if (dg[3 * r] <= 1e-14 * dmax) row_active_[2 * r] = 0;
-    if (dg[3 * r + 2] <= 1e-14 * dmax) row_active_[2 * r + 1] = 0;
+    if (dg[3 * r] <= 1e-14 * dmax) active[2 * r] = 0;
+    if (dg[3 * r + 2] <= 1e-14 * dmax) active[2 * r + 1] = 0;
   }
+  return active;
 }
+
+void LinearPcgSolver::pin_rows(const std::vector<double>& dg) { row_active_ = pin_flags(dg); }
 
 // CSR rows built directly (node order, interleaved x/y): row 2r holds
 // -A e e^T blocks of each intact bond to an unknown neighbour and the sum
@@ -412,6 +555,8 @@ void LinearPcgSolver::assemble(const LinearProblem& pb, const std::vector<double
     }
     if (!self_done) self();
   }
+  dead_.clear();
+  dead_count_ = 0;
   st_.assembly_seconds += since(ta);
 }
 
@@ -434,15 +579,17 @@ void LinearPcgSolver::build_preconditioner(const LinearProblem& pb, const std::v
       }
     }
   }
+  const auto tp = Clock::now();
   if (o_.preconditioner == Precond::Amg) build_amg(pb);
   if (o_.preconditioner == Precond::IncompleteCholesky) {
     if (!impl_) impl_ = std::make_unique<Impl>();
-    impl_->Kc = K_;
+    impl_->Kc = compacted();  // the fresh assembly's pattern: the factor does not see the broken bonds
     impl_->ic.setInitialShift(o_.ic_shift);
     impl_->ic.compute(impl_->Kc);
     PERITHERM_VERIFY(impl_->ic.info() == Eigen::Success,
                      "linear_pcg: incomplete Cholesky factorisation failed (try preconditioner block_jacobi)");
   }
+  st_.precond_seconds += since(tp);
 }
 
 void LinearPcgSolver::build_amg(const LinearProblem& pb) {
@@ -450,10 +597,28 @@ void LinearPcgSolver::build_amg(const LinearProblem& pb) {
   const long R = static_cast<long>(row_node_.size());
   if (!impl_) impl_ = std::make_unique<Impl>();
   Impl& I = *impl_;
-  if (o_.amg_lag > 0 && I.amg && I.amg_rows == row_node_ && I.amg_age < o_.amg_lag && !I.amg_stale) {
-    ++I.amg_age;
-    ++st_.amg_lagged;
-    return;
+  if (o_.amg_lag > 0 && I.amg && I.amg_age < o_.amg_lag && !I.amg_stale) {
+    if (I.amg_rows == row_node_) {
+      I.remap.clear();
+      ++I.amg_age;
+      ++st_.amg_lagged;
+      return;
+    }
+    if (o_.amg_remap) {
+      std::vector<long> remap(static_cast<std::size_t>(R));
+      long fresh = 0;
+      for (long r = 0; r < R; ++r) {
+        remap[r] = I.amg_node_unknown[static_cast<std::size_t>(row_node_[r])];
+        fresh += remap[r] < 0;
+      }
+      if (fresh <= R / 20) {  // at most 5 % new unknowns (preconditioned by the diagonal only)
+        I.remap = std::move(remap);
+        ++I.amg_age;
+        ++st_.amg_lagged;
+        ++st_.amg_remapped;
+        return;
+      }
+    }
   }
   SaAmgOptions ao;
   ao.aggregate = o_.amg_aggregate;
@@ -465,14 +630,16 @@ void LinearPcgSolver::build_amg(const LinearProblem& pb) {
     const std::size_t n = static_cast<std::size_t>(row_node_[r]);
     nodes[r] = {static_cast<int>(n % g.nx), static_cast<int>(n / g.nx), g.xn(n), g.yn(n)};
   }
-  if (o_.amg_lag > 0) {
-    I.amg_K = K_;
+  if (o_.amg_lag > 0 || dead_count_ > 0) {
+    I.amg_K = compacted();  // the fresh assembly's pattern (sa_amg reads pinned rows from it)
     I.amg->setup(I.amg_K, nodes);
   } else {
     I.amg_K.resize(0, 0);
     I.amg->setup(K_, nodes);
   }
   I.amg_rows = row_node_;
+  I.amg_node_unknown = node_unknown_;
+  I.remap.clear();
   I.amg_age = 0;
   I.amg_fresh_iterations = -1;
   I.amg_stale = false;
@@ -529,7 +696,26 @@ void LinearPcgSolver::precondition(const Eigen::VectorXd& r, Eigen::VectorXd& z)
       }
       break;
     case Precond::IncompleteCholesky: z = impl_->ic.solve(r); break;
-    case Precond::Amg: impl_->amg->apply(r, z); break;
+    case Precond::Amg: {
+      const Impl& I = *impl_;
+      if (I.remap.empty()) {
+        I.amg->apply(r, z);
+        break;
+      }
+      // z = S^T M_old S r on the shared unknowns + D^-1 r on the new ones (SPD)
+      const long R_old = static_cast<long>(I.amg_rows.size());
+      I.r_old.setZero(2 * R_old);
+      for (long q = 0; q < R; ++q)
+        if (const long m = I.remap[q]; m >= 0) I.r_old[2 * m] = r[2 * q], I.r_old[2 * m + 1] = r[2 * q + 1];
+      I.amg->apply(I.r_old, I.z_old);
+      z.resize(2 * R);
+      for (long q = 0; q < R; ++q) {
+        const long m = I.remap[q];
+        z[2 * q] = m >= 0 ? I.z_old[2 * m] : inv_diag_[2 * q] * r[2 * q];
+        z[2 * q + 1] = m >= 0 ? I.z_old[2 * m + 1] : inv_diag_[2 * q + 1] * r[2 * q + 1];
+      }
+      break;
+    }
   }
 }
 

@@ -55,6 +55,8 @@ struct LinearPcgOptions {
   int amg_lag = 0;                     // amg: rebuilds of K the hierarchy may survive (0: rebuild with K)
   bool fallback_ncg = true;            // finish a failed polish with ncg
   bool reuse = true;                   // reuse K / preconditioner while bonds and fixed mask are unchanged
+  bool incremental = true;             // bonds broke (same unknowns, same pinned rows): update K's values in place
+  bool amg_remap = false;              // amg_lag: a lagged hierarchy also survives a change of the unknowns
   bool stop_on_failure = true;
   double divergence_factor = 1e6;      // |F| > factor max(|F_0|, tol): diverged
 };
@@ -86,6 +88,9 @@ struct LinearPcgStats {
   int amg_levels = 0;           // amg: levels of the last setup (fine included)
   long amg_builds = 0;          // amg: hierarchies built
   long amg_lagged = 0;          // amg: setups that kept the previous hierarchy (amg_lag)
+  long amg_remapped = 0;        // amg: of those, setups with other unknowns than the hierarchy's (amg_remap)
+  long incremental_updates = 0; // setups that updated K in place (incremental) instead of assembling it
+  double precond_seconds = 0;   // of setup_seconds: building the preconditioner (amg hierarchy, ic factor)
   double amg_complexity = 0;    // amg: operator complexity of the last setup
 };
 
@@ -113,7 +118,10 @@ class LinearPcgSolver final : public Solver {
   bool setup(const LinearProblem& pb);
   // K restricted to the linear unknowns, rows interleaved (2 r, 2 r + 1) =
   // (x, y) of the r-th unknown node; only when operator = assembled.
+  // After an incremental update it holds explicit zeros where bonds broke
+  // (compact_matrix() gives the fresh assembly's pattern).
   const Eigen::SparseMatrix<double, Eigen::RowMajor>& matrix() const { return K_; }
+  Eigen::SparseMatrix<double, Eigen::RowMajor> compact_matrix() const { return compacted(); }
   // Row of a dof in SoA numbering (n for x, n + N for y), or -1 (fixed node,
   // node without a stiff direction).
   const std::vector<long>& dof_row() const { return dof_row_; }
@@ -132,7 +140,17 @@ class LinearPcgSolver final : public Solver {
   void number_unknowns(const LinearProblem& pb);
   std::vector<double> diagonal_blocks(const LinearProblem& pb) const;  // 3 per unknown node: xx, xy, yy
   void pin_rows(const std::vector<double>& dg);
+  std::vector<std::uint8_t> pin_flags(const std::vector<double>& dg) const;  // per row: 1 active, 0 pinned
   void assemble(const LinearProblem& pb, const std::vector<double>& dg);
+  // Bonds broke since the last setup, nothing else changed: K's entries of the
+  // broken bonds are set to zero in place (kept in the pattern, marked dead_)
+  // and the touched diagonal blocks recomputed. False (nothing changed) when a
+  // full setup is needed: other stencil, ks or fixed mask, a bond that healed,
+  // a node that lost its last bond or a row whose pinning changes.
+  bool update_incrementally(const LinearProblem& pb);
+  // K without the entries of bonds broken since its assembly: exactly the
+  // matrix a fresh assembly gives (pattern and values).
+  Eigen::SparseMatrix<double, Eigen::RowMajor> compacted() const;
   void build_preconditioner(const LinearProblem& pb, const std::vector<double>& dg);
   void build_amg(const LinearProblem& pb);
   // PCG on the linear unknowns: K x = rhs to |rhs - K x|^2 <= target2, x0 = 0.
@@ -154,6 +172,10 @@ class LinearPcgSolver final : public Solver {
   std::vector<long> node_unknown_; // grid node -> unknown node r (or -1 when not an unknown)
   std::vector<std::uint8_t> row_active_;  // per row: 1 if it has stiffness (else pinned)
   Eigen::SparseMatrix<double, Eigen::RowMajor> K_;
+  std::vector<double> dg_;               // diagonal 2x2 blocks of the last setup (xx, xy, yy per unknown)
+  std::vector<std::uint8_t> dead_;       // per entry of K_: 1 if zeroed by an incremental update
+  long long dead_count_ = 0;
+  std::vector<int> by_shift_;            // force offsets in increasing node shift (CSR column order)
   // matrix-free: per force offset A e e^T (xx, xy, yy)
   std::vector<double> mf_xx_, mf_xy_, mf_yy_;
   std::vector<long long> mf_shift_;

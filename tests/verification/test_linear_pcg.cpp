@@ -278,6 +278,124 @@ TEST_CASE("linear_pcg amg_lag: the previous hierarchy preconditions the cracked 
   CHECK(maxdiff(u0, u1) <= 1e-6 * maxabs(u0));
 }
 
+TEST_CASE("linear_pcg incremental: K updated in place after random bond breaks is the fresh assembly",
+          "[linear_pcg]") {
+  // Three rounds of random bond breaks (rows, not nodes, lose bonds: every
+  // node keeps some, so the unknowns and pinned rows stay and the update runs
+  // in place). After each round the updated K without its zeroed entries must
+  // be the matrix a fresh solver assembles, entry for entry and bit for bit
+  // (the touched diagonal blocks are re-summed in diagonal_blocks' order, the
+  // other entries are untouched copies); the zeroed entries add exactly 0 to a
+  // product, so K u and the solves must be bit-identical too.
+  Plate p(6e-3, 3e-3, 0.5e-3, 4, 0.0, -1.5e-3);
+  setup(p);
+  const std::size_t N = p.N();
+  for (Precond pc : {Precond::BlockJacobi, Precond::Amg}) {
+    LinearPcgOptions o;
+    o.preconditioner = pc;
+    o.eps_cg = 1e-9;
+    LinearPcgSolver inc{o};
+    std::vector<double> ui(2 * N);
+    p.model->thermal_expansion_guess(ui);
+    REQUIRE(inc.solve(*p.model, ui, problem(p)).converged);
+    std::mt19937 rng(11);
+    std::uniform_int_distribution<std::size_t> node(0, N - 1);
+    std::uniform_int_distribution<int> off(0, p.st.force_count - 1);
+    std::uniform_real_distribution<double> U(-1, 1);
+    for (int round = 0; round < 3; ++round) {
+      int broke = 0;
+      while (broke < 40) {
+        const std::size_t n = node(rng);
+        if (p.fixed[n]) continue;
+        const int k = off(rng);
+        // keep at least 4 bonds on both ends (no node loses its last bond)
+        auto count = [&](std::size_t m) {
+          int c = 0;
+          for (int q = 0; q < p.st.force_count; ++q) c += p.bonds.intact(m, q);
+          return c;
+        };
+        if (!p.bonds.intact(n, k) || count(n) < 5) continue;
+        const long long j = static_cast<long long>(n) + peritherm::pmb::bond_shifts(p.st, p.g.nx)[k];
+        if (count(static_cast<std::size_t>(j)) < 5) continue;
+        broke += p.bonds.break_bond(n, k);
+      }
+      p.prepare();
+      LinearPcgOptions of = o;
+      of.incremental = false;
+      LinearPcgSolver fresh{of};
+      inc.setup(problem(p));
+      fresh.setup(problem(p));
+      CHECK(inc.stats().incremental_updates == round + 1);
+      const auto Ki = inc.compact_matrix();
+      const auto& Kf = fresh.matrix();
+      REQUIRE(Ki.rows() == Kf.rows());
+      REQUIRE(Ki.nonZeros() == Kf.nonZeros());
+      CHECK(inc.matrix().nonZeros() > Kf.nonZeros());  // the zeroed entries are still in the pattern
+      CHECK(std::equal(Ki.outerIndexPtr(), Ki.outerIndexPtr() + Ki.rows() + 1, Kf.outerIndexPtr()));
+      CHECK(std::equal(Ki.innerIndexPtr(), Ki.innerIndexPtr() + Ki.nonZeros(), Kf.innerIndexPtr()));
+      CHECK(std::equal(Ki.valuePtr(), Ki.valuePtr() + Ki.nonZeros(), Kf.valuePtr()));  // bitwise
+      std::vector<double> d(2 * N), Kdi(2 * N), Kdf(2 * N);
+      for (auto& v : d) v = U(rng);
+      inc.apply(d, Kdi);
+      fresh.apply(d, Kdf);
+      CHECK(Kdi == Kdf);
+      // a solve from the same start: the same iterates
+      std::vector<double> u1 = ui, u2 = ui;
+      LinearPcgSolver fresh2{of};
+      const auto a = inc.solve(*p.model, u1, problem(p));
+      const auto b = fresh2.solve(*p.model, u2, problem(p));
+      REQUIRE(a.converged);
+      CHECK(a.iterations == b.iterations);
+      CHECK(u1 == u2);
+      ui = u1;
+    }
+    std::printf("incremental (%s): %ld incremental updates of %ld setups\n", pc == Precond::Amg ? "amg" : "block_jacobi",
+                inc.stats().incremental_updates, inc.stats().setups);
+  }
+}
+
+TEST_CASE("linear_pcg amg_remap: a hierarchy of other unknowns preconditions to the same answer",
+          "[linear_pcg][amg]") {
+  // 18 x 9 mm (3 levels). Solve; then the front frees two grid columns (the
+  // fixed mask shrinks: new unknowns) and a crack is cut (K changes); solve
+  // again. With amg_lag + amg_remap the second solve keeps the first
+  // hierarchy on the shared unknowns (Jacobi on the new ones: an SPD
+  // preconditioner) and must end at the Eq. 13b-converged solution of a
+  // fresh hierarchy, to the bound of the amg_lag test (1e-6 of max|u|).
+  auto run = [](bool remap, LinearPcgStats& st) {
+    const double L = 18e-3, W = L / 2;
+    Plate p(L, W, 0.4e-3, 4, 0.0, -W / 2);
+    quench_like(p, L);
+    LinearPcgOptions o;
+    o.preconditioner = Precond::Amg;
+    o.amg_lag = 5;
+    o.amg_remap = remap;
+    o.eps_cg = 1e-10;
+    LinearPcgSolver s{o};
+    std::vector<double> u(2 * p.N());
+    p.model->thermal_expansion_guess(u);
+    REQUIRE(s.solve(*p.model, u, problem(p)).converged);
+    const double dx = p.g.dx;
+    for (std::size_t n = 0; n < p.N(); ++n) p.fixed[n] = p.g.xn(n) > L * 5 / 6 + 2 * dx;
+    cut_bonds_crossing(p.g, p.st, p.bonds, 1.0e-3, 1.01e-3, 5.0e-3, 1.21e-3);
+    p.prepare();
+    const auto rep = s.solve(*p.model, u, problem(p));
+    REQUIRE(rep.converged);
+    st = s.stats();
+    std::printf("amg_remap %d: builds %ld, lagged %ld, remapped %ld, PCG iterations %ld (second solve %ld)\n",
+                int(remap), st.amg_builds, st.amg_lagged, st.amg_remapped, st.pcg_iterations,
+                st.last_pcg_iterations);
+    return u;
+  };
+  LinearPcgStats s0, s1;
+  const auto u0 = run(false, s0);
+  const auto u1 = run(true, s1);
+  CHECK(s0.amg_builds == 2);  // the unknowns changed: amg_lag alone rebuilds
+  CHECK(s1.amg_builds == 1);
+  CHECK(s1.amg_remapped == 1);
+  CHECK(maxdiff(u0, u1) <= 1e-6 * maxabs(u0));
+}
+
 TEST_CASE("linear_pcg: K is the PMB linearisation", "[linear_pcg][verification]") {
   Plate p(6e-3, 3e-3, 0.5e-3, 4, 0.0, -1.5e-3);
   setup(p, 0.0);  // T = T_ref: the reference configuration is stress free, tangent at 0 is K
