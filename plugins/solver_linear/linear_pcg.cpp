@@ -314,12 +314,8 @@ bool LinearPcgSolver::update_incrementally(const LinearProblem& pb) {
   for (long n : changed) {
     const long r = node_unknown_[static_cast<std::size_t>(n)];
     if (r < 0) continue;  // fixed or bond-less node: no row (bits only clear, so it stays bond-less)
-    double a = 0, b = 0, d = 0;
-    bool any = false;
-    for (int k = 0; k < nk; ++k)
-      if (pb.bonds.intact(static_cast<std::size_t>(n), k)) a += mf_xx_[k], b += mf_xy_[k], d += mf_yy_[k], any = true;
-    if (!any) return false;  // lost its last bond: the unknowns change
-    dg[3 * r] = a, dg[3 * r + 1] = b, dg[3 * r + 2] = d;
+    // lost its last bond: the unknowns change
+    if (!diagonal_block(pb.bonds, static_cast<std::size_t>(n), nk, &dg[3 * r])) return false;
   }
   if (pin_flags(dg) != row_active_) return false;
   if (dead_.size() != static_cast<std::size_t>(K_.nonZeros())) dead_.assign(static_cast<std::size_t>(K_.nonZeros()), 0);
@@ -456,14 +452,17 @@ std::vector<double> LinearPcgSolver::diagonal_blocks(const LinearProblem& pb) co
   const int nk = pb.stencil.force_count;
   std::vector<double> dg(3 * static_cast<std::size_t>(R), 0.0);
 #pragma omp parallel for schedule(static)
-  for (long r = 0; r < R; ++r) {
-    const std::size_t n = static_cast<std::size_t>(row_node_[r]);
-    double a = 0, b = 0, d = 0;
-    for (int k = 0; k < nk; ++k)
-      if (pb.bonds.intact(n, k)) a += mf_xx_[k], b += mf_xy_[k], d += mf_yy_[k];
-    dg[3 * r] = a, dg[3 * r + 1] = b, dg[3 * r + 2] = d;
-  }
+  for (long r = 0; r < R; ++r) diagonal_block(pb.bonds, static_cast<std::size_t>(row_node_[r]), nk, &dg[3 * r]);
   return dg;
+}
+
+bool LinearPcgSolver::diagonal_block(const BondState& bonds, std::size_t n, int nk, double* out) const {
+  double a = 0, b = 0, d = 0;
+  bool any = false;
+  for (int k = 0; k < nk; ++k)
+    if (bonds.intact(n, k)) a += mf_xx_[k], b += mf_xy_[k], d += mf_yy_[k], any = true;
+  out[0] = a, out[1] = b, out[2] = d;
+  return any;
 }
 
 // A row whose diagonal vanishes has no stiffness in that direction (all its

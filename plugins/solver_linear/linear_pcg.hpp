@@ -139,6 +139,8 @@ class LinearPcgSolver final : public Solver {
   void set_operator_stencil(const LinearProblem& pb, const LinearBondStiffness& ks);
   void number_unknowns(const LinearProblem& pb);
   std::vector<double> diagonal_blocks(const LinearProblem& pb) const;  // 3 per unknown node: xx, xy, yy
+  // One node's block (xx, xy, yy: sum of A e e^T over its intact bonds, in k order); false if none is intact.
+  bool diagonal_block(const BondState& bonds, std::size_t n, int nk, double* out) const;
   void pin_rows(const std::vector<double>& dg);
   std::vector<std::uint8_t> pin_flags(const std::vector<double>& dg) const;  // per row: 1 active, 0 pinned
   void assemble(const LinearProblem& pb, const std::vector<double>& dg);
