@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <memory>
 
 #include "core/error.hpp"
@@ -96,7 +97,20 @@ void CrackAnalysis::on_step(const RunState& state) {
   const int k = state.step.step;
   // A step done again (after a resume) replaces what was recorded for it.
   while (!history_.empty() && history_.back().step >= k) history_.pop_back();
-  const Tip t = find_tip(state.grid, state.fields.damage, opt_.threshold);
+  // A step in which no bond broke has the damage of the last one, bit for bit,
+  // and so its tip: a memcmp of N doubles instead of the union-find over the
+  // plate (5 ms a step at 405k nodes, most of time.analysis_seconds).
+  const std::span<const double> D = state.fields.damage;
+  const bool same = !last_damage_.empty() && last_damage_.size() == D.size() &&
+                    std::memcmp(last_damage_.data(), D.data(), sizeof(double) * D.size()) == 0;
+  if (same) {
+    ++tip_reuses_;
+  } else {
+    last_tip_ = find_tip(state.grid, D, opt_.threshold);
+    last_damage_.assign(D.begin(), D.end());
+    ++tip_searches_;
+  }
+  const Tip& t = last_tip_;
   TipRecord r;
   r.step = k;
   r.front = state.step.front;

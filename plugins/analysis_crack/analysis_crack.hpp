@@ -55,6 +55,11 @@ class CrackAnalysis : public Analysis {
   const std::vector<TipRecord>& history() const { return history_; }
   const std::optional<CrackPath>& path() const { return path_; }
   const CrackOptions& options() const { return opt_; }
+  // Steps whose tip was found by the union-find of find_tip, and steps that
+  // reused the last one because the damage was bit for bit the same (no bond
+  // broke): find_tip is a function of the damage alone (for tests, statistics).
+  long tip_searches() const { return tip_searches_; }
+  long tip_reuses() const { return tip_reuses_; }
   // Median z_tip over the second half of the recorded steps whose tip advanced
   // at least min_advance_horizons past the notch (Fig. 8's "equilibrium"
   // location); NaN if no such step.
@@ -65,6 +70,11 @@ class CrackAnalysis : public Analysis {
   CrackOptions opt_;
   std::vector<TipRecord> history_;
   std::optional<CrackPath> path_;
+  // The damage of the last find_tip and its result (not checkpointed: a
+  // resumed run starts with an empty cache and searches at its first step).
+  std::vector<double> last_damage_;
+  Tip last_tip_;
+  long tip_searches_ = 0, tip_reuses_ = 0;
 };
 
 }  // namespace peritherm::crack

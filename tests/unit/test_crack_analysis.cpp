@@ -4,6 +4,7 @@
 // the field shape a simulation produces.
 #include <catch2/catch.hpp>
 #include <cmath>
+#include <cstring>
 #include <filesystem>
 #include <iomanip>
 
@@ -189,6 +190,43 @@ TEST_CASE("crack analysis: bad input is reported, not crashed on", "[crack]") {
   p.damage[5] = 0;
   o.threshold = 1.5;
   CHECK_THROWS_WITH(analyse_damage(p.g, p.damage, o), Catch::Contains("threshold"));
+}
+
+TEST_CASE("crack plugin: a step with the last step's damage reuses its tip, any change searches again", "[crack]") {
+  // find_tip is a function of the damage alone, so the reuse is exact: every
+  // record must equal find_tip on that step's damage, bit for bit.
+  Plate p;
+  p.init(20 * mm, 8 * mm, delta);
+  notch(p, 0.0);
+  Material mat;
+  Log log(Log::Quiet);
+  Fields f;
+  f.resize(p.g.size());
+  ColdFront front;
+  front.start = 2 * mm;
+  front.increment = 0.5 * mm;
+  CrackAnalysis a(CrackOptions::for_plate(p.g, delta, 1 * mm));
+  std::vector<Tip> direct;
+  // steps 0-11: a cut every third step (k = 3, 6, 9); in between nothing changes
+  for (int k = 0; k <= 11; ++k) {
+    if (k > 0 && k % 3 == 0) crack_test::cut_segment(p, (k / 3) * mm, 0.0, (k / 3 + 1) * mm, 0.0);
+    compute_damage(p.g, p.s, *p.b, f.damage);
+    if (k == 10) f.damage[p.g.index(0, 0)] += 1e-12;  // one node, one ulp-scale change: searched again
+    RunState st{p.g, p.s, mat, *p.b, f, StepInfo{k, 11, front.at(k), 0}, 300, log};
+    a.on_step(st);
+    direct.push_back(find_tip(p.g, f.damage, a.options().threshold));
+  }
+  // searches: step 0, the cuts at 3, 6, 9, the perturbed step 10 and step 11 (back to the unperturbed damage)
+  CHECK(a.tip_searches() == 6);
+  CHECK(a.tip_reuses() == 6);
+  REQUIRE(a.history().size() == direct.size());
+  for (std::size_t k = 0; k < direct.size(); ++k) {
+    INFO("step " << k);
+    CHECK(std::memcmp(&a.history()[k].tip_x, &direct[k].x, sizeof(double)) == 0);
+    CHECK(std::memcmp(&a.history()[k].tip_y, &direct[k].y, sizeof(double)) == 0);
+    CHECK(a.history()[k].damaged_nodes == static_cast<std::int64_t>(direct[k].damaged_nodes));
+  }
+  CHECK(a.history()[5].tip_x < a.history()[6].tip_x);  // the cut of step 6 moved the tip
 }
 
 TEST_CASE("crack plugin: tip history, summary keys, checkpoint round trip, HDF5 output", "[crack]") {
