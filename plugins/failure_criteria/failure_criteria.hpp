@@ -87,28 +87,13 @@ std::size_t decide_then_break(const Grid& g, const Stencil& s, BondBreaker& brea
     }
   }
   if (count == 0) return 0;
-  // Each node clears its own halves: the owned ones from its own marks, the
-  // others from the owner's mark (neighbour, opposite offset). A thread writes
-  // only the words of its own node.
-  const std::uint32_t* words = b.words().data();
-#pragma omp parallel for schedule(static)
-  for (long long nn = 0; nn < NN; ++nn) {
-    const std::size_t n = static_cast<std::size_t>(nn);
-    for (int k = 0; k < K; ++k) {
-      const std::uint32_t bit = 1u << (k & 31);
-      if (!(words[n * W + (k >> 5)] & bit)) continue;
-      const StencilOffset& o = s.offsets[k];
-      bool brk;
-      if (owns_bond(o)) {
-        brk = mark[n * W + (k >> 5)] & bit;
-      } else {
-        const std::size_t nb = static_cast<std::size_t>(nn + shift[k]);
-        const int kb = o.opposite;
-        brk = (mark[nb * W + (kb >> 5)] >> (kb & 31)) & 1u;
-      }
-      if (brk) breaker.break_half(n, k);
-    }
-  }
+  // Break what was decided: both halves of every marked bond (the owner's
+  // offset k and the neighbour's opposite one). Serial over the marks, O(N W +
+  // broken), where a pass over every intact bond would be O(N K); the set of
+  // bits cleared, hence the bond state, is the same in any order.
+  for (std::size_t n = 0; n < N; ++n)
+    for (int q = 0; q < KW; ++q)  // marks stand only in the owned words [0, KW)
+      for (std::uint32_t m = mark[n * W + q]; m; m &= m - 1) breaker.break_bond(n, 32 * q + __builtin_ctz(m));
   return count;
 }
 
