@@ -192,19 +192,31 @@ TEST_CASE("crack analysis: bad input is reported, not crashed on", "[crack]") {
   CHECK_THROWS_WITH(analyse_damage(p.g, p.damage, o), Catch::Contains("threshold"));
 }
 
+// A 20 x 8 mm notched plate and what a crack analysis needs to see its steps:
+// the fields, and a cold front from 2 mm in steps of 0.5 mm.
+struct NotchedRun {
+  Plate p;
+  Material mat;
+  Log log{Log::Quiet};
+  Fields f;
+  ColdFront front;
+  NotchedRun() {
+    p.init(20 * mm, 8 * mm, delta);
+    notch(p, 0.0);
+    f.resize(p.g.size());
+    front.start = 2 * mm;
+    front.increment = 0.5 * mm;
+  }
+  RunState state(int k, int steps) { return {p.g, p.s, mat, *p.b, f, StepInfo{k, steps, front.at(k), 0}, 300, log}; }
+};
+
 TEST_CASE("crack plugin: a step with the last step's damage reuses its tip, any change searches again", "[crack]") {
   // find_tip is a function of the damage alone, so the reuse is exact: every
   // record must equal find_tip on that step's damage, bit for bit.
-  Plate p;
-  p.init(20 * mm, 8 * mm, delta);
-  notch(p, 0.0);
-  Material mat;
-  Log log(Log::Quiet);
-  Fields f;
-  f.resize(p.g.size());
-  ColdFront front;
-  front.start = 2 * mm;
-  front.increment = 0.5 * mm;
+  NotchedRun run;
+  Plate& p = run.p;
+  Fields& f = run.f;
+  const ColdFront& front = run.front;
   CrackAnalysis a(CrackOptions::for_plate(p.g, delta, 1 * mm));
   std::vector<Tip> direct;
   // steps 0-11: a cut every third step (k = 3, 6, 9); in between nothing changes
@@ -212,8 +224,7 @@ TEST_CASE("crack plugin: a step with the last step's damage reuses its tip, any 
     if (k > 0 && k % 3 == 0) crack_test::cut_segment(p, (k / 3) * mm, 0.0, (k / 3 + 1) * mm, 0.0);
     compute_damage(p.g, p.s, *p.b, f.damage);
     if (k == 10) f.damage[p.g.index(0, 0)] += 1e-12;  // one node, one ulp-scale change: searched again
-    RunState st{p.g, p.s, mat, *p.b, f, StepInfo{k, 11, front.at(k), 0}, 300, log};
-    a.on_step(st);
+    a.on_step(run.state(k, 11));
     direct.push_back(find_tip(p.g, f.damage, a.options().threshold));
   }
   // searches: step 0, the cuts at 3, 6, 9, the perturbed step 10 and step 11 (back to the unperturbed damage)
@@ -230,23 +241,16 @@ TEST_CASE("crack plugin: a step with the last step's damage reuses its tip, any 
 }
 
 TEST_CASE("crack plugin: tip history, summary keys, checkpoint round trip, HDF5 output", "[crack]") {
-  Plate p;
-  p.init(20 * mm, 8 * mm, delta);
-  notch(p, 0.0);
-  Material mat;
-  Log log(Log::Quiet);
-  Fields f;
-  f.resize(p.g.size());
-  ColdFront front;
-  front.start = 2 * mm;
-  front.increment = 0.5 * mm;
+  NotchedRun run;
+  Plate& p = run.p;
+  Fields& f = run.f;
+  const ColdFront& front = run.front;
   CrackAnalysis a(CrackOptions::for_plate(p.g, delta, 1 * mm));
   // grow a straight crack 1 mm per step for 10 steps
   for (int k = 0; k <= 10; ++k) {
     if (k > 0) crack_test::cut_segment(p, (k) * mm, 0.0, (k + 1) * mm, 0.0);
     compute_damage(p.g, p.s, *p.b, f.damage);
-    RunState st{p.g, p.s, mat, *p.b, f, StepInfo{k, 10, front.at(k), 0}, 300, log};
-    a.on_step(st);
+    a.on_step(run.state(k, 10));
   }
   REQUIRE(a.history().size() == 11);
   for (const TipRecord& r : a.history()) {
@@ -254,7 +258,7 @@ TEST_CASE("crack plugin: tip history, summary keys, checkpoint round trip, HDF5 
     CHECK(r.tip_x == Approx((r.step + 1) * mm).margin(delta));
     CHECK(r.tip_z == Approx(r.tip_x - front.at(static_cast<int>(r.step))).margin(1e-15));
   }
-  RunState st{p.g, p.s, mat, *p.b, f, StepInfo{10, 10, front.at(10), 0}, 300, log};
+  RunState st = run.state(10, 10);
   Summary s;
   a.finish(st, s);
   CHECK(s.text("crack.type") == "\"straight\"");  // Summary::text is the YAML text
