@@ -43,3 +43,22 @@ foreach(t same restart faults)
   add_test(NAME sweep_mpi:${t} COMMAND sweep_mpi_check "[${t}]")
   set_tests_properties(sweep_mpi:${t} PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 900 RUN_SERIAL ON)
 endforeach()
+
+# docs/scripts/paper_ensemble.py (Figs. 6-8 run in pieces across device sessions): its jobs,
+# csv, fit, ingest and plot logic on synthetic summaries in a temporary folder. Debian's
+# /usr/bin/python3 first (numpy, matplotlib, PyYAML); a group whose module is missing exits 77
+# and shows as skipped, never as passed.
+find_program(PERITHERM_TEST_PYTHON NAMES python3 PATHS /usr/bin NO_DEFAULT_PATH)
+if(NOT PERITHERM_TEST_PYTHON)
+  find_program(PERITHERM_TEST_PYTHON NAMES python3)
+endif()
+foreach(g jobs csv fit ingest plot)
+  if(PERITHERM_TEST_PYTHON)
+    add_test(NAME paper_ensemble:${g}
+      COMMAND ${PERITHERM_TEST_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/scripts/test_paper_ensemble.py ${g})
+    set_tests_properties(paper_ensemble:${g} PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300)
+  else()
+    add_test(NAME paper_ensemble:${g} COMMAND ${CMAKE_COMMAND} -E echo "SKIP: no python3")
+    set_tests_properties(paper_ensemble:${g} PROPERTIES SKIP_REGULAR_EXPRESSION "SKIP: ")
+  endif()
+endforeach()

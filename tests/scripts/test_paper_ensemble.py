@@ -1,0 +1,343 @@
+#!/usr/bin/env python3
+"""Tests of docs/scripts/paper_ensemble.py on synthetic summaries in a temporary folder.
+
+usage: test_paper_ensemble.py jobs|csv|fit|ingest|plot
+Each group exits 0 (passed), 1 (failed) or 77 (SKIP: a module it needs is missing; CTest's
+SKIP_RETURN_CODE, so it never shows as Passed).
+"""
+import importlib.util
+import io
+import os
+import re
+import shutil
+import subprocess
+import sys
+import tarfile
+import tempfile
+import traceback
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+REPO = os.path.abspath(os.path.join(HERE, "..", ".."))
+SCRIPT = os.path.join(REPO, "docs", "scripts", "paper_ensemble.py")
+REFERENCE = os.path.join(REPO, "data", "fig6", "reference.resolved.yaml")
+SKIP = 77
+
+spec = importlib.util.spec_from_file_location("paper_ensemble", SCRIPT)
+pe = importlib.util.module_from_spec(spec)
+spec.loader.exec_module(pe)
+
+
+def need(*modules):
+    for m in modules:
+        try:
+            __import__(m)
+        except ImportError:
+            print("SKIP: python module %s missing (%s)" % (m, sys.executable))
+            sys.exit(SKIP)
+
+
+def summary_text(v, w, cls="straight", status="completed", wavelength=".nan", tip_z=0.004, extra=""):
+    return ("# Peritherm run summary (SI units)\ncrack.type: \"%s\"\ncrack.wavelength: %s\ncrack.amplitude: .nan\n"
+            "crack.tip_x: 0.02\ncrack.branches: 1\ncrack.tip_z: %r\ncrack.tip_z_equilibrium: %r\n"
+            "crack.class: \"%s\"\ncrack.edge_cracks: 0\nrun.status: \"%s\"\nrun.steps: 1600\n"
+            "run.wall_seconds: 50.5\ncold_front.speed: %r\ncold_front.increment: 1.5e-05\n"
+            "domain.width: %r\n%s" % (pe.FAMILY.get(cls, cls), wavelength, tip_z, tip_z, cls, status,
+                                      v * 1e-3, w * 1e-3, extra))
+
+
+def store(root, fig, v, w, **kw):
+    d = os.path.join(root, "fig%d" % fig, pe.case_name(v, w))
+    os.makedirs(d, exist_ok=True)
+    with open(os.path.join(d, "summary.yaml"), "w") as fh:
+        fh.write(summary_text(v, w, **kw))
+    return d
+
+
+def run(*args):
+    p = subprocess.run([sys.executable, SCRIPT] + list(args), capture_output=True, text=True)
+    return p.returncode, p.stdout + p.stderr
+
+
+def job_labels(text):
+    return [l.split()[0] for l in text.splitlines() if l.strip() and not l.startswith("#")]
+
+
+def check(cond, what):
+    if not cond:
+        raise AssertionError(what)
+
+
+# ---------------------------------------------------------------------------
+
+def test_jobs(tmp):
+    root = os.path.join(tmp, "data")
+    os.makedirs(root)
+    # empty store: the stated points first, in the stated order, then the coarse fill
+    rc, out = run("--data", root, "jobs", "--figure", "6")
+    check(rc == 0, "jobs failed: " + out)
+    labels = job_labels(out)
+    check(len(labels) == 85, "85 cases on an empty store, got %d" % len(labels))
+    check(len(set(labels)) == 85, "no case twice")
+    first = ["fig6_v0.05_w6", "fig6_v0.05_w10", "fig6_v0.05_w15", "fig6_v0.05_w18", "fig6_v0.05_w14",
+             "fig6_v0.05_w13", "fig6_v0.2_w15", "fig6_v0.1_w11", "fig6_v0.1_w12", "fig6_v0.1_w10",
+             "fig6_v0.1_w13"]
+    check(labels[:11] == first, "stated points first: %s" % labels[:11])
+    check(labels[11:15] == ["fig6_v0.5_w6", "fig6_v0.5_w10", "fig6_v0.5_w14", "fig6_v0.5_w18"],
+          "then the 4-mm fill, v = 0.5 first after 0.05: %s" % labels[11:15])
+    check(labels[-1] == "fig6_v0.5_w4", "w = 4 mm last")
+    # every width level before the next: all 4-mm-spaced widths come before any odd width
+    lev = [int(re.search(r"_w(\d+)", l).group(1)) for l in labels[11:]]
+    odd_first = min(i for i, w in enumerate(lev) if w % 2 == 1)
+    check(all(w % 2 == 0 for w in lev[:odd_first]), "even widths before odd ones")
+    # the line itself: deck, coordinates, the device jobs' solver options
+    line = [l for l in out.splitlines() if l.startswith("fig6_v0.2_w15 ")][0]
+    check(line == "fig6_v0.2_w15 inputs/paper/fig6_phase_diagram.yaml --set cold_front.speed=0.2mm/s "
+          "--set domain.width=15mm --set solver.type=linear_pcg --set solver.preconditioner=block_jacobi "
+          "--set run.output_every=0 --set output.fields=[damage,temperature]", "job line: " + line)
+    # the cost estimate: 10 s + 87.8 s for the 405,000-node case
+    check(pe.nodes(15) == 405000 and pe.nodes(10) == 270000, "node counts")
+    check(abs(pe.estimate_seconds(15) - 97.8) < 1e-9, "estimate(15 mm) = 97.8 s")
+    check("est 98 s" in out.split("fig6_v0.2_w15")[0].splitlines()[-1], "estimate printed per case")
+    # done cases are skipped, wherever they are stored (one deck family); not completed ones are retried
+    store(root, 6, 0.05, 6, cls="no_growth")
+    store(root, 8, 0.1, 11)                               # a Fig. 8 run is the Fig. 6 point (0.1, 11)
+    store(root, 6, 0.05, 10, status="interrupted")
+    store(root, 6, 0.05, 18, status="failed: solver diverged")
+    rc, out = run("--data", root, "jobs", "--figure", "6")
+    labels = job_labels(out)
+    check(len(labels) == 83, "83 left, got %d" % len(labels))
+    check("fig6_v0.05_w6" not in labels and "fig6_v0.1_w11" not in labels, "done cases skipped")
+    check(labels[:3] == ["fig6_v0.05_w10", "fig6_v0.05_w15", "fig6_v0.05_w18"], "retries keep their place")
+    check("retry: stored fig6/v0.05_w10 as interrupted" in out, "retry noted")
+    # --max and --budget-seconds
+    rc, out = run("--data", root, "jobs", "--figure", "6", "--max", "3")
+    check(job_labels(out) == ["fig6_v0.05_w10", "fig6_v0.05_w15", "fig6_v0.05_w18"], "--max 3")
+    rc, out = run("--data", root, "jobs", "--figure", "6", "--budget-seconds", "300")
+    labels = job_labels(out)
+    total = sum(pe.estimate_seconds(float(re.search(r"_w([\d.]+)", l).group(1))) for l in labels)
+    check(total <= 300 - 15 and labels, "budget 300 s: %.1f s of estimates" % total)
+    check(labels[:2] == ["fig6_v0.05_w10", "fig6_v0.05_w15"], "budget keeps the order: %s" % labels)
+    # Fig. 8 jobs: the lead's label form, the Fig. 8 deck
+    rc, out = run("--data", root, "jobs", "--figure", "8")
+    check(job_labels(out) == ["fig8_w12", "fig8_w10", "fig8_w13"], "fig 8 jobs: %s" % job_labels(out))
+    check("inputs/paper/fig8_tip_location.yaml --set domain.width=12mm --set solver.type=linear_pcg" in out, "fig8 line")
+    # -o writes the file
+    jf = os.path.join(tmp, "next.txt")
+    rc, out = run("--data", root, "jobs", "--figure", "7", "-o", jf)
+    check(rc == 0 and os.path.isfile(jf) and job_labels(open(jf).read())[0] == "fig7_v0.2_w15", "fig 7 -o")
+
+
+def test_csv(tmp):
+    root = os.path.join(tmp, "data")
+    store(root, 6, 0.05, 15, cls="stable_oscillation", wavelength="0.0052")
+    store(root, 8, 0.1, 13)
+    store(root, 6, 0.2, 9, status="failed: solver diverged")
+    store(root, 6, 0.3, 15.5)                     # off the grid: appended
+    rc, out = run("--data", root, "csv")
+    check(rc == 0, out)
+    # the columns of `peritherm sweep`'s table, read from its source
+    src = open(os.path.join(REPO, "framework", "app", "sweep.cpp")).read()
+    m = re.search(r'f << "(crack\.type,[^"]*)"\s*"([^"]*)\\n"', src)
+    check(m, "sweep.cpp's header literal not found")
+    sweep_cols = ["cold_front.speed", "domain.width"] + (m.group(1) + m.group(2)).split(",")
+    import csv
+    rows = list(csv.reader(open(os.path.join(root, "fig6", "sweep.csv"))))
+    check(rows[0] == sweep_cols, "columns %s != sweep's %s" % (rows[0], sweep_cols))
+    check(len(rows) == 1 + 85 + 1, "85 grid rows + 1 off the grid, got %d" % (len(rows) - 1))
+    byk = {(r[0], r[1]): dict(zip(rows[0], r)) for r in rows[1:]}
+    r = byk[("0.05 mm/s", "15 mm")]
+    check(r["run.status"] == "completed" and r["crack.class"] == "stable_oscillation"
+          and r["crack.wavelength"] == "0.0052" and r["case"] == "fig6/v0.05_w15", "completed row: %s" % r)
+    r = byk[("0.1 mm/s", "13 mm")]
+    check(r["case"] == "fig8/v0.1_w13" and r["run.status"] == "completed", "pooled fig8 row")
+    r = byk[("0.2 mm/s", "9 mm")]
+    check(r["run.status"] == "failed" and r["run.error"] == "solver diverged", "failed row: %s" % r)
+    check(byk[("0.4 mm/s", "12 mm")]["run.status"] == "not_run", "not_run row")
+    check(byk[("0.3 mm/s", "15.5 mm")]["run.status"] == "completed", "off-grid row")
+    rows8 = list(csv.reader(open(os.path.join(root, "fig8", "sweep.csv"))))
+    check([r[1] for r in rows8[1:]] == ["10 mm", "11 mm", "12 mm", "13 mm"], "fig 8 table")
+
+
+def test_fit(tmp):
+    a, b = pe.linear_fit([13, 14, 15, 16, 17], [0.35 * w + 0.4 for w in (13, 14, 15, 16, 17)])
+    check(abs(a - 0.35) < 1e-12 and abs(b - 0.4) < 1e-12, "exact line: %r %r" % (a, b))
+    for bad in (([1.0], [2.0]), ([2.0, 2.0], [1.0, 3.0])):
+        try:
+            pe.linear_fit(*bad)
+            raise AssertionError("a line through %s" % (bad,))
+        except ValueError:
+            pass
+    root = os.path.join(tmp, "data")
+    for w in (13, 14, 15, 16, 17):
+        store(root, 7, 0.2, w, cls="stable_oscillation", wavelength=repr(1e-3 * (0.35 * w + 0.4)))
+        store(root, 6, 0.3, w, cls="dying_oscillation" if w < 15 else "hybrid", wavelength=repr(1e-3 * (0.5 * w - 1.0)))
+    store(root, 6, 0.1, 15, cls="branched", wavelength="0.009")       # not oscillating: left out
+    store(root, 6, 0.1, 16, cls="straight", wavelength=".nan")
+    store(root, 6, 0.1, 17, cls="stable_oscillation", wavelength="0.006", status="interrupted")  # not completed
+    pool = pe.load_pool(root)
+    fits = pe.fig7_fits(pool)
+    check(set(fits) == {0.2, 0.3}, "fits for 0.2 and 0.3 only: %s" % sorted(fits))
+    check(abs(fits[0.2][0] - 0.35) < 1e-9 and abs(fits[0.2][1] - 0.4) < 1e-9, "fit 0.2: %r" % (fits[0.2],))
+    check(abs(fits[0.3][0] - 0.5) < 1e-9 and abs(fits[0.3][1] + 1.0) < 1e-9, "fit 0.3: %r" % (fits[0.3],))
+    check(0.1 not in pe.fig7_points(pool), "branched/straight/interrupted cases are not Fig. 7 points")
+    buf = io.StringIO()
+    old, sys.stdout = sys.stdout, buf
+    try:
+        pe.print_table(pool, 7)
+    finally:
+        sys.stdout = old
+    out = buf.getvalue()
+    check("lambda(v 0.2, w 15): measured 5.65 mm, fit 5.65 mm; paper 5.7 mm" in out, "lambda line: " + out)
+    check("fit v = 0.2 mm/s: lambda = 0.3500 w + 0.400 mm (5 points)" in out, "fit line: " + out)
+
+
+def batch(tmp, name, cases):
+    """A device_batch.sh tarball: cases = [(label, summary text or None, resolved text, rc)]."""
+    d = os.path.join(tmp, "batch_" + name)
+    os.makedirs(d)
+    for label, summ, resolved, rc in cases:
+        with open(os.path.join(d, label + ".log"), "w") as fh:
+            fh.write("".join("line %d\n" % i for i in range(100)))
+        with open(os.path.join(d, label + ".rc"), "w") as fh:
+            fh.write("%s\n" % rc)
+        if summ is not None:
+            with open(os.path.join(d, label + ".summary.yaml"), "w") as fh:
+                fh.write(summ)
+            with open(os.path.join(d, label + ".resolved.yaml"), "w") as fh:
+                fh.write(resolved)
+            with open(os.path.join(d, label + ".wall"), "w") as fh:
+                fh.write("51.0\n")
+    with open(os.path.join(d, "table.txt"), "w") as fh:
+        fh.write("table\n")
+    tgz = os.path.join(tmp, name + ".tgz")
+    with tarfile.open(tgz, "w:gz") as t:
+        t.add(d, arcname=".")
+    return tgz
+
+
+def deck(v, w, alpha=None):
+    text = open(REFERENCE).read()
+    text = re.sub(r"(?m)^  width: .*$", "  width: %r" % (w * 1e-3), text, count=1)
+    text = re.sub(r"(?m)^  speed: .*$", "  speed: %r" % (v * 1e-3), text, count=1)
+    text = text.replace("backend: cpu", "backend: cuda").replace("  output_every: 0", "  output_every: 50")
+    if alpha:
+        text = text.replace("thermal_expansion: 9e-06", "thermal_expansion: %r" % alpha)
+    return text
+
+
+def test_ingest(tmp):
+    root = os.path.join(tmp, "data")
+    os.makedirs(os.path.join(root, "fig6"))
+    shutil.copy(REFERENCE, os.path.join(root, "fig6", "reference.resolved.yaml"))
+    t1 = batch(tmp, "b1", [
+        ("fig6_v0.05_w10", summary_text(0.05, 10), deck(0.05, 10), 0),
+        ("fig6_v0.05_w6", summary_text(0.05, 6, status="interrupted"), deck(0.05, 6), 124),
+        ("fig6_v0.05_w18", summary_text(0.05, 18), deck(0.05, 18, alpha=8e-6), 0),     # another alpha_T
+        ("fig6_v0.2_w15", summary_text(0.1, 15), deck(0.1, 15), 0),                    # label says 0.2
+        ("fig8_w11", summary_text(0.1, 11), deck(0.1, 11), 0),
+        ("fig6_v0.3_w9", None, None, "skip"),
+        ("fig13_d0.2", summary_text(0.05, 15), deck(0.05, 15), 0),
+    ])
+    rc, out = run("--data", root, "ingest", t1, "--as", "fig13_d0.2=6")
+    check(rc == 1, "refusals give exit 1: %d\n%s" % (rc, out))
+    check("fig6_v0.05_w10 -> fig6/v0.05_w10: completed" in out, out)
+    check(re.search(r"fig6_v0.05_w6 -> fig6/v0.05_w6: interrupted.*WARNING: not completed", out), out)
+    check(re.search(r"fig6_v0.05_w18: REFUSED: .*material.thermal_expansion", out), out)
+    check(re.search(r"fig6_v0.2_w15: REFUSED: the label says", out), out)
+    check("fig8_w11 -> fig8/v0.1_w11: completed" in out, out)
+    check("fig6_v0.3_w9: skipped by the batch" in out, out)
+    check("fig13_d0.2 -> fig6/v0.05_w15: completed" in out, out)
+    stored = sorted(os.path.relpath(os.path.join(dp, f), root) for dp, _, fs in os.walk(root) for f in fs)
+    for c in ("fig6/v0.05_w10", "fig6/v0.05_w6", "fig8/v0.1_w11", "fig6/v0.05_w15"):
+        for f in ("summary.yaml", "resolved.yaml", "log_tail.txt", "origin.txt"):
+            check("%s/%s" % (c, f) in stored, "%s/%s stored: %s" % (c, f, stored))
+    check(not any(s.endswith(".h5") for s in stored), "no HDF5")
+    check(not os.path.exists(os.path.join(root, "fig6", "v0.05_w18")), "a refused case leaves nothing")
+    check(not os.path.exists(os.path.join(root, "fig6", "v0.3_w9")), "a skipped case is not recorded")
+    check(len(open(os.path.join(root, "fig6", "v0.05_w10", "log_tail.txt")).readlines()) == 30, "30-line log tail")
+    origin = open(os.path.join(root, "fig6", "v0.05_w10", "origin.txt")).read()
+    check("label: fig6_v0.05_w10" in origin and "deck_check: same as" in origin, origin)
+    import csv
+    rows = {(r["cold_front.speed"], r["domain.width"]): r
+            for r in csv.DictReader(open(os.path.join(root, "fig6", "sweep.csv")))}
+    check(rows[("0.05 mm/s", "6 mm")]["run.status"] == "interrupted", "interrupted row")
+    check(rows[("0.05 mm/s", "10 mm")]["run.status"] == "completed", "completed row")
+    # a second ingest: identical -> no-op; a differing completed run -> refused, kept; --replace replaces
+    t2 = batch(tmp, "b2", [
+        ("fig6_v0.05_w10", summary_text(0.05, 10), deck(0.05, 10), 0),
+        ("fig6_v0.05_w6", summary_text(0.05, 6, cls="no_growth"), deck(0.05, 6), 0),
+        ("fig6_v0.1_w11", summary_text(0.1, 11, cls="irregular"), deck(0.1, 11), 0),
+    ])
+    before = open(os.path.join(root, "fig8", "v0.1_w11", "summary.yaml")).read()
+    rc, out = run("--data", root, "ingest", t2)
+    check("fig6_v0.05_w10: already stored as fig6/v0.05_w10 (identical summary)" in out, out)
+    check("fig6_v0.05_w6 -> fig6/v0.05_w6: completed, class no_growth (replaces fig6/v0.05_w6 (interrupted))" in out, out)
+    check(re.search(r"fig6_v0.1_w11: REFUSED: \(v 0.1, w 11\) is stored as fig8/v0.1_w11, completed", out), out)
+    check(open(os.path.join(root, "fig8", "v0.1_w11", "summary.yaml")).read() == before, "never overwritten silently")
+    check(rc == 1, "exit 1 after a refusal")
+    # a run that did not complete never replaces a completed one, even with --replace
+    t3 = batch(tmp, "b3", [("fig6_v0.05_w10", summary_text(0.05, 10, status="interrupted"), deck(0.05, 10), 124)])
+    rc, out = run("--data", root, "ingest", "--replace", t3)
+    check("REFUSED: a run with status interrupted never replaces the completed fig6/v0.05_w10" in out, out)
+    rc, out = run("--data", root, "ingest", "--replace", t2)
+    check("fig6_v0.1_w11 -> fig6/v0.1_w11: completed, class irregular (replaces fig8/v0.1_w11 (completed))" in out, out)
+    check(not os.path.exists(os.path.join(root, "fig8", "v0.1_w11")), "replaced case moved")
+    check(rc == 0, "no refusal: exit 0\n" + out)
+
+
+def test_plot(tmp):
+    root = os.path.join(tmp, "data")
+    figs = os.path.join(tmp, "figs")
+    store(root, 6, 0.05, 6, cls="no_growth")
+    store(root, 6, 0.05, 10, cls="straight")
+    store(root, 6, 0.05, 15, cls="stable_oscillation", wavelength="0.0055")
+    store(root, 6, 0.05, 16, cls="stable_oscillation", wavelength="0.0058")
+    store(root, 6, 0.05, 18, cls="branched")
+    store(root, 6, 0.3, 12, cls="irregular")
+    store(root, 6, 0.4, 12, status="failed: x")
+    for w, z in ((10, None), (11, 0.004), (12, 0.0045), (13, 0.0052)):
+        d = store(root, 8, 0.1, w, cls="no_growth" if z is None else "straight", tip_z=z if z else float("nan"))
+        with open(os.path.join(d, "resolved.yaml"), "w") as fh:
+            fh.write(deck(0.1, w))
+    for f, name in ((6, "fig6_phase_diagram.png"), (7, "fig7_wavelength.png"), (8, "fig8_tip_location.png")):
+        rc, out = run("--data", root, "plot", "--figure", str(f), "--figures", figs)
+        check(rc == 0, "plot %d: %s" % (f, out))
+        png = os.path.join(figs, name)
+        check(os.path.isfile(png) and open(png, "rb").read(8) == b"\x89PNG\r\n\x1a\n" and os.path.getsize(png) > 10000,
+              "%s written" % png)
+        if f == 6:
+            check("| 0.05 | 15 | stable_oscillation | oscillating | completed |" in out, out)
+            check("| 0.2 | 15 | - | oscillating | not_run |" in out, out)
+        if f == 7:
+            check("fit v = 0.05 mm/s: lambda = 0.3000 w + 1.000 mm (2 points)" in out, out)
+        if f == 8:
+            # z from the summary and from the deck (tip_x 20 mm - (-4.5 + 1600 x 0.015) = 0.5 mm)
+            check("| 12 | straight | 4.50 | 4.50 | 0.50 |" in out, out)
+            check("| 10 | no_growth | nan |" in out, out)
+
+
+GROUPS = {"jobs": ((), test_jobs), "csv": ((), test_csv), "fit": ((), test_fit),
+          "ingest": (("yaml",), test_ingest), "plot": (("yaml", "numpy", "matplotlib"), test_plot)}
+
+
+def main():
+    if len(sys.argv) != 2 or sys.argv[1] not in GROUPS:
+        print(__doc__)
+        return 2
+    mods, fn = GROUPS[sys.argv[1]]
+    need(*mods)
+    tmp = tempfile.mkdtemp(prefix="test_paper_ensemble.")
+    try:
+        fn(tmp)
+    except AssertionError as e:
+        print("FAILED: %s" % e)
+        traceback.print_exc()
+        return 1
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    print("passed: %s" % sys.argv[1])
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
