@@ -2,9 +2,10 @@
 """Figs. 6, 7, 8 of the paper run in pieces across device sessions, kept in data/, plotted.
 
 usage:
-  paper_ensemble.py jobs --figure 6|7|8 [--max N] [--budget-seconds S] [-o JOBFILE]
+  paper_ensemble.py jobs --figure 6|7|8 [--max N] [--budget-seconds S] [--pending JOBFILE] [-o JOBFILE]
   paper_ensemble.py ingest [--as LABEL=FIG ...] [--replace] [--force-deck] TARBALL|DIR ...
   paper_ensemble.py csv                      (rebuild data/fig6|7|8/sweep.csv)
+  paper_ensemble.py check                    (every stored case's deck against the reference)
   paper_ensemble.py plot --figure 6|7|8 [--figures DIR]
 common options: --data DIR (default: data/ of the repository), --reference DECK.resolved.yaml
 
@@ -244,13 +245,43 @@ def job_line(fig, v, w):
     return label, "%s %s %s %s" % (label, DECKS[fig], sets, JOB_OPTIONS)
 
 
+DECK_POINTS = {"fig6_phase_diagram.yaml": (0.05, 15.0), "fig7_wavelength.yaml": (0.2, 15.0),
+               "fig8_tip_location.yaml": (0.1, 12.0), "fig13_delta0.2.yaml": (0.05, 15.0)}
+
+
+def pending_points(paths):
+    """(v, w) of the job lines of other job files (queued, not yet back): the decks of the family
+    with their defaults, then --set cold_front.speed=Xmm/s and --set domain.width=Ymm."""
+    out = set()
+    for path in paths:
+        with open(path) as fh:
+            for line in fh:
+                line = line.split("#", 1)[0].split()
+                if len(line) < 2 or os.path.basename(line[1]) not in DECK_POINTS:
+                    continue
+                v, w = DECK_POINTS[os.path.basename(line[1])]
+                text = " ".join(line[2:])
+                mv = re.search(r"cold_front\.speed=([0-9.eE+-]+)mm/s", text)
+                mw = re.search(r"domain\.width=([0-9.eE+-]+)mm", text)
+                if mv:
+                    v = float(mv.group(1))
+                if mw:
+                    w = float(mw.group(1))
+                out.add(key_of(v, w))
+    return out
+
+
 def cmd_jobs(args):
     root = data_root(args)
     pool = load_pool(root)
     budget = None if args.budget_seconds is None else args.budget_seconds - BATCH_PACK_SECONDS
-    chosen, left_out, total = [], 0, 0.0
+    pending = pending_points(args.pending)
+    chosen, left_out, total, queued = [], 0, 0.0, 0
     for v, w, why in priority(args.figure):
         c = pool.get(key_of(v, w))
+        if key_of(v, w) in pending and (c is None or c["status"][0] != "completed"):
+            queued += 1
+            continue
         retry = ""
         if c is not None:
             if c["status"][0] == "completed":
@@ -277,6 +308,8 @@ def cmd_jobs(args):
               "for 405,000 nodes); %d cases, %.0f s in all%s\n"
               % (START_SECONDS, SECONDS_PER_NODE_STEP, STEPS, len(chosen), total,
                  "" if not left_out else "; %d more not listed (--max/--budget-seconds)" % left_out))
+    if args.pending:
+        out.write("# %d cases left out as queued in %s\n" % (queued, ", ".join(args.pending)))
     for v, w, why, est, retry in chosen:
         label, line = job_line(args.figure, v, w)
         paper = PAPER_POINTS.get((v, w))
@@ -489,6 +522,24 @@ def cmd_ingest(args):
         shutil.rmtree(tmp, ignore_errors=True)
     write_tables(root)
     return 1 if refused else 0
+
+
+def cmd_check(args):
+    """Every stored case's resolved deck against the reference (after a deck change: which of
+    the stored cases no longer belong to the figure)."""
+    try:
+        import yaml  # noqa: F401
+    except ImportError:
+        raise Failure("check needs PyYAML (python3-yaml)")
+    root = data_root(args)
+    ref = args.reference or os.path.join(root, "fig6", "reference.resolved.yaml")
+    bad = 0
+    for key, c in sorted(load_pool(root).items()):
+        diffs, notes = deck_check(ref, os.path.join(c["dir"], "resolved.yaml"))
+        bad += bool(diffs)
+        print("%s: %s%s" % (c["rel"], "DIFFERS: " + "; ".join(diffs) if diffs else "same deck",
+                            "" if not notes else " (%d notes)" % len(notes)))
+    return 1 if bad else 0
 
 
 # ---------------------------------------------------------------------------
@@ -785,6 +836,8 @@ def main(argv=None):
     j.add_argument("--max", type=int)
     j.add_argument("--budget-seconds", type=int)
     j.add_argument("-o", "--output")
+    j.add_argument("--pending", action="append", default=[], metavar="JOBFILE",
+                   help="leave out the (v, w) points queued in another job file (not yet ingested)")
     i = sub.add_parser("ingest", help="store the Fig. 6/7/8 cases of batch tarballs or folders")
     i.add_argument("sources", nargs="+")
     i.add_argument("--as", dest="as_", action="append", default=[], metavar="LABEL=FIG",
@@ -792,12 +845,14 @@ def main(argv=None):
     i.add_argument("--replace", action="store_true", help="replace a stored completed case that differs")
     i.add_argument("--force-deck", action="store_true", help="store a case whose deck differs (recorded)")
     sub.add_parser("csv", help="rebuild data/fig6|7|8/sweep.csv")
+    sub.add_parser("check", help="every stored case's resolved deck against the reference")
     q = sub.add_parser("plot", help="draw Fig. 6, 7 or 8 and print its table")
     q.add_argument("--figure", type=int, choices=(6, 7, 8), required=True)
     q.add_argument("--figures", help="folder for the PNG (default docs/img/validation)")
     args = p.parse_args(argv)
     try:
-        return {"jobs": cmd_jobs, "ingest": cmd_ingest, "csv": cmd_csv, "plot": cmd_plot}[args.cmd](args)
+        return {"jobs": cmd_jobs, "ingest": cmd_ingest, "csv": cmd_csv, "check": cmd_check,
+                "plot": cmd_plot}[args.cmd](args)
     except Failure as e:
         sys.stderr.write("paper_ensemble: %s\n" % e)
         return 2

@@ -121,6 +121,18 @@ def test_jobs(tmp):
     rc, out = run("--data", root, "jobs", "--figure", "8")
     check(job_labels(out) == ["fig8_w12", "fig8_w10", "fig8_w13"], "fig 8 jobs: %s" % job_labels(out))
     check("inputs/paper/fig8_tip_location.yaml --set domain.width=12mm --set solver.type=linear_pcg" in out, "fig8 line")
+    # --pending: the points queued in another job file (the family's decks, their defaults, --set)
+    pend = os.path.join(tmp, "queued.txt")
+    with open(pend, "w") as fh:
+        fh.write("# fig6_v0.05_w10 inputs/paper/fig6_phase_diagram.yaml --set domain.width=10mm\n"
+                 "fig8_w12 inputs/paper/fig8_tip_location.yaml --set domain.width=12mm --set solver.type=linear_pcg\n"
+                 "fig13_d0.2 inputs/paper/fig13_delta0.2.yaml --set solver.type=linear_pcg\n"
+                 "fig13_d0.3 inputs/paper/fig13_delta0.3.yaml\n")
+    rc, out = run("--data", root, "jobs", "--figure", "6", "--pending", pend)
+    labels = job_labels(out)
+    check("fig6_v0.1_w12" not in labels and "fig6_v0.05_w15" not in labels, "queued points left out")
+    check("fig6_v0.05_w10" in labels and len(labels) == 81, "a comment queues nothing; 81 left: %d" % len(labels))
+    check("# 2 cases left out as queued in" in out, "queued count")
     # -o writes the file
     jf = os.path.join(tmp, "next.txt")
     rc, out = run("--data", root, "jobs", "--figure", "7", "-o", jf)
@@ -283,6 +295,14 @@ def test_ingest(tmp):
     check("fig6_v0.1_w11 -> fig6/v0.1_w11: completed, class irregular (replaces fig8/v0.1_w11 (completed))" in out, out)
     check(not os.path.exists(os.path.join(root, "fig8", "v0.1_w11")), "replaced case moved")
     check(rc == 0, "no refusal: exit 0\n" + out)
+    # check: every stored deck against the reference; a changed reference flags them
+    rc, out = run("--data", root, "check")
+    check(rc == 0 and "fig6/v0.05_w10: same deck" in out, out)
+    ref2 = os.path.join(tmp, "ref2.yaml")
+    with open(ref2, "w") as fh:
+        fh.write(open(REFERENCE).read().replace("inactive_beyond: 0.01", "inactive_beyond: 0.02"))
+    rc, out = run("--data", root, "--reference", ref2, "check")
+    check(rc == 1 and "fig6/v0.05_w10: DIFFERS: active_region.inactive_beyond: 0.01 (reference 0.02)" in out, out)
 
 
 def test_plot(tmp):
