@@ -26,7 +26,6 @@ Python 3 standard library for jobs, csv and the fits; PyYAML for ingest (resolve
 numpy and matplotlib for plot. Debian's /usr/bin/python3 has all of them.
 """
 import argparse
-import csv
 import datetime
 import io
 import math
