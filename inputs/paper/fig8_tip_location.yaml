@@ -23,12 +23,13 @@ precracks:
     length: 1 mm
     angle: 45
 cold_front:
-  start: -4.5 mm                  # our choice: keeps an inactive region to step 1600
+  start: -4.5 mm                  # our choice (the paper gives none)
   increment: 0.015 mm             # Table 1
   speed: 0.1 mm/s
 active_region:
-  mode: front
-  inactive_beyond: 10 mm          # gap h = 5 mm + 5 mm into the oven (Fig. 1)
+  mode: all                       # no clamp: the pre-registered rule of session 7 (docs/validation.md,
+                                  # "the clamp of the inactive region"): with the paper's inactive region
+                                  # beyond 5 mm into the oven, bonds broke at the clamp's corners in step 0
 thermal:
   type: tabulated                 # Sect. 3 / Fig. 1: profiles per speed, Eq. 15 between them
   files: [thermal/profile_v0.05.dat, thermal/profile_v0.3.dat, thermal/profile_v0.5.dat]
