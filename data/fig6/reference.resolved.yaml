@@ -1,6 +1,6 @@
 # Reference for docs/scripts/paper_ensemble.py ingest: inputs/paper/fig6_phase_diagram.yaml resolved by
 #   peritherm check inputs/paper/fig6_phase_diagram.yaml --set solver.type=linear_pcg --set solver.preconditioner=block_jacobi --set run.output_every=0 --set 'output.fields=[damage,temperature]'
-# (CPU build of main, peritherm 0.1.0 ABI 5, 2026-12-16; the device jobs add execution.backend=cuda, an ignored key). A case's resolved deck
+# (CPU build of main at 3d73c18: active_region.mode all, the session-7 clamp rule; the device jobs add execution.backend=cuda, an ignored key). A case's resolved deck
 # must equal it except domain.width, cold_front.speed and the keys that do not change a result (IGNORED in the script).
 domain:
   length: 0.03
@@ -29,7 +29,7 @@ cold_front:
   increment: 1.5e-05
   speed: 5e-05
 active_region:
-  mode: front
+  mode: all
   inactive_beyond: 0.01
   freeze_behind: 0
   freeze_release: verify

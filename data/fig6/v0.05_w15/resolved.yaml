@@ -25,7 +25,7 @@ cold_front:
   increment: 1.5e-05
   speed: 5e-05
 active_region:
-  mode: front
+  mode: all
   inactive_beyond: 0.01
   freeze_behind: 0
   freeze_release: verify
@@ -57,6 +57,8 @@ solver:
   amg_smoothing: 2
   amg_filter: 1
   amg_lag: 0
+  amg_remap: false
+  incremental: true
   reuse: true
   on_failure: stop
 failure:

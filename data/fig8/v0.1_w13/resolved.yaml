@@ -25,7 +25,7 @@ cold_front:
   increment: 1.5e-05
   speed: 0.0001
 active_region:
-  mode: front
+  mode: all
   inactive_beyond: 0.01
   freeze_behind: 0
   freeze_release: verify
@@ -57,6 +57,8 @@ solver:
   amg_smoothing: 2
   amg_filter: 1
   amg_lag: 0
+  amg_remap: false
+  incremental: true
   reuse: true
   on_failure: stop
 failure:
@@ -100,3 +102,4 @@ execution:
   backend: cuda
   precision: fp64
   threads: 0
+  failure_rounds: auto
