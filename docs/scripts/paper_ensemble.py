@@ -77,12 +77,13 @@ STATED_ORDER = [(0.05, 6.0), (0.05, 10.0), (0.05, 15.0), (0.05, 18.0),   # Sect.
 FILL_SPEED_ORDER = [0.05, 0.5, 0.2, 0.1, 0.3, 0.4]   # ends first, then the middle, then the rest
 FILL_WIDTH_LEVELS = [[6, 10, 14, 18], [8, 12, 16], [5, 7, 9, 11, 13, 15, 17]]   # 4, 2, 1 mm apart
 
-# Cost model (H100, cuda backend, linear_pcg block-Jacobi, failure rounds on the device):
-# data/device/session6/call3/fig13_d0.2_devfail: 405,000 nodes, 1600 steps, run.wall_seconds
-# 87.8 s  ->  87.8 / (405000 * 1600) = 1.355e-7 s per node-step; plus START_SECONDS per case
+# Cost model (H100, cuda backend, linear_pcg block-Jacobi, failure rounds on the device), decks
+# with active_region.mode all (the session-7 clamp rule): data/device/session7/call2/
+# fig13_d0.2_all: 405,000 nodes, 1600 steps, run.wall_seconds 113.0 s  ->  113.0 / (405000 * 1600)
+# = 1.744e-7 s per node-step (session 6's clamped deck: 87.8 s); plus START_SECONDS per case
 # (process start and the set-up: Fig. 5c's 67,500 nodes took 21.5 s in the same call where the
 # per-node-step rate alone gives 14.6 s).
-SECONDS_PER_NODE_STEP = 87.8 / (405000 * 1600)
+SECONDS_PER_NODE_STEP = 113.0 / (405000 * 1600)
 START_SECONDS = 10.0
 HORIZON_MM, M, LENGTH_MM, STEPS = 0.2, 6, 30.0, 1600
 BATCH_PACK_SECONDS = 15    # device_batch.sh keeps 15 s of BATCH_BUDGET for packing
@@ -303,7 +304,7 @@ def cmd_jobs(args):
               % (args.figure, args.figure, "" if args.max is None else " --max %d" % args.max,
                  "" if args.budget_seconds is None else " --budget-seconds %d" % args.budget_seconds))
     out.write("# JOBS=1 BATCH_BUDGET=%d JOB_TIMEOUT=%d bash tests/gpu/device_batch.sh THIS_FILE\n" % (bb, job_timeout))
-    out.write("# estimate: %.0f s + %.4g s per node-step x nodes x %d steps (H100, session 6 call 3: 87.8 s "
+    out.write("# estimate: %.0f s + %.4g s per node-step x nodes x %d steps (H100, session 7 call 2: 113.0 s "
               "for 405,000 nodes); %d cases, %.0f s in all%s\n"
               % (START_SECONDS, SECONDS_PER_NODE_STEP, STEPS, len(chosen), total,
                  "" if not left_out else "; %d more not listed (--max/--budget-seconds)" % left_out))

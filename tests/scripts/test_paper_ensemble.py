@@ -94,10 +94,10 @@ def test_jobs(tmp):
     check(line == "fig6_v0.2_w15 inputs/paper/fig6_phase_diagram.yaml --set cold_front.speed=0.2mm/s "
           "--set domain.width=15mm --set solver.type=linear_pcg --set solver.preconditioner=block_jacobi "
           "--set run.output_every=0 --set output.fields=[damage,temperature]", "job line: " + line)
-    # the cost estimate: 10 s + 87.8 s for the 405,000-node case
+    # the cost estimate: 10 s + 113.0 s for the 405,000-node case (session 7, mode all)
     check(pe.nodes(15) == 405000 and pe.nodes(10) == 270000, "node counts")
-    check(abs(pe.estimate_seconds(15) - 97.8) < 1e-9, "estimate(15 mm) = 97.8 s")
-    check("est 98 s" in out.split("fig6_v0.2_w15")[0].splitlines()[-1], "estimate printed per case")
+    check(abs(pe.estimate_seconds(15) - 123.0) < 1e-9, "estimate(15 mm) = 10 s + 113.0 s")
+    check("est 123 s" in out.split("fig6_v0.2_w15")[0].splitlines()[-1], "estimate printed per case")
     # done cases are skipped, wherever they are stored (one deck family); not completed ones are retried
     store(root, 6, 0.05, 6, cls="no_growth")
     store(root, 8, 0.1, 11)                               # a Fig. 8 run is the Fig. 6 point (0.1, 11)
