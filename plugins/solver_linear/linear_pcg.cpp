@@ -14,6 +14,7 @@
 #include "core/schema.hpp"
 #include "ncg_solver.hpp"
 #include "pmb_model.hpp"
+#include "gmg.hpp"
 #include "sa_amg.hpp"
 
 namespace peritherm::linear {
@@ -27,6 +28,7 @@ Precond parse_precond(const std::string& s) {
   if (s == "jacobi") return Precond::Jacobi;
   if (s == "block_jacobi") return Precond::BlockJacobi;
   if (s == "amg") return Precond::Amg;
+  if (s == "gmg") return Precond::Gmg;
   return Precond::IncompleteCholesky;
 }
 const char* precond_name(Precond p) {
@@ -35,6 +37,7 @@ const char* precond_name(Precond p) {
     case Precond::Jacobi: return "jacobi";
     case Precond::BlockJacobi: return "block_jacobi";
     case Precond::Amg: return "amg";
+    case Precond::Gmg: return "gmg";
     default: return "ic";
   }
 }
@@ -85,6 +88,11 @@ struct LinearPcgSolver::Impl {
   mutable Eigen::VectorXd r_old, z_old;  // scratch of the remapped cycle
   long amg_age = 0, amg_fresh_iterations = -1;
   bool amg_stale = false;
+  // gmg: the geometric multigrid (the GPU's twin); the same lag rules as amg_lag
+  std::unique_ptr<Gmg> gmg;
+  mutable std::vector<double> g_r, g_z;  // [x | y] vectors of the cycle
+  long gmg_age = 0, gmg_fresh_iterations = -1;
+  bool gmg_stale = false;
 };
 
 Schema linear_pcg_schema() {
@@ -101,12 +109,15 @@ Schema linear_pcg_schema() {
              "Eq. 13b threshold sqrt(N_DOF) eps_CG F_bmax (so the linear error leaves room for the "
              "linearisation error)")
       .range(0, 1, true, false);
-  s.add_choice("preconditioner", "ic", {"ic", "amg", "block_jacobi", "jacobi", "none"},
+  s.add_choice("preconditioner", "ic", {"ic", "amg", "gmg", "block_jacobi", "jacobi", "none"},
                "PCG preconditioner: ic = incomplete Cholesky of K (Eigen::IncompleteCholesky, natural "
                "interleaved node order), amg = one V-cycle of smoothed-aggregation multigrid (geometric "
-               "aggregates, rigid-body modes; scalable: iterations nearly independent of the grid), block_jacobi = inverse 2x2 diagonal block "
+               "aggregates, rigid-body modes; scalable: iterations nearly independent of the grid), gmg = one cycle "
+               "of geometric multigrid (a x a aggregates of the grid, rigid-body modes, unsmoothed prolongation, "
+               "coarse operators straight from the bonds, damped block-Jacobi smoothing; the same on the CPU and "
+               "the GPU, with operator assembled or matrix_free), block_jacobi = inverse 2x2 diagonal block "
                "per node, jacobi = inverse diagonal, none = plain CG. docs/performance.md compares them. With "
-               "execution.backend cuda, block_jacobi / jacobi / none run the whole solve on the GPU "
+               "execution.backend cuda, gmg / block_jacobi / jacobi / none run the whole solve on the GPU "
                "(matrix-free); ic and amg run their PCG on the CPU");
   s.add_choice("operator", "assembled", {"assembled", "matrix_free"},
                "how K is applied: assembled = Eigen sparse matrix (CSR) built from the stencil and the "
@@ -153,6 +164,30 @@ Schema linear_pcg_schema() {
              "diagonal (still a symmetric positive definite preconditioner); the same rebuild rules as "
              "amg_lag. false: rebuild whenever the unknowns change. Changes the iterates, not the stopping "
              "rule (Eq. 13b): docs/performance.md");
+  s.add_int("gmg_aggregate", 3, "gmg: a x a nodes (then coarse nodes) per aggregate").range(2, 6);
+  s.add_int("gmg_smoothing", 1, "gmg: damped block-Jacobi sweeps before and after each coarse correction")
+      .range(1, 10);
+  s.add_real("gmg_omega", 0.8, Dimension::None,
+             "gmg: block-Jacobi weight; below 1 the smoother converges on every level of every cracked plate "
+             "(A <= 2 D), which keeps the cycle symmetric positive definite")
+      .range(0, 1, true, true);
+  s.add_int("gmg_cycle", 2,
+            "gmg: 1 = V-cycle, 2 = W-cycle (two coarse corrections per level: iterations flat in the plate "
+            "size; the V-cycle's grow with the number of levels, docs/performance.md)")
+      .range(1, 2);
+  s.add_real("gmg_scale", 1.5, Dimension::None,
+             "gmg: each coarse correction is added times this factor (over-correction of the unsmoothed "
+             "aggregation's too small coarse step; any value > 0 keeps the cycle symmetric positive definite)")
+      .range(0, 4, true, false);
+  s.add_int("gmg_coarse", 100,
+            "gmg: the hierarchy stops at this many nodes (3 unknowns each), solved there by a dense inverse")
+      .range(1, 400);
+  s.add_int("gmg_lag", 0,
+            "gmg: how many setups (bonds broke or the unknowns changed) may keep the coarse levels; level 0 "
+            "(K, its blocks and the mask) always follows the bonds, so the cycle stays symmetric positive "
+            "definite. Rebuilt earlier when a PCG solve needs more than 2x + 5 the iterations of the first "
+            "solve after the build. 0: rebuild at every setup")
+      .range(0, std::nullopt);
   s.add_bool("incremental", true,
              "after bonds broke (same unknowns and pinned rows), update K in place: the broken bonds' "
              "entries set to zero (kept in the pattern) and the touched diagonal blocks recomputed, instead "
@@ -184,6 +219,13 @@ LinearPcgSolver::LinearPcgSolver(const Params& p, const Setup&) {
   o_.reuse = p.boolean("reuse");
   o_.incremental = p.boolean("incremental");
   o_.amg_remap = p.boolean("amg_remap");
+  o_.gmg_aggregate = static_cast<int>(p.integer("gmg_aggregate"));
+  o_.gmg_smoothing = static_cast<int>(p.integer("gmg_smoothing"));
+  o_.gmg_omega = p.real("gmg_omega");
+  o_.gmg_cycle = static_cast<int>(p.integer("gmg_cycle"));
+  o_.gmg_scale = p.real("gmg_scale");
+  o_.gmg_coarse = static_cast<int>(p.integer("gmg_coarse"));
+  o_.gmg_lag = static_cast<int>(p.integer("gmg_lag"));
   o_.fallback_ncg = p.string("fallback") == "ncg";
   o_.stop_on_failure = p.string("on_failure") == "stop";
   if (o_.op == Operator::MatrixFree &&
@@ -218,6 +260,11 @@ std::map<std::string, double> LinearPcgSolver::statistics() const {
     m["amg_builds"] = double(st_.amg_builds);
     m["amg_lagged"] = double(st_.amg_lagged);
     m["amg_remapped"] = double(st_.amg_remapped);
+  }
+  if (o_.preconditioner == Precond::Gmg) {
+    m["gmg_builds"] = double(st_.gmg_builds);
+    m["gmg_lagged"] = double(st_.gmg_lagged);
+    m["gmg_levels"] = double(st_.gmg_levels);
   }
   return m;
 }
@@ -580,6 +627,7 @@ void LinearPcgSolver::build_preconditioner(const LinearProblem& pb, const std::v
   }
   const auto tp = Clock::now();
   if (o_.preconditioner == Precond::Amg) build_amg(pb);
+  if (o_.preconditioner == Precond::Gmg) build_gmg(pb);
   if (o_.preconditioner == Precond::IncompleteCholesky) {
     if (!impl_) impl_ = std::make_unique<Impl>();
     impl_->Kc = compacted();  // the fresh assembly's pattern: the factor does not see the broken bonds
@@ -647,6 +695,51 @@ void LinearPcgSolver::build_amg(const LinearProblem& pb) {
   st_.amg_complexity = I.amg->operator_complexity();
 }
 
+void LinearPcgSolver::build_gmg(const LinearProblem& pb) {
+  const Grid& g = pb.grid;
+  const std::size_t N = g.size();
+  const long R = static_cast<long>(row_node_.size());
+  if (!impl_) impl_ = std::make_unique<Impl>();
+  Impl& I = *impl_;
+  // The fine operator in the GPU's terms: [x | y] mask of the unknowns with
+  // stiffness, the nodes' diagonal blocks, the live bond bits, A e e^T per offset.
+  GmgFine f;
+  f.nx = g.nx, f.ny = g.ny, f.K = pb.stencil.force_count, f.W = pb.bonds.words_per_node(), f.nw = mf_words_;
+  f.lastmask = mf_lastmask_;
+  f.words = pb.bonds.words().data();
+  for (int k = 0; k < f.K; ++k) {
+    f.shift.push_back(static_cast<int>(mf_shift_[k]));
+    f.di.push_back(pb.stencil.offsets[k].di), f.dj.push_back(pb.stencil.offsets[k].dj);
+  }
+  f.lin = mf_xx_;
+  f.lin.insert(f.lin.end(), mf_xy_.begin(), mf_xy_.end());
+  f.lin.insert(f.lin.end(), mf_yy_.begin(), mf_yy_.end());
+  f.dg.assign(3 * N, 0.0);
+  f.mask.assign(2 * N, 0);
+  for (long r = 0; r < R; ++r) {
+    const std::size_t n = static_cast<std::size_t>(row_node_[r]);
+    for (int c = 0; c < 3; ++c) f.dg[3 * n + c] = dg_[3 * r + c];
+    f.mask[n] = row_active_[2 * r], f.mask[n + N] = row_active_[2 * r + 1];
+  }
+  I.g_r.assign(2 * N, 0.0), I.g_z.assign(2 * N, 0.0);
+  if (o_.gmg_lag > 0 && I.gmg && I.gmg_age < o_.gmg_lag && !I.gmg_stale) {
+    I.gmg->refresh_fine(std::move(f));
+    ++I.gmg_age;
+    ++st_.gmg_lagged;
+    return;
+  }
+  GmgOptions go;
+  go.aggregate = o_.gmg_aggregate, go.smoothing = o_.gmg_smoothing, go.omega = o_.gmg_omega;
+  go.cycle = o_.gmg_cycle, go.max_coarse = o_.gmg_coarse, go.scale = o_.gmg_scale;
+  I.gmg = std::make_unique<Gmg>(go);
+  I.gmg->setup(std::move(f));
+  I.gmg_age = 0;
+  I.gmg_fresh_iterations = -1;
+  I.gmg_stale = false;
+  ++st_.gmg_builds;
+  st_.gmg_levels = I.gmg->levels();
+}
+
 void LinearPcgSolver::apply_rows(const Eigen::VectorXd& x, Eigen::VectorXd& y) const {
   const long R = static_cast<long>(row_node_.size());
   y.resize(2 * R);
@@ -695,6 +788,22 @@ void LinearPcgSolver::precondition(const Eigen::VectorXd& r, Eigen::VectorXd& z)
       }
       break;
     case Precond::IncompleteCholesky: z = impl_->ic.solve(r); break;
+    case Precond::Gmg: {
+      const Impl& I = *impl_;
+      for (long q = 0; q < R; ++q) {
+        const std::size_t n = static_cast<std::size_t>(row_node_[q]);
+        I.g_r[n] = row_active_[2 * q] ? r[2 * q] : 0.0;
+        I.g_r[n + N_] = row_active_[2 * q + 1] ? r[2 * q + 1] : 0.0;
+      }
+      I.gmg->apply(I.g_r.data(), I.g_z.data());
+      z.resize(2 * R);
+      for (long q = 0; q < R; ++q) {
+        const std::size_t n = static_cast<std::size_t>(row_node_[q]);
+        z[2 * q] = row_active_[2 * q] ? I.g_z[n] : 0.0;
+        z[2 * q + 1] = row_active_[2 * q + 1] ? I.g_z[n + N_] : 0.0;
+      }
+      break;
+    }
     case Precond::Amg: {
       const Impl& I = *impl_;
       if (I.remap.empty()) {
@@ -755,6 +864,13 @@ long LinearPcgSolver::pcg(const Eigen::VectorXd& rhs, Eigen::VectorXd& x, double
       I.amg_fresh_iterations = it;
     else if (it > 2 * I.amg_fresh_iterations + 5)
       I.amg_stale = true;  // rebuilt at the next setup
+  }
+  if (o_.preconditioner == Precond::Gmg && o_.gmg_lag > 0) {  // the same rule (and on the GPU, pcg_cuda.cu)
+    Impl& I = *impl_;
+    if (I.gmg_fresh_iterations < 0)
+      I.gmg_fresh_iterations = it;
+    else if (it > 2 * I.gmg_fresh_iterations + 5)
+      I.gmg_stale = true;
   }
   ++st_.pcg_solves;
   st_.pcg_iterations += it;

@@ -37,7 +37,7 @@ namespace peritherm::linear {
 
 Schema linear_pcg_schema();
 
-enum class Precond { None, Jacobi, BlockJacobi, IncompleteCholesky, Amg };
+enum class Precond { None, Jacobi, BlockJacobi, IncompleteCholesky, Amg, Gmg };
 enum class Operator { Assembled, MatrixFree };
 
 struct LinearPcgOptions {
@@ -57,6 +57,13 @@ struct LinearPcgOptions {
   bool reuse = true;                   // reuse K / preconditioner while bonds and fixed mask are unchanged
   bool incremental = true;             // bonds broke (same unknowns, same pinned rows): update K's values in place
   bool amg_remap = false;              // amg_lag: a lagged hierarchy also survives a change of the unknowns
+  int gmg_aggregate = 3;               // gmg: a x a nodes (then coarse nodes) per aggregate
+  int gmg_smoothing = 1;               // gmg: block-Jacobi sweeps before and after each coarse correction
+  double gmg_omega = 0.8;              // gmg: block-Jacobi weight (0, 1)
+  int gmg_cycle = 2;                   // gmg: 1 V-cycle, 2 W-cycle
+  double gmg_scale = 1.5;              // gmg: coarse-correction scale (> 0)
+  int gmg_coarse = 100;                // gmg: nodes of the coarsest level (dense inverse)
+  int gmg_lag = 0;                     // gmg: setups (bonds broke) that keep the coarse levels
   bool stop_on_failure = true;
   double divergence_factor = 1e6;      // |F| > factor max(|F_0|, tol): diverged
 };
@@ -92,6 +99,9 @@ struct LinearPcgStats {
   long incremental_updates = 0; // setups that updated K in place (incremental) instead of assembling it
   double precond_seconds = 0;   // of setup_seconds: building the preconditioner (amg hierarchy, ic factor)
   double amg_complexity = 0;    // amg: operator complexity of the last setup
+  long gmg_builds = 0;          // gmg: hierarchies built (coarse operators from the bonds)
+  long gmg_lagged = 0;          // gmg: setups that kept the coarse levels (gmg_lag), level 0 refreshed
+  int gmg_levels = 0;           // gmg: levels of the last build (fine included)
 };
 
 class LinearPcgSolver final : public Solver {
@@ -155,6 +165,7 @@ class LinearPcgSolver final : public Solver {
   Eigen::SparseMatrix<double, Eigen::RowMajor> compacted() const;
   void build_preconditioner(const LinearProblem& pb, const std::vector<double>& dg);
   void build_amg(const LinearProblem& pb);
+  void build_gmg(const LinearProblem& pb);
   // PCG on the linear unknowns: K x = rhs to |rhs - K x|^2 <= target2, x0 = 0.
   long pcg(const Eigen::VectorXd& rhs, Eigen::VectorXd& x, double target2, bool& ok);
   void apply_rows(const Eigen::VectorXd& x, Eigen::VectorXd& y) const;

@@ -11,6 +11,7 @@
 
 #include "linear_pcg.hpp"
 #include "ncg_solver.hpp"
+#include "linear_fixture.hpp"
 #include "pmb_fixture.hpp"
 
 using namespace pmbtest;
@@ -29,20 +30,6 @@ static void setup(Plate& p, double amplitude = 100.0) {
   }
   // notch shifted off the node lattice (see test_pmb_ncg_direct)
   cut_bonds_crossing(p.g, p.st, p.bonds, 0.0, 0.01e-3, 0.8e-3, 0.81e-3);
-  p.prepare();
-}
-
-static LinearProblem problem(const Plate& p) { return LinearProblem{p.g, p.st, p.mat, p.bonds, p.T, p.fixed, p.T_ref}; }
-
-// The quench-like plate of the AMG tests and the benchmark: cold left third
-// (front at L/3, 160 K), fixed right sixth, 45-degree 1 mm notch.
-static void quench_like(Plate& p, double L) {
-  for (std::size_t n = 0; n < p.N(); ++n) {
-    const double x = p.g.xn(n);
-    p.T[n] = p.T_ref - 160.0 / (1 + std::exp((x - L / 3) / 0.5e-3));
-    p.fixed[n] = x > L * 5 / 6;
-  }
-  cut_bonds_crossing(p.g, p.st, p.bonds, 0.0, 0.01e-3, 1.0e-3, 1.01e-3);
   p.prepare();
 }
 
