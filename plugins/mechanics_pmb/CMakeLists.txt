@@ -3,7 +3,7 @@
 # CUDA backend of both and of the solver linear_pcg's jacobi / block_jacobi
 # path (built when PERITHERM_HAVE_CUDA).
 peritherm_add_plugin(NAME mechanics_pmb SOURCES pmb_model.cpp ncg_solver.cpp register.cpp
-  CUDA_SOURCES cuda/pmb_cuda.cu cuda/ncg_cuda.cu cuda/pcg_cuda.cu cuda/step_cuda.cu)
+  CUDA_SOURCES cuda/pmb_cuda.cu cuda/ncg_cuda.cu cuda/pcg_cuda.cu cuda/gmg_cuda.cu cuda/step_cuda.cu)
 target_compile_options(peritherm_plugin_mechanics_pmb PRIVATE $<$<COMPILE_LANGUAGE:CXX>:-Wall -Wextra>)
 if(PERITHERM_HAVE_CUDA)
   # -lineinfo for profilers; IEEE sqrt/div stay on (nvcc default) for the ieee variant.

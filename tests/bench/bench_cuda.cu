@@ -1,4 +1,4 @@
-// bench_cuda: the CUDA force pass, one NCG iteration and one linear_pcg iteration on a paper-scale grid
+// bench_cuda: the CUDA force pass, one NCG iteration and one linear_pcg iteration (block_jacobi, gmg) on a paper-scale grid
 // (issue 7; docs/performance.md, "CUDA backend").
 //   bench_cuda [--nx 900 --ny 450] [--small 450 150] [--reps 200] [--iters 200] [--threads T] [--no-cpu]
 // Each force pass is timed with 1, 2 and 4 threads per node (G; * marks the
@@ -254,6 +254,56 @@ int run(int argc, char** argv) {
         rows.push_back({std::string("linear_pcg iteration (block_jacobi) G=") + std::to_string(g_auto) + tag, pit, 0, 0, 0});
         std::printf("linear_pcg%s: %ld PCG iterations, %ld host syncs, %.1f us/iteration (status %s)\n", tag.c_str(),
                     pr.iterations, pcg.host_syncs(), pit, pr.status.c_str());
+      }
+      // The GPU multigrid (preconditioner gmg, V-cycle, the deck defaults): the
+      // right sixth of the plate fixed (as a quench deck's inactive region: K
+      // positive definite). (1) a real solve (eps_cg 5e-5, the polish's
+      // corrections): PCG iterations per PCG solve and the setup (a first build
+      // of the hierarchy, then a rebuild); (2) a capped solve of `iters`
+      // iterations: us per iteration (the cycle included).
+      {
+        std::vector<std::uint8_t> fixed_r(N, 0);
+        for (std::size_t n = 0; n < N; ++n) fixed_r[n] = g.xn(n) > 5.0 / 6.0 * gx * dx;
+        gm.prepare(T, bonds, fixed_r, T_ref);
+        pmb::cuda::CudaPcgOptions mo;
+        mo.preconditioner = pmb::cuda::CudaPcgOptions::Gmg;
+        mo.fallback_ncg = false;
+        mo.stop_on_failure = false;
+        Log quiet(Log::Quiet);
+        for (int pass = 0; pass < 2; ++pass) {  // warm-up (first build), then timed
+          phase(std::string("linear_pcg (gmg), eps_cg 5e-5") + (pass == 0 ? " (warm-up)" : ""));
+          pmb::cuda::CudaLinearPcgSolver pcg(mo);
+          std::vector<double> up = u;
+          for (std::size_t n = 0; n < N; ++n)
+            if (fixed_r[n]) up[n] = up[n + N] = 0;
+          auto pr = pcg.solve(gm, up, 0, &quiet);
+          if (pass == 0) continue;
+          const auto stats = pcg.statistics();
+          const double solves = std::max(1.0, stats.at("linear_pcg_solves"));
+          const double setup_ms = 1e3 * stats.at("linear_precond_seconds");
+          rows.push_back({"linear_pcg gmg: setup (build), us" + tag, 1e3 * setup_ms, 0, 0, 0});
+          std::printf("linear_pcg gmg%s: %s, %ld PCG iterations in %.0f PCG solves = %.1f per solve, %.0f levels, "
+                      "setup %.2f ms, solve %.1f ms\n",
+                      tag.c_str(), pr.status.c_str(), pr.iterations, solves, double(pr.iterations) / solves,
+                      stats.at("gmg_levels"), setup_ms, 1e3 * pr.seconds);
+          rows.push_back({"linear_pcg gmg: PCG iterations per solve (not us)" + tag, double(pr.iterations) / solves, 0,
+                          0, 0});
+        }
+        mo.eps_cg = 1e-30;
+        mo.max_linear_iterations = std::max(1, iters / 4);
+        mo.max_corrections = 1;
+        phase("linear_pcg (gmg), " + std::to_string(mo.max_linear_iterations) + " PCG iterations");
+        pmb::cuda::CudaLinearPcgSolver pcg(mo);
+        std::vector<double> up = u;
+        for (std::size_t n = 0; n < N; ++n)
+          if (fixed_r[n]) up[n] = up[n + N] = 0;
+        auto pr = pcg.solve(gm, up, 0, &quiet);
+        const double setup_s = pcg.statistics().at("linear_precond_seconds");
+        const double pit = 1e6 * (pr.seconds - setup_s) / double(std::max(1L, pr.iterations));
+        rows.push_back({"linear_pcg iteration (gmg V) G=" + std::to_string(g_auto) + tag, pit, 0, 0, 0});
+        std::printf("linear_pcg gmg%s: %ld PCG iterations, %.1f us/iteration without the setup (%.2f ms), status %s\n",
+                    tag.c_str(), pr.iterations, pit, 1e3 * setup_s, pr.status.c_str());
+        gm.prepare(T, bonds, fixed, T_ref);
       }
     }
   };

@@ -380,6 +380,45 @@ TEST_CASE("cuda ncg converges on a grid where the vector kernels have more block
   CHECK(r2 <= 1.001 * rg.tolerance2);
 }
 
+// One solve from the thermal-expansion guess with the CPU and the GPU
+// linear_pcg built from the same deck (`deck` without its closing brace;
+// eps_cg added) as a run builds them, checked against each other. Both stop
+// inside the Eq. 13b ball of the same solution (the bound and reasoning of ncg
+// above: 20 eps_cg; PCG's linear tolerance is half of it). Same K,
+// preconditioner and start; the products differ in summation order (and the
+// device's contraction) only: iterations within 10 % (+5), the same
+// corrections and force evaluations. Returns both solvers' statistics.
+static std::pair<std::map<std::string, double>, std::map<std::string, double>> linear_pcg_pair(
+    const std::string& deck, double eps, Quench& qc, Quench& qg, pmb::PmbModel& cpu, MechanicsModel& gm) {
+  const std::size_t N = qc.N();
+  const auto* es = registry().find(PluginKind::Solver, "linear_pcg");
+  char e[32];
+  std::snprintf(e, sizeof e, "%.17g", eps);
+  const std::string d = deck + ", eps_cg: " + e + "}";
+  auto cs = es->solver(params(PluginKind::Solver, "linear_pcg", d), qc.setup("cpu"));
+  auto gs = es->solver(params(PluginKind::Solver, "linear_pcg", d), qg.setup("cuda"));
+  auto* gp = dynamic_cast<pmb::cuda::CudaLinearPcgSolver*>(gs.get());
+  REQUIRE(gp != nullptr);  // gmg / jacobi / block_jacobi on cuda: the GPU solver
+  cpu.prepare(qc.state(0));
+  gm.prepare(qg.state(0));
+  std::vector<double> uc(2 * N), ug(2 * N);
+  cpu.thermal_expansion_guess(uc);
+  gm.thermal_expansion_guess(ug);
+  auto rc = cs->solve(cpu, uc, qc.state(0));
+  auto rg = gs->solve(gm, ug, qg.state(0));
+  const double rel = converged_alike(rc, rg, uc, ug);
+  const auto stc = cs->statistics(), stg = gs->statistics();
+  std::printf("linear_pcg %s: cpu %ld PCG it / %ld F, gpu %ld PCG it / %ld F, %ld host syncs, max|du|/max|u| = %.3e, "
+              "gpu solve %.3f s\n",
+              d.c_str(), rc.iterations, rc.force_evaluations, rg.iterations, rg.force_evaluations, gp->host_syncs(),
+              rel, rg.seconds);
+  CHECK(rel < 20 * eps);
+  CHECK(std::abs(rg.iterations - rc.iterations) <= 5 + rc.iterations / 10);
+  CHECK(stg.at("linear_corrections") == stc.at("linear_corrections"));
+  CHECK(rg.force_evaluations == rc.force_evaluations);
+  return {stc, stg};
+}
+
 // The GPU linear_pcg (pcg_cuda.cu) against the CPU's (linear_pcg.cpp, the same
 // matrix-free K and block-Jacobi preconditioner), both built from a deck as a
 // run builds them: same stopping rule (Eq. 13b), the same PCG iterations and
@@ -388,45 +427,14 @@ TEST_CASE("cuda ncg converges on a grid where the vector kernels have more block
 TEST_CASE("cuda linear_pcg matches the CPU linear_pcg", "[cuda][parity]") {
   if (!have_device()) return;
   Quench qc, qg;
-  const std::size_t N = qc.N();
   pmb::PmbModel cpu(qc.g, qc.st, qc.mat);
   auto setup = qg.setup("cuda");
   auto cpu_setup = qc.setup("cpu");
   auto gm = registry().find(PluginKind::Mechanics, "pmb")->mechanics(params(PluginKind::Mechanics, "pmb", "{}"), setup);
   const auto* es = registry().find(PluginKind::Solver, "linear_pcg");
-  for (const char* pre : {"block_jacobi", "jacobi"}) {
-    const std::string deck = std::string("{preconditioner: ") + pre + ", operator: matrix_free}";
-    for (double eps : {5e-5, 1e-8}) {
-      char e[32];
-      std::snprintf(e, sizeof e, "%.17g", eps);
-      const std::string d = deck.substr(0, deck.size() - 1) + ", eps_cg: " + e + "}";
-      auto cs = es->solver(params(PluginKind::Solver, "linear_pcg", d), cpu_setup);
-      auto gs = es->solver(params(PluginKind::Solver, "linear_pcg", d), setup);
-      auto* gp = dynamic_cast<pmb::cuda::CudaLinearPcgSolver*>(gs.get());
-      REQUIRE(gp != nullptr);  // jacobi / block_jacobi on cuda: the GPU solver
-      cpu.prepare(qc.state(0));
-      gm->prepare(qg.state(0));
-      std::vector<double> uc(2 * N), ug(2 * N);
-      cpu.thermal_expansion_guess(uc);
-      gm->thermal_expansion_guess(ug);
-      auto rc = cs->solve(cpu, uc, qc.state(0));
-      auto rg = gs->solve(*gm, ug, qg.state(0));
-      const double rel = converged_alike(rc, rg, uc, ug);
-      const auto stc = cs->statistics(), stg = gs->statistics();
-      std::printf("linear_pcg %s eps_cg %.0e: cpu %ld PCG it / %ld F, gpu %ld PCG it / %ld F, %ld host syncs, "
-                  "max|du|/max|u| = %.3e, gpu solve %.3f s\n",
-                  pre, eps, rc.iterations, rc.force_evaluations, rg.iterations, rg.force_evaluations,
-                  gp->host_syncs(), rel, rg.seconds);
-      // Same bound and reasoning as ncg above: both stop inside the Eq. 13b
-      // ball of the same solution (PCG's linear tolerance is half of it).
-      CHECK(rel < 20 * eps);
-      // Same K, preconditioner and start; the products differ in summation
-      // order only: iterations within 10 % (+5), the same corrections.
-      CHECK(std::abs(rg.iterations - rc.iterations) <= 5 + rc.iterations / 10);
-      CHECK(stg.at("linear_corrections") == stc.at("linear_corrections"));
-      CHECK(rg.force_evaluations == rc.force_evaluations);
-    }
-  }
+  for (const char* pre : {"block_jacobi", "jacobi"})
+    for (double eps : {5e-5, 1e-8})
+      linear_pcg_pair(std::string("{preconditioner: ") + pre + ", operator: matrix_free", eps, qc, qg, cpu, *gm);
   // Bond breaking over 4 steps (the ncg case above, with linear_pcg).
   const std::string d = "{preconditioner: block_jacobi, operator: matrix_free}";
   // (the solves above changed neither bonds nor fields: the same quench states)
@@ -439,6 +447,49 @@ TEST_CASE("cuda linear_pcg matches the CPU linear_pcg", "[cuda][parity]") {
   CHECK(b.differ <= 2 * (b.cpu / 100));  // as for ncg: 1 % of the broken bonds
 }
 
+
+// The GPU multigrid (preconditioner gmg: cuda/gmg_cuda.cu) against its CPU
+// twin (plugins/solver_linear/gmg.cpp): the same aggregates, coarse operators
+// and cycle from the same gmg_law.hpp functions, so the same PCG to rounding.
+TEST_CASE("cuda linear_pcg gmg matches the CPU twin", "[cuda][parity][gmg]") {
+  if (!have_device()) return;
+  Quench qc, qg;
+  pmb::PmbModel cpu(qc.g, qc.st, qc.mat);
+  auto setup = qg.setup("cuda");
+  auto gm = registry().find(PluginKind::Mechanics, "pmb")->mechanics(params(PluginKind::Mechanics, "pmb", "{}"), setup);
+  const auto* es = registry().find(PluginKind::Solver, "linear_pcg");
+  // the default (W-cycle) with the matrix-free and the assembled CPU operator, and the V variant
+  for (const char* deck : {"{preconditioner: gmg, operator: matrix_free", "{preconditioner: gmg",
+                           "{preconditioner: gmg, gmg_cycle: 1, gmg_scale: 2, gmg_smoothing: 2"})
+    for (double eps : {5e-5, 1e-8}) {
+      const auto [stc, stg] = linear_pcg_pair(deck, eps, qc, qg, cpu, *gm);
+      std::printf("  gmg levels cpu %.0f gpu %.0f, gpu setup %.2f ms\n", stc.at("gmg_levels"), stg.at("gmg_levels"),
+                  1e3 * stg.at("linear_precond_seconds"));
+      CHECK(stg.at("gmg_levels") == stc.at("gmg_levels"));
+      CHECK(stg.at("gmg_builds") == 1);
+      CHECK(stg.at("linear_fallbacks") == 0);
+    }
+  // Bond breaking over 4 steps, without and with the lag (the hierarchy kept over bond breaks).
+  for (const char* d : {"{preconditioner: gmg, operator: matrix_free}", "{preconditioner: gmg, gmg_lag: 3}"}) {
+    Quench qc2, qg2;
+    pmb::PmbModel cpu2(qc2.g, qc2.st, qc2.mat);
+    auto setup2 = qg2.setup("cuda");
+    auto gm2 = registry().find(PluginKind::Mechanics, "pmb")->mechanics(params(PluginKind::Mechanics, "pmb", "{}"), setup2);
+    auto cs = es->solver(params(PluginKind::Solver, "linear_pcg", d), qc2.setup("cpu"));
+    auto gs = es->solver(params(PluginKind::Solver, "linear_pcg", d), setup2);
+    const BreakCounts b = break_four_steps(qc2, qg2, cpu2, *gm2, *cs, *gs);
+    const auto stc = cs->statistics(), stg = gs->statistics();
+    std::printf("linear_pcg %s: bonds broken over 4 steps: cpu %zu, gpu %zu, bond halves differing %zu; PCG "
+                "iterations cpu %.0f gpu %.0f; builds cpu %.0f gpu %.0f, lagged cpu %.0f gpu %.0f\n",
+                d, b.cpu, b.gpu, b.differ,
+                double(dynamic_cast<linear::LinearPcgSolver&>(*cs).stats().pcg_iterations),
+                stg.at("linear_pcg_iterations"), stc.at("gmg_builds"), stg.at("gmg_builds"),
+                stc.at("gmg_lagged"), stg.at("gmg_lagged"));
+    REQUIRE(b.cpu > 0);
+    CHECK(b.differ <= 2 * (b.cpu / 100));  // as for ncg and block_jacobi: 1 % of the broken bonds
+    CHECK(stg.at("linear_fallbacks") == 0);
+  }
+}
 
 // ---------------------------------------------------------------------------
 // The failure rounds on the device (issue 15, item 2): critical_stretch with

@@ -32,6 +32,7 @@
 
 #include "core/error.hpp"
 #include "core/log.hpp"
+#include "gmg_cuda.cuh"
 #include "pmb_cuda_impl.cuh"
 
 namespace peritherm::pmb::cuda {
@@ -109,18 +110,20 @@ __global__ void __launch_bounds__(256) k_precond(PcgArgs a, const double* dg, co
 }
 
 // r = mask F, x = 0, z = M r, p = z; r.r and r.z; the PCG starts unless r.r <= target2.
+// inv == nullptr (gmg): r, x and r.r only; the multigrid then makes z, k_rz p and r.z.
 __global__ void __launch_bounds__(256) k_start(PcgArgs a, const double* F, const std::uint8_t* mask,
                                                const double* inv, double* x, double* r, double* z, double* p) {
   const int N = a.N;
   double p0 = 0, p1 = 0;
   for (int n = blockIdx.x * blockDim.x + threadIdx.x; n < N; n += gridDim.x * blockDim.x) {
     const double rx = mask[n] ? F[n] : 0.0, ry = mask[n + N] ? F[n + N] : 0.0;
-    const double zx = inv[3 * n] * rx + inv[3 * n + 1] * ry, zy = inv[3 * n + 1] * rx + inv[3 * n + 2] * ry;
     x[n] = 0, x[n + N] = 0;
     r[n] = rx, r[n + N] = ry;
+    p0 += rx * rx + ry * ry;
+    if (!inv) continue;
+    const double zx = inv[3 * n] * rx + inv[3 * n + 1] * ry, zy = inv[3 * n + 1] * rx + inv[3 * n + 2] * ry;
     z[n] = zx, z[n + N] = zy;
     p[n] = zx, p[n + N] = zy;
-    p0 += rx * rx + ry * ry;
     p1 += rx * zx + ry * zy;
   }
   PcgState* st = a.st;
@@ -189,6 +192,7 @@ __global__ void __launch_bounds__(256) k_matvec(PcgArgs a, const std::uint8_t* m
 }
 
 // x += alpha p, r -= alpha q, z = M r; r.r, r.z -> stop at target2 or max_it, else beta.
+// inv == nullptr (gmg): no z; the stop decision only (k_rz makes beta after the cycle).
 __global__ void __launch_bounds__(256) k_update(PcgArgs a, const double* inv, const double* p, const double* q,
                                                 double* x, double* r, double* z) {
   PcgState* st = a.st;
@@ -200,11 +204,13 @@ __global__ void __launch_bounds__(256) k_update(PcgArgs a, const double* inv, co
     x[n] = fma(al, p[n], x[n]), x[n + N] = fma(al, p[n + N], x[n + N]);
     const double rx = fma(-al, q[n], r[n]), ry = fma(-al, q[n + N], r[n + N]);
     r[n] = rx, r[n + N] = ry;
+    p0 += rx * rx + ry * ry;
+    if (!inv) continue;
     const double zx = inv[3 * n] * rx + inv[3 * n + 1] * ry, zy = inv[3 * n + 1] * rx + inv[3 * n + 2] * ry;
     z[n] = zx, z[n + N] = zy;
-    p0 += rx * rx + ry * ry;
     p1 += rx * zx + ry * zy;
   }
+  const bool external = inv == nullptr;
   block_sum2_last(p0, p1, a.partials, &st->ticket, [=](double rr, double rz_new) {
     ++st->it;
     st->rr = rr;
@@ -212,11 +218,39 @@ __global__ void __launch_bounds__(256) k_update(PcgArgs a, const double* inv, co
       st->active = 0, st->ok = 1;
     } else if (st->it >= st->max_it || !isfinite(rr)) {
       st->active = 0, st->ok = 0;
-    } else {
+    } else if (!external) {
       st->beta = rz_new / st->rz;
       st->rz = rz_new;
     }
   });
+}
+
+// gmg: r.z after the multigrid made z; start: p = z and rz, else beta = r.z / rz_old.
+__global__ void __launch_bounds__(256) k_rz(PcgArgs a, const double* r, const double* z, double* p, int start) {
+  PcgState* st = a.st;
+  if (!st->active) return;
+  double p0 = 0;
+  for (int i = blockIdx.x * blockDim.x + threadIdx.x; i < 2 * a.N; i += gridDim.x * blockDim.x) {
+    p0 += r[i] * z[i];
+    if (start) p[i] = z[i];
+  }
+  block_sum2_last(p0, 0.0, a.partials, &st->ticket, [=](double rz, double) {
+    if (!start) st->beta = rz / st->rz;
+    st->rz = rz;
+  });
+}
+
+// gmg: did the bonds, the fixed mask or the dof mask change since the hierarchy was built?
+__global__ void __launch_bounds__(256) k_changed(long long nw, const std::uint32_t* w, const std::uint32_t* w_old,
+                                                 int N, const std::uint8_t* fixed, const std::uint8_t* fixed_old,
+                                                 const std::uint8_t* mask, const std::uint8_t* mask_old, int* flag) {
+  bool d = false;
+  for (long long i = blockIdx.x * static_cast<long long>(blockDim.x) + threadIdx.x; i < nw;
+       i += static_cast<long long>(gridDim.x) * blockDim.x)
+    d = d || w[i] != w_old[i];
+  for (int i = blockIdx.x * blockDim.x + threadIdx.x; i < 2 * N; i += gridDim.x * blockDim.x)
+    d = d || mask[i] != mask_old[i] || (i < N && fixed[i] != fixed_old[i]);
+  if (d) atomicOr(flag, 1);
 }
 
 __global__ void __launch_bounds__(256) k_dir(PcgArgs a, const double* z, double* p) {
@@ -238,6 +272,14 @@ struct CudaLinearPcgSolver::Buffers {
   Buffer<std::uint8_t> mask, has_bonds;
   Buffer<PcgState> st;
   PinnedBuffer<PcgState> host;  // 2 slots
+  // gmg: the hierarchy, and the bonds, fixed mask and dof mask it was last set up with
+  std::unique_ptr<CudaGmg> gmg;
+  Buffer<std::uint32_t> gmg_words;
+  Buffer<std::uint8_t> gmg_fixed, gmg_mask;
+  Buffer<int> gmg_flag;
+  bool gmg_built = false;
+  std::unique_ptr<GraphPair> graphs;  // gmg: the PCG graphs, captured once (threads per node graphs_G)
+  int graphs_G = 0;
   explicit Buffers(int n) : N(n) {
     const std::size_t v = 2 * std::size_t(n);
     for (Buffer<double>* b : {&u, &F, &x, &r, &z, &p, &q, &keep}) b->allocate(v);
@@ -252,15 +294,22 @@ struct CudaLinearPcgSolver::Buffers {
 };
 
 CudaLinearPcgSolver::CudaLinearPcgSolver(CudaPcgOptions o) : o_(o) {
-  if (o_.preconditioner < CudaPcgOptions::None || o_.preconditioner > CudaPcgOptions::BlockJacobi)
+  if (o_.preconditioner < CudaPcgOptions::None || o_.preconditioner > CudaPcgOptions::Gmg)
     throw RunError("linear_pcg (cuda): unknown preconditioner code " + std::to_string(o_.preconditioner));
 }
 CudaLinearPcgSolver::~CudaLinearPcgSolver() = default;
 
 std::map<std::string, double> CudaLinearPcgSolver::statistics() const {
-  return {{"linear_pcg_solves", double(pcg_solves_)},   {"linear_corrections", double(corrections_)},
-          {"linear_fallbacks", double(fallbacks_)},     {"linear_pcg_iterations", double(pcg_iterations_)},
-          {"linear_solve_seconds", seconds_},          {"linear_solves", double(solves_)}};
+  std::map<std::string, double> m{{"linear_pcg_solves", double(pcg_solves_)},   {"linear_corrections", double(corrections_)},
+                                  {"linear_fallbacks", double(fallbacks_)},     {"linear_pcg_iterations", double(pcg_iterations_)},
+                                  {"linear_solve_seconds", seconds_},          {"linear_solves", double(solves_)}};
+  if (o_.preconditioner == CudaPcgOptions::Gmg) {  // the CPU linear_pcg's keys
+    m["gmg_builds"] = double(gmg_builds_);
+    m["gmg_lagged"] = double(gmg_lagged_);
+    m["gmg_levels"] = double(gmg_levels_);
+    m["linear_precond_seconds"] = precond_seconds_;
+  }
+  return m;
 }
 
 SolveReport CudaLinearPcgSolver::solve(MechanicsModel& model, std::span<double> u, const RunState& state) {
@@ -273,6 +322,10 @@ SolveReport CudaLinearPcgSolver::solve(MechanicsModel& model, std::span<double> 
 struct CudaLinearPcgSolver::Run {
   using Clock = std::chrono::steady_clock;
   static constexpr int kIterPerGraph = 8;
+  // gmg: an iteration is ~10 + 10 x levels kernels (W-cycle: more); a graph of
+  // 2 of them wastes at most 3 iterations' launches after the PCG stopped
+  // (skipped kernels still launch), where 8 would waste up to 15.
+  static constexpr int kIterPerGraphGmg = 2;
   CudaLinearPcgSolver& S;
   MechanicsModel& model;
   DeviceMechanics& I;
@@ -288,7 +341,9 @@ struct CudaLinearPcgSolver::Run {
   double tol2, lin2;
   long ev0, it0, co0;
   Clock::time_point t0;
-  GraphPair gp;
+  GraphPair gp_own;
+  GraphPair* gpp = &gp_own;  // gmg: the graphs kept in the buffers (captured once, see setup)
+  int ipg = kIterPerGraph;
 
   Run(CudaLinearPcgSolver& s, MechanicsModel& m, DeviceMechanics& dev, Buffers& b, std::span<double> uh, int step_,
       Log* log_)
@@ -338,23 +393,93 @@ struct CudaLinearPcgSolver::Run {
     init.max_it = S.o_.max_linear_iterations;
     PT_CUDA(cudaMemcpyAsync(B.st.get(), &init, sizeof(PcgState), cudaMemcpyHostToDevice, sm));
     k_diag<<<nb, 256, 0, sm>>>(a, B.dg.get(), B.has_bonds.get());
-    k_precond<<<nb, 256, 0, sm>>>(a, B.dg.get(), B.has_bonds.get(), B.mask.get(), B.inv.get(), S.o_.preconditioner);
+    const bool mg = S.o_.preconditioner == CudaPcgOptions::Gmg;
+    k_precond<<<nb, 256, 0, sm>>>(a, B.dg.get(), B.has_bonds.get(), B.mask.get(), B.inv.get(),
+                                  mg ? int(CudaPcgOptions::BlockJacobi) : S.o_.preconditioner);
     PT_CUDA(cudaGetLastError());
+    if (mg) setup_gmg();
     PT_CUDA(cudaMemcpyAsync(B.u.get(), u_host.data(), sizeof(double) * n2, cudaMemcpyHostToDevice, sm));
-    // One graph per slot: kIterPerGraph iterations (matvec, update, dir), then the state to pinned slot s.
-    gp.build(sm, [&](int s) {
-      for (int j = 0; j < kIterPerGraph; ++j) {
+    // One graph per slot: ipg iterations (matvec, update, dir), then the state to pinned slot s.
+    // gmg: every pointer the graphs use (the solver's buffers, the model's
+    // bond bits and stencil, the hierarchy's levels) lives as long as the
+    // buffers, so the graphs (hundreds of nodes) are captured once per buffers
+    // and threads per node, not per solve.
+    if (mg) {
+      ipg = kIterPerGraphGmg;
+      if (B.graphs && B.graphs_G == G) {
+        gpp = B.graphs.get();
+        return;
+      }
+      B.graphs = std::make_unique<GraphPair>();
+      B.graphs_G = G;
+      gpp = B.graphs.get();
+    }
+    gpp->build(sm, [&](int s) {
+      for (int j = 0; j < ipg; ++j) {
         if (G == 1)
           k_matvec<1><<<mb, 256, shm, sm>>>(a, B.mask.get(), B.p.get(), B.q.get());
         else if (G == 2)
           k_matvec<2><<<mb, 256, shm, sm>>>(a, B.mask.get(), B.p.get(), B.q.get());
         else
           k_matvec<4><<<mb, 256, shm, sm>>>(a, B.mask.get(), B.p.get(), B.q.get());
-        k_update<<<vg, 256, 0, sm>>>(a, B.inv.get(), B.p.get(), B.q.get(), B.x.get(), B.r.get(), B.z.get());
+        k_update<<<vg, 256, 0, sm>>>(a, mg ? nullptr : B.inv.get(), B.p.get(), B.q.get(), B.x.get(), B.r.get(),
+                                     B.z.get());
+        if (mg) {  // z = M r by the multigrid, then r.z and beta
+          B.gmg->enqueue_apply(B.r.get(), B.z.get(), &B.st.get()->active, sm);
+          k_rz<<<vg, 256, 0, sm>>>(a, B.r.get(), B.z.get(), B.p.get(), 0);
+        }
         k_dir<<<vg, 256, 0, sm>>>(a, B.z.get(), B.p.get());
       }
       PT_CUDA(cudaMemcpyAsync(&B.host[s], B.st.get(), sizeof(PcgState), cudaMemcpyDeviceToHost, sm));
     });
+  }
+
+  // gmg: (re)build the hierarchy when the bonds, the fixed mask or the dof mask
+  // changed since its last setup, or keep its coarse levels and refresh level
+  // 0 (gmg_lag: at most gmg_lag times in a row, not after a solve that needed
+  // more than 2x + 5 the first solve's iterations), as linear_pcg on the CPU.
+  void setup_gmg() {
+    const std::size_t nw = std::size_t(N) * I.W;
+    bool changed = !B.gmg;
+    if (!B.gmg) {
+      B.gmg = std::make_unique<CudaGmg>(I, GmgDeviceOptions{S.o_.gmg_aggregate, S.o_.gmg_smoothing, S.o_.gmg_cycle,
+                                                            S.o_.gmg_coarse, S.o_.gmg_lag, S.o_.gmg_omega,
+                                                            S.o_.gmg_scale});
+      B.gmg_words.allocate(nw);
+      B.gmg_fixed.allocate(N);
+      B.gmg_mask.allocate(2 * std::size_t(N));
+      B.gmg_flag.allocate(1);
+    } else {
+      PT_CUDA(cudaMemsetAsync(B.gmg_flag.get(), 0, sizeof(int), sm));
+      k_changed<<<vg, 256, 0, sm>>>(static_cast<long long>(nw), I.words.get(), B.gmg_words.get(), N, I.fixed.get(),
+                                    B.gmg_fixed.get(), B.mask.get(), B.gmg_mask.get(), B.gmg_flag.get());
+      PT_CUDA(cudaGetLastError());
+      int flag = 0;
+      PT_CUDA(cudaMemcpyAsync(&flag, B.gmg_flag.get(), sizeof(int), cudaMemcpyDeviceToHost, sm));
+      PT_CUDA(cudaStreamSynchronize(sm));
+      ++S.syncs_;
+      changed = flag != 0;
+    }
+    if (!changed) return;
+    const auto tb = Clock::now();
+    if (S.o_.gmg_lag > 0 && B.gmg_built && S.gmg_age_ < S.o_.gmg_lag && !S.gmg_stale_) {
+      B.gmg->refresh(B.dg.get(), B.mask.get(), sm);
+      ++S.gmg_age_;
+      ++S.gmg_lagged_;
+    } else {
+      B.gmg->build(B.dg.get(), B.mask.get(), sm);
+      B.gmg_built = true;
+      S.gmg_age_ = 0;
+      S.gmg_fresh_iterations_ = -1;
+      S.gmg_stale_ = false;
+      ++S.gmg_builds_;
+      S.gmg_levels_ = B.gmg->levels();
+    }
+    PT_CUDA(cudaMemcpyAsync(B.gmg_words.get(), I.words.get(), sizeof(std::uint32_t) * nw, cudaMemcpyDeviceToDevice, sm));
+    PT_CUDA(cudaMemcpyAsync(B.gmg_fixed.get(), I.fixed.get(), std::size_t(N), cudaMemcpyDeviceToDevice, sm));
+    PT_CUDA(cudaMemcpyAsync(B.gmg_mask.get(), B.mask.get(), 2 * std::size_t(N), cudaMemcpyDeviceToDevice, sm));
+    PT_CUDA(cudaStreamSynchronize(sm));
+    S.precond_seconds_ += std::chrono::duration<double>(Clock::now() - tb).count();
   }
 
   // |F(u)|^2 on the device, read back (the residual of Eq. 13b)
@@ -378,8 +503,13 @@ struct CudaLinearPcgSolver::Run {
 
   // PCG on K du = mask F from du = 0 (F in B.F): returns whether it reached target2.
   bool pcg() {
-    k_start<<<vg, 256, 0, sm>>>(a, B.F.get(), B.mask.get(), B.inv.get(), B.x.get(), B.r.get(), B.z.get(),
-                                B.p.get());
+    const bool mg = S.o_.preconditioner == CudaPcgOptions::Gmg;
+    k_start<<<vg, 256, 0, sm>>>(a, B.F.get(), B.mask.get(), mg ? nullptr : B.inv.get(), B.x.get(), B.r.get(),
+                                B.z.get(), B.p.get());
+    if (mg) {  // z = M r, p = z, r.z (skipped when the start already meets the target)
+      B.gmg->enqueue_apply(B.r.get(), B.z.get(), &B.st.get()->active, sm);
+      k_rz<<<vg, 256, 0, sm>>>(a, B.r.get(), B.z.get(), B.p.get(), 1);
+    }
     PT_CUDA(cudaGetLastError());
     PT_CUDA(cudaMemcpyAsync(&B.host[1], B.st.get(), sizeof(PcgState), cudaMemcpyDeviceToHost, sm));
     PT_CUDA(cudaStreamSynchronize(sm));
@@ -387,7 +517,8 @@ struct CudaLinearPcgSolver::Run {
     PcgState last = B.host[1];
     if (last.ticket != 0) internal("the first reduction did not complete", last);
     // a legal solve ends within max_it iterations: max_it / B + 2 graphs (one queued ahead)
-    const long max_graphs = S.o_.max_linear_iterations / kIterPerGraph + 3;
+    const long max_graphs = S.o_.max_linear_iterations / ipg + 3;
+    GraphPair& gp = *gpp;
     if (last.active) {
       long k = 0;
       gp.launch(0, sm);
@@ -399,7 +530,7 @@ struct CudaLinearPcgSolver::Run {
         const PcgState prev = last;
         last = B.host[s];
         if (last.ticket != 0) internal("a reduction did not complete (its last block never ran)", last);
-        if (last.active && last.it != prev.it + kIterPerGraph) internal("the PCG did not advance", last);
+        if (last.active && last.it != prev.it + ipg) internal("the PCG did not advance", last);
         if (!last.active) break;
         if (++k > max_graphs) internal("the PCG did not stop after max_linear_iterations", last);
       }
@@ -407,6 +538,12 @@ struct CudaLinearPcgSolver::Run {
     }
     ++S.pcg_solves_;
     S.pcg_iterations_ += last.it;
+    if (mg && S.o_.gmg_lag > 0) {  // the lag rule of linear_pcg.cpp
+      if (S.gmg_fresh_iterations_ < 0)
+        S.gmg_fresh_iterations_ = last.it;
+      else if (last.it > 2 * S.gmg_fresh_iterations_ + 5)
+        S.gmg_stale_ = true;
+    }
     return last.ok != 0;
   }
 

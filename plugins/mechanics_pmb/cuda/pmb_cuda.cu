@@ -274,6 +274,10 @@ void DeviceMechanics::upload_stencil(const Grid& g, const Stencil& s, double c, 
   std::vector<double> l;
   for (const auto* v : {&stiffness.xx, &stiffness.xy, &stiffness.yy}) l.insert(l.end(), v->begin(), v->end());
   PERITHERM_VERIFY(l.size() == 3 * std::size_t(K), "pmb (cuda): the bond stiffness does not match the stencil");
+  std::vector<int> di_h(K), dj_h(K);
+  for (int k = 0; k < K; ++k) di_h[k] = s.offsets[k].di, dj_h[k] = s.offsets[k].dj;
+  di = Buffer<int>::from_host(di_h.data(), di_h.size());
+  dj = Buffer<int>::from_host(dj_h.data(), dj_h.size());
   shift = Buffer<int>::from_host(shift_h.data(), shift_h.size());
   geom_d = Buffer<double>::from_host(gd.data(), gd.size());
   geom_f = Buffer<float>::from_host(gf.data(), gf.size());

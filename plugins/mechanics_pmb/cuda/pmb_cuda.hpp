@@ -119,7 +119,7 @@ class CudaNcgSolver final : public Solver {
 // correction fails. The options are linear_pcg's (the plugin parses them);
 // here as a plain struct, so that this library does not depend on solver_linear.
 struct CudaPcgOptions {
-  enum Precond { None = 0, Jacobi = 1, BlockJacobi = 2 };
+  enum Precond { None = 0, Jacobi = 1, BlockJacobi = 2, Gmg = 3 };
   double eps_cg = 5e-5;
   double linear_rtol = 0.5;
   int preconditioner = BlockJacobi;
@@ -127,6 +127,9 @@ struct CudaPcgOptions {
   long max_corrections = 10;
   bool fallback_ncg = true;
   bool stop_on_failure = true;
+  // gmg (the geometric multigrid, gmg_cuda.cuh): linear_pcg's gmg_* keys
+  int gmg_aggregate = 3, gmg_smoothing = 1, gmg_cycle = 2, gmg_coarse = 100, gmg_lag = 0;
+  double gmg_omega = 0.8, gmg_scale = 1.5;
 };
 
 class CudaLinearPcgSolver final : public Solver {
@@ -149,6 +152,12 @@ class CudaLinearPcgSolver final : public Solver {
   long syncs_ = 0;
   long solves_ = 0, pcg_solves_ = 0, pcg_iterations_ = 0, corrections_ = 0, fallbacks_ = 0;
   double seconds_ = 0;
+  // gmg: hierarchies built, setups that kept the coarse levels, their seconds, levels;
+  // the lag rule's state (as linear_pcg's gmg_lag on the CPU)
+  long gmg_builds_ = 0, gmg_lagged_ = 0, gmg_age_ = 0, gmg_fresh_iterations_ = -1;
+  bool gmg_stale_ = false;
+  int gmg_levels_ = 0;
+  double precond_seconds_ = 0;
 };
 
 }  // namespace peritherm::pmb::cuda

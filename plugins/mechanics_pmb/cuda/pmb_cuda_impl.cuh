@@ -285,6 +285,9 @@ struct DeviceMechanics {
   // linear_bond_stiffness, the CPU's values): 3K doubles xx, xy, yy (the GPU
   // linear_pcg's matrix-free K, pcg_cuda.cu).
   Buffer<double> lin;
+  // The force offsets' grid displacements di, dj (K each): the GPU multigrid's
+  // aggregates (gmg_cuda.cu) find a bond's far node's aggregate from them.
+  Buffer<int> di, dj;
   Buffer<double> partials;  // 2 per block of any reduction kernel: partial_blocks pairs
   int partial_blocks = 0;   // capacity of partials, in blocks (>= blocks() and vec_blocks())
   Buffer<unsigned long long> evals;

@@ -1,0 +1,309 @@
+// The GPU geometric multigrid (gmg_cuda.cuh; the method in ../gmg_law.hpp).
+// Each kernel is a thread per node, aggregate or coarse block calling the
+// gmg_law function the CPU twin (plugins/solver_linear/gmg.cpp) calls in the
+// same place of the same sequence.
+#include "gmg_cuda.cuh"
+
+#include <algorithm>
+#include <cstdlib>
+
+#include "core/error.hpp"
+
+namespace peritherm::pmb::cuda {
+
+using namespace pmb::gmg;
+
+namespace {
+
+constexpr int kB = 256;
+int blocks(long long n) { return static_cast<int>((n + kB - 1) / kB); }
+__device__ __forceinline__ bool skip(const int* active) { return active && !*active; }
+
+__global__ void k_inverse2(long long N, const double* dg, const std::uint8_t* mask, double* inv) {
+  const long long n = blockIdx.x * static_cast<long long>(blockDim.x) + threadIdx.x;
+  if (n >= N) return;
+  inverse2(dg[3 * n], dg[3 * n + 1], dg[3 * n + 2], mask[n], mask[n + N], inv + 3 * n);
+}
+__global__ void k_basis_fine(long long nc, int cnx, int a, int nx, int ny, const std::uint8_t* mask, double* RJ,
+                             double* P0) {
+  const long long J = blockIdx.x * static_cast<long long>(blockDim.x) + threadIdx.x;
+  if (J >= nc) return;
+  basis_fine(static_cast<int>(J % cnx), static_cast<int>(J / cnx), a, nx, ny, mask, RJ + 9 * J, P0);
+}
+__global__ void k_basis_coarse(long long nc, int cnx, int a, int s, int nxl, int nyl, const double* Rl, double* RJ,
+                               double* Pl) {
+  const long long J = blockIdx.x * static_cast<long long>(blockDim.x) + threadIdx.x;
+  if (J >= nc) return;
+  basis_coarse(static_cast<int>(J % cnx), static_cast<int>(J / cnx), a, s, nxl, nyl, Rl, RJ + 9 * J, Pl);
+}
+// one thread per coarse block (J, b); fine: level 1 from the bonds, else from level l's operator
+template <bool Fine>
+__global__ void k_galerkin(FineOp f, CoarseOp c, const double* P, int a, int cnx, int cny, int r, const double* RJ,
+                           double* A) {
+  const int w = 2 * r + 1, nb = w * w;
+  const long long t = blockIdx.x * static_cast<long long>(blockDim.x) + threadIdx.x;
+  if (t >= static_cast<long long>(cnx) * cny * nb) return;
+  const long long J = t / nb;
+  const int b = static_cast<int>(t % nb), bi = b % w - r, bj = b / w - r;
+  const int Ji = static_cast<int>(J % cnx), Jj = static_cast<int>(J / cnx);
+  double out[9] = {0, 0, 0, 0, 0, 0, 0, 0, 0};
+  if (Ji + bi >= 0 && Ji + bi < cnx && Jj + bj >= 0 && Jj + bj < cny) {
+    if constexpr (Fine)
+      galerkin_fine(f, P, a, Ji, Jj, bi, bj, out);
+    else
+      galerkin_coarse(c, P, a, Ji, Jj, bi, bj, out);
+    if (bi == 0 && bj == 0) decouple(RJ + 9 * J, out);
+  }
+  for (int i = 0; i < 9; ++i) A[9 * t + i] = out[i];
+}
+__global__ void k_inverse3(long long nc, int nb, const double* A, double* inv) {
+  const long long J = blockIdx.x * static_cast<long long>(blockDim.x) + threadIdx.x;
+  if (J >= nc) return;
+  inverse3(A + 9 * (J * nb + (nb - 1) / 2), inv + 9 * J);
+}
+
+// --- the cycle ---
+__global__ void k_first0(const int* active, long long N, const double* inv, double om, const double* b, double* x) {
+  if (skip(active)) return;
+  const long long n = blockIdx.x * static_cast<long long>(blockDim.x) + threadIdx.x;
+  if (n >= N) return;
+  const double* v = inv + 3 * n;
+  const double bx = b[n], by = b[n + N];
+  x[n] = om * (v[0] * bx + v[1] * by), x[n + N] = om * (v[1] * bx + v[2] * by);
+}
+__global__ void k_sweep0(const int* active, FineOp f, const double* inv, double om, const double* x, const double* b,
+                         double* y) {
+  if (skip(active)) return;
+  const long long N = static_cast<long long>(f.nx) * f.ny;
+  const long long n = blockIdx.x * static_cast<long long>(blockDim.x) + threadIdx.x;
+  if (n >= N) return;
+  double rx, ry;
+  fine_residual(f, n, x, b, rx, ry);
+  const double* v = inv + 3 * n;
+  y[n] = x[n] + om * (v[0] * rx + v[1] * ry), y[n + N] = x[n + N] + om * (v[1] * rx + v[2] * ry);
+}
+__global__ void k_resid0(const int* active, FineOp f, const double* x, const double* b, double* r) {
+  if (skip(active)) return;
+  const long long N = static_cast<long long>(f.nx) * f.ny;
+  const long long n = blockIdx.x * static_cast<long long>(blockDim.x) + threadIdx.x;
+  if (n >= N) return;
+  fine_residual(f, n, x, b, r[n], r[n + N]);
+}
+__global__ void k_restrict0(const int* active, long long nc, int cnx, int a, int nx, int ny, const double* P0,
+                            const double* r, double* rc) {
+  if (skip(active)) return;
+  const long long J = blockIdx.x * static_cast<long long>(blockDim.x) + threadIdx.x;
+  if (J >= nc) return;
+  restrict_fine(static_cast<int>(J % cnx), static_cast<int>(J / cnx), a, nx, ny, P0, r, rc + 3 * J);
+}
+__global__ void k_prolong0(const int* active, long long N, int a, int nx, int ny, const double* P0,
+                           const std::uint8_t* mask, const double* xc, int cnx, double alpha, double* x) {
+  if (skip(active)) return;
+  const long long n = blockIdx.x * static_cast<long long>(blockDim.x) + threadIdx.x;
+  if (n >= N) return;
+  prolong_fine(n, a, nx, ny, P0, mask, xc, cnx, alpha, x);
+}
+__global__ void k_firstc(const int* active, long long nodes, const double* inv, double om, const double* b,
+                         double* x) {
+  if (skip(active)) return;
+  const long long p = blockIdx.x * static_cast<long long>(blockDim.x) + threadIdx.x;
+  if (p >= nodes) return;
+  const double* v = inv + 9 * p;
+  for (int t = 0; t < 3; ++t)
+    x[3 * p + t] = om * (v[3 * t] * b[3 * p] + v[3 * t + 1] * b[3 * p + 1] + v[3 * t + 2] * b[3 * p + 2]);
+}
+__global__ void k_sweepc(const int* active, CoarseOp c, const double* inv, double om, const double* x,
+                         const double* b, double* y) {
+  if (skip(active)) return;
+  const long long p = blockIdx.x * static_cast<long long>(blockDim.x) + threadIdx.x;
+  if (p >= static_cast<long long>(c.nx) * c.ny) return;
+  double r[3];
+  coarse_residual(c, p, x, b, r);
+  const double* v = inv + 9 * p;
+  for (int t = 0; t < 3; ++t) y[3 * p + t] = x[3 * p + t] + om * (v[3 * t] * r[0] + v[3 * t + 1] * r[1] + v[3 * t + 2] * r[2]);
+}
+__global__ void k_residc(const int* active, CoarseOp c, const double* x, const double* b, double* r) {
+  if (skip(active)) return;
+  const long long p = blockIdx.x * static_cast<long long>(blockDim.x) + threadIdx.x;
+  if (p >= static_cast<long long>(c.nx) * c.ny) return;
+  coarse_residual(c, p, x, b, r + 3 * p);
+}
+__global__ void k_restrictc(const int* active, long long nc, int cnx, int a, int nxl, int nyl, const double* Pl,
+                            const double* r, double* rc) {
+  if (skip(active)) return;
+  const long long J = blockIdx.x * static_cast<long long>(blockDim.x) + threadIdx.x;
+  if (J >= nc) return;
+  restrict_coarse(static_cast<int>(J % cnx), static_cast<int>(J / cnx), a, nxl, nyl, Pl, r, rc + 3 * J);
+}
+__global__ void k_prolongc(const int* active, long long nodes, int a, int nxl, const double* Pl, const double* xc,
+                           int cnx, double alpha, double* x) {
+  if (skip(active)) return;
+  const long long p = blockIdx.x * static_cast<long long>(blockDim.x) + threadIdx.x;
+  if (p >= nodes) return;
+  prolong_coarse(p, a, nxl, Pl, xc, cnx, alpha, x);
+}
+// x = Ainv b, one warp per row (the lanes' partial sums added in a fixed order)
+__global__ void k_dense(const int* active, int n, const double* Ainv, const double* b, double* x) {
+  if (skip(active)) return;
+  const int row = (blockIdx.x * blockDim.x + threadIdx.x) / 32, lane = threadIdx.x & 31;
+  if (row >= n) return;
+  double v = 0;
+  for (int j = lane; j < n; j += 32) v += Ainv[static_cast<long long>(row) * n + j] * b[j];
+  for (int o = 16; o > 0; o >>= 1) v += __shfl_down_sync(0xffffffffu, v, o);
+  if (lane == 0) x[row] = v;
+}
+__global__ void k_copy(const int* active, long long n, const double* a, double* b) {
+  if (skip(active)) return;
+  const long long i = blockIdx.x * static_cast<long long>(blockDim.x) + threadIdx.x;
+  if (i < n) b[i] = a[i];
+}
+__global__ void k_axpy1(const int* active, long long n, const double* a, double* b) {  // b += a
+  if (skip(active)) return;
+  const long long i = blockIdx.x * static_cast<long long>(blockDim.x) + threadIdx.x;
+  if (i < n) b[i] += a[i];
+}
+
+}  // namespace
+
+CudaGmg::CudaGmg(const DeviceMechanics& dev, GmgDeviceOptions o) : dev_(dev), o_(o) {
+  if (!(o_.aggregate >= 2 && o_.smoothing >= 1 && o_.omega > 0 && o_.omega < 1 && o_.scale > 0 && o_.max_coarse >= 1 &&
+        (o_.cycle == 1 || o_.cycle == 2)))
+    throw RunError("linear_pcg (cuda): bad gmg options");
+  ny_ = dev.N / dev.nx;
+  std::vector<int> di(dev.K), dj(dev.K);
+  PT_CUDA(cudaMemcpy(di.data(), dev.di.get(), sizeof(int) * dev.K, cudaMemcpyDeviceToHost));
+  PT_CUDA(cudaMemcpy(dj.data(), dev.dj.get(), sizeof(int) * dev.K, cudaMemcpyDeviceToHost));
+  int r0 = 0;
+  for (int k = 0; k < dev.K; ++k) r0 = std::max({r0, std::abs(di[k]), std::abs(dj[k])});
+  shape_ = plan(dev.nx, ny_, o_.aggregate, r0, o_.max_coarse);
+  const int L = static_cast<int>(shape_.size());
+  lv_.resize(static_cast<std::size_t>(L));
+  const std::size_t N = static_cast<std::size_t>(dev.N);
+  inv0_.allocate(3 * N);
+  tmp0_.allocate(2 * N);
+  r0_.allocate(2 * N);
+  for (int l = 0; l < L; ++l) {
+    const std::size_t nodes = static_cast<std::size_t>(shape_[l].nx) * shape_[l].ny;
+    Level& V = lv_[l];
+    if (l + 1 < L) V.P.allocate((l == 0 ? 6 : 9) * nodes);
+    if (l == 0) continue;
+    V.R.allocate(9 * nodes);
+    V.A.allocate(9 * nodes * static_cast<std::size_t>(blocks_of(shape_[l].r)));
+    V.inv.allocate(9 * nodes);
+    for (Buffer<double>* b : {&V.b, &V.x, &V.y, &V.r, &V.w}) b->allocate(3 * nodes);
+  }
+}
+
+FineOp CudaGmg::fine_op() const {
+  FineOp f;
+  f.nx = dev_.nx, f.ny = ny_, f.K = dev_.K, f.W = dev_.W, f.nw = dev_.nw, f.lastmask = dev_.lastmask;
+  f.words = dev_.words.get(), f.shift = dev_.shift.get(), f.di = dev_.di.get(), f.dj = dev_.dj.get();
+  f.lin = dev_.lin.get(), f.dg = dg_, f.mask = mask_;
+  return f;
+}
+CoarseOp CudaGmg::coarse_op(int l) const { return {shape_[l].nx, shape_[l].ny, shape_[l].r, lv_[l].A.get()}; }
+
+void CudaGmg::refresh(const double* dg, const std::uint8_t* mask, cudaStream_t s) {
+  dg_ = dg, mask_ = mask;
+  k_inverse2<<<blocks(dev_.N), kB, 0, s>>>(dev_.N, dg, mask, inv0_.get());
+  PT_CUDA(cudaGetLastError());
+}
+
+void CudaGmg::build(const double* dg, const std::uint8_t* mask, cudaStream_t s) {
+  refresh(dg, mask, s);
+  const int L = levels(), a = o_.aggregate;
+  const FineOp fo = fine_op();
+  for (int l = 0; l + 1 < L; ++l) {
+    const LevelShape &fs = shape_[l], &cs = shape_[l + 1];
+    const long long nc = static_cast<long long>(cs.nx) * cs.ny;
+    Level &F = lv_[l], &C = lv_[l + 1];
+    if (l == 0)
+      k_basis_fine<<<blocks(nc), kB, 0, s>>>(nc, cs.nx, a, fs.nx, fs.ny, mask, C.R.get(), F.P.get());
+    else
+      k_basis_coarse<<<blocks(nc), kB, 0, s>>>(nc, cs.nx, a, fs.s, fs.nx, fs.ny, F.R.get(), C.R.get(), F.P.get());
+    const int nb = blocks_of(cs.r);
+    if (l == 0)
+      k_galerkin<true><<<blocks(nc * nb), kB, 0, s>>>(fo, CoarseOp{}, F.P.get(), a, cs.nx, cs.ny, cs.r, C.R.get(),
+                                                      C.A.get());
+    else
+      k_galerkin<false><<<blocks(nc * nb), kB, 0, s>>>(fo, coarse_op(l), F.P.get(), a, cs.nx, cs.ny, cs.r, C.R.get(),
+                                                       C.A.get());
+    k_inverse3<<<blocks(nc), kB, 0, s>>>(nc, nb, C.A.get(), C.inv.get());
+    PT_CUDA(cudaGetLastError());
+  }
+  // the coarsest level's dense inverse: on the host, the CPU twin's function
+  const LevelShape& cs = shape_[L - 1];
+  const std::size_t nA = lv_[L - 1].A.size();
+  std::vector<double> A(nA);
+  PT_CUDA(cudaMemcpyAsync(A.data(), lv_[L - 1].A.get(), sizeof(double) * nA, cudaMemcpyDeviceToHost, s));
+  PT_CUDA(cudaStreamSynchronize(s));
+  const std::vector<double> inv = coarsest_inverse(CoarseOp{cs.nx, cs.ny, cs.r, A.data()});
+  if (coarse_inv_.size() != inv.size()) coarse_inv_.allocate(inv.size());
+  PT_CUDA(cudaMemcpyAsync(coarse_inv_.get(), inv.data(), sizeof(double) * inv.size(), cudaMemcpyHostToDevice, s));
+  PT_CUDA(cudaStreamSynchronize(s));
+}
+
+double* CudaGmg::cycle(int l, const double* b0, double* x0, double* y0, const int* act, cudaStream_t s) {
+  const int last = levels() - 1, a = o_.aggregate;
+  const LevelShape& sh = shape_[l];
+  const long long nodes = static_cast<long long>(sh.nx) * sh.ny;
+  const double om = o_.omega;
+  Level& V = lv_[l];
+  double* x = l == 0 ? x0 : V.x.get();
+  double* y = l == 0 ? y0 : V.y.get();
+  const double* b = l == 0 ? b0 : V.b.get();
+  if (l == last) {
+    const int n = static_cast<int>(3 * nodes);
+    k_dense<<<(32 * n + kB - 1) / kB, kB, 0, s>>>(act, n, coarse_inv_.get(), b, x);
+    return x;
+  }
+  const FineOp fo = fine_op();
+  const CoarseOp co = l == 0 ? CoarseOp{} : coarse_op(l);
+  auto sweep = [&]() {
+    if (l == 0)
+      k_sweep0<<<blocks(nodes), kB, 0, s>>>(act, fo, inv0_.get(), om, x, b, y);
+    else
+      k_sweepc<<<blocks(nodes), kB, 0, s>>>(act, co, V.inv.get(), om, x, b, y);
+    std::swap(x, y);
+  };
+  if (l == 0)
+    k_first0<<<blocks(nodes), kB, 0, s>>>(act, nodes, inv0_.get(), om, b, x);
+  else
+    k_firstc<<<blocks(nodes), kB, 0, s>>>(act, nodes, V.inv.get(), om, b, x);
+  for (int k = 1; k < o_.smoothing; ++k) sweep();
+  const LevelShape& cs = shape_[l + 1];
+  const long long nc = static_cast<long long>(cs.nx) * cs.ny;
+  Level& C = lv_[l + 1];
+  if (l == 0) {
+    k_resid0<<<blocks(nodes), kB, 0, s>>>(act, fo, x, b, r0_.get());
+    k_restrict0<<<blocks(nc), kB, 0, s>>>(act, nc, cs.nx, a, sh.nx, sh.ny, V.P.get(), r0_.get(), C.b.get());
+  } else {
+    k_residc<<<blocks(nodes), kB, 0, s>>>(act, co, x, b, V.r.get());
+    k_restrictc<<<blocks(nc), kB, 0, s>>>(act, nc, cs.nx, a, sh.nx, sh.ny, V.P.get(), V.r.get(), C.b.get());
+  }
+  double* xc = cycle(l + 1, nullptr, nullptr, nullptr, act, s);
+  if (o_.cycle == 2 && l + 1 < last) {  // W: the second coarse correction (gmg.cpp, the same steps)
+    k_copy<<<blocks(3 * nc), kB, 0, s>>>(act, 3 * nc, xc, C.w.get());
+    k_residc<<<blocks(nc), kB, 0, s>>>(act, coarse_op(l + 1), xc, C.b.get(), C.r.get());
+    k_copy<<<blocks(3 * nc), kB, 0, s>>>(act, 3 * nc, C.r.get(), C.b.get());
+    const double* x2 = cycle(l + 1, nullptr, nullptr, nullptr, act, s);
+    k_axpy1<<<blocks(3 * nc), kB, 0, s>>>(act, 3 * nc, x2, C.w.get());
+    xc = C.w.get();
+  }
+  if (l == 0)
+    k_prolong0<<<blocks(nodes), kB, 0, s>>>(act, nodes, a, sh.nx, sh.ny, V.P.get(), mask_, xc, cs.nx, o_.scale, x);
+  else
+    k_prolongc<<<blocks(nodes), kB, 0, s>>>(act, nodes, a, sh.nx, V.P.get(), xc, cs.nx, o_.scale, x);
+  for (int k = 0; k < o_.smoothing; ++k) sweep();
+  return x;
+}
+
+void CudaGmg::enqueue_apply(const double* r, double* z, const int* active, cudaStream_t s) {
+  // Level 0 starts in the scratch vector and swaps after each of its 2 nu - 1
+  // sweeps (an odd number): the result lands in z.
+  double* x = cycle(0, r, tmp0_.get(), z, active, s);
+  if (x != z) k_copy<<<blocks(2LL * dev_.N), kB, 0, s>>>(active, 2LL * dev_.N, x, z);
+  PT_CUDA(cudaGetLastError());
+}
+
+}  // namespace peritherm::pmb::cuda
