@@ -43,8 +43,8 @@
 // rho(D^-1 A) <= 2 and any omega < 1 gives a convergent smoother on every
 // cracked plate: the V-cycle with the same sweeps before and after the
 // coarse correction and an exact coarsest solve is symmetric positive
-// definite, as PCG needs. D is regularised by 1e-10 of its largest diagonal
-// entry (D_reg >= D keeps the bound).
+// definite, as PCG needs. A (near) singular block is replaced by n diag(D)
+// (>= D for an n x n PSD block: the bound holds, the inverse stays bounded).
 #include <cmath>
 #include <cstdint>
 #include <vector>
@@ -249,32 +249,41 @@ PERITHERM_HD inline void decouple(const double* RJ, double* centre_block) {
     if (RJ[4 * c] == 0) centre_block[4 * c] = 1.0;
 }
 
-// The smoother's inverse blocks. Level 0: the node's 2 x 2 block (xx, xy, yy)
-// with its mask; out (xx, xy, yy) of the inverse of D + tau I (0 on masked dofs).
+// The smoother's inverse blocks. The smoother needs a D_s >= D (then A <= 2 D
+// <= 2 D_s) whose inverse stays bounded: the node's own block where it is
+// well conditioned; where it is (near) singular (all of a node's bonds nearly
+// collinear: a mechanism of the crack, which K shares), n diag(D) for an n x n
+// block (a PSD block satisfies D <= n diag(D)), not the block's huge inverse,
+// which would amplify K's null direction by 1/eps and stall the PCG.
+// Level 0: the node's 2 x 2 block (xx, xy, yy) with its mask; out (xx, xy, yy)
+// of the inverse (0 on masked dofs).
 PERITHERM_HD inline void inverse2(double xx, double xy, double yy, bool ax, bool ay, double* out) {
-  const double tau = 1e-10 * hd::max(xx, yy);
   out[0] = out[1] = out[2] = 0;
   if (ax && ay) {
-    const double a = xx + tau, d = yy + tau, det = a * d - xy * xy;
-    out[0] = d / det, out[1] = -xy / det, out[2] = a / det;
+    const double det = xx * yy - xy * xy;
+    if (det > 1e-6 * xx * yy) {
+      out[0] = yy / det, out[1] = -xy / det, out[2] = xx / det;
+    } else {
+      out[0] = 0.5 / xx, out[2] = 0.5 / yy;
+    }
   } else if (ax) {
-    out[0] = 1.0 / (xx + tau);
+    out[0] = 1.0 / xx;
   } else if (ay) {
-    out[2] = 1.0 / (yy + tau);
+    out[2] = 1.0 / yy;
   }
 }
-// Level >= 1: inverse of the symmetrised centre block + tau I (cofactors).
+// Level >= 1: the symmetrised centre block; its inverse (cofactors) when its
+// reciprocal condition estimate det / (d0 d1 d2) exceeds 1e-9, else 3 diag(D)
+// (0 on a zero diagonal).
 PERITHERM_HD inline void inverse3(const double* A, double* out) {
   double S[9];
   for (int c = 0; c < 3; ++c)
     for (int d = 0; d < 3; ++d) S[3 * c + d] = 0.5 * (A[3 * c + d] + A[3 * d + c]);
-  const double tau = 1e-10 * hd::max(S[0], hd::max(S[4], S[8]));
-  S[0] += tau, S[4] += tau, S[8] += tau;
   const double c00 = S[4] * S[8] - S[5] * S[7], c01 = S[5] * S[6] - S[3] * S[8], c02 = S[3] * S[7] - S[4] * S[6];
   const double det = S[0] * c00 + S[1] * c01 + S[2] * c02;
-  if (!(det > 0)) {  // not positive (a rounding-level indefinite block): the diagonal
-    for (int i = 0; i < 9; ++i) out[i] = 0;
-    for (int c = 0; c < 3; ++c) out[4 * c] = S[4 * c] > 0 ? 1.0 / S[4 * c] : 0.0;
+  for (int i = 0; i < 9; ++i) out[i] = 0;
+  if (!(S[0] > 0 && S[4] > 0 && S[8] > 0 && det > 1e-9 * S[0] * S[4] * S[8])) {
+    for (int c = 0; c < 3; ++c) out[4 * c] = S[4 * c] > 0 ? 1.0 / (3.0 * S[4 * c]) : 0.0;
     return;
   }
   out[0] = c00 / det, out[1] = c01 / det, out[2] = c02 / det;
@@ -396,9 +405,10 @@ inline std::vector<LevelShape> plan(int nx, int ny, int a, int r0, int max_coars
 }
 
 // The coarsest level's operator as a dense matrix (n = 3 nodes), symmetrised,
-// its inverse (Cholesky of A + tau I, tau = 1e-12 of the largest diagonal
-// entry: SPD even where a fragment floats free). Host only; both backends
-// call it on the host.
+// its inverse from a modified Cholesky factorisation: a pivot that falls below
+// 1e-10 of its diagonal entry (a fragment floating free, a coarse mechanism)
+// is replaced by that entry, so L L^T = A + E with E >= 0 and the inverse stays
+// SPD and bounded. Host only; both backends call it on the host.
 inline std::vector<double> coarsest_inverse(const CoarseOp& c) {
   const long long nodes = static_cast<long long>(c.nx) * c.ny, n = 3 * nodes;
   std::vector<double> A(static_cast<std::size_t>(n * n), 0.0);
@@ -421,15 +431,12 @@ inline std::vector<double> coarsest_inverse(const CoarseOp& c) {
       A[r * n + s] = A[s * n + r] = v;
     }
   for (long long r = 0; r < n; ++r) A[r * n + r] *= 2.0;
-  double dmax = 0;
-  for (long long r = 0; r < n; ++r) dmax = std::fmax(dmax, A[r * n + r]);
-  const double tau = 1e-12 * (dmax > 0 ? dmax : 1.0);
-  for (long long r = 0; r < n; ++r) A[r * n + r] += tau;
   // Cholesky A = L L^T (lower, in place)
   for (long long k = 0; k < n; ++k) {
+    const double akk = A[k * n + k] > 0 ? A[k * n + k] : 1.0;
     double d = A[k * n + k];
     for (long long m = 0; m < k; ++m) d -= A[k * n + m] * A[k * n + m];
-    d = d > tau ? std::sqrt(d) : std::sqrt(tau);
+    d = std::sqrt(d > 1e-10 * akk ? d : akk);
     A[k * n + k] = d;
     for (long long r = k + 1; r < n; ++r) {
       double v = A[r * n + k];
