@@ -334,3 +334,40 @@ TEST_CASE("linear_pcg gmg: parameter scan (benchmark)", "[.bench][gmg]") {
                 s.stats().last_pcg_iterations, s.stats().precond_seconds, s.stats().pcg_seconds);
   }
 }
+
+TEST_CASE("linear_pcg gmg: isolated nodes, collinear and diagonal-only bonds (mechanisms) do not stall the PCG",
+          "[linear_pcg][gmg]") {
+  // Node A loses every bond, B keeps only its horizontal bonds (no y stiffness: a pinned row), C
+  // only its bonds along the diagonal (1, 1) (a singular 2 x 2 block with both dofs unknowns: a
+  // mechanism of K, as at a grown crack). gmg must converge without the ncg fallback wherever
+  // block-Jacobi does (the quick deck stalled before the smoother's near-singular blocks were
+  // bounded: 74 fallbacks in 400 steps).
+  Plate p(6e-3, 3e-3, 0.5e-3, 4, 0.0, -1.5e-3);
+  quench_like(p, 6e-3);
+  const std::size_t A = p.g.index(10, 6), B = p.g.index(24, 16), C = p.g.index(14, 9);
+  for (int k = 0; k < p.st.size(); ++k) {
+    const auto& o = p.st.offsets[k];
+    if (p.bonds.intact(A, k)) p.bonds.break_bond(A, k);
+    if (p.bonds.intact(B, k) && o.dj != 0) p.bonds.break_bond(B, k);
+    if (p.bonds.intact(C, k) && o.di != o.dj) p.bonds.break_bond(C, k);
+  }
+  p.prepare();
+  long fallbacks[2] = {0, 0};
+  int i = 0;
+  for (Precond pc : {Precond::BlockJacobi, Precond::Gmg}) {
+    LinearPcgOptions o;
+    o.preconditioner = pc;
+    LinearPcgSolver s{o};
+    std::vector<double> u(2 * p.N());
+    p.model->thermal_expansion_guess(u);
+    const double uA = u[A];
+    const auto rep = s.solve(*p.model, u, problem(p));
+    std::printf("%s: %s, %ld PCG iterations, %ld corrections, %ld fallbacks\n", pc == Precond::Gmg ? "gmg" : "block_jacobi",
+                rep.status.c_str(), rep.iterations, s.stats().corrections, s.stats().fallbacks);
+    CHECK(rep.converged);
+    CHECK(u[A] == uA);
+    for (double v : u) REQUIRE(std::isfinite(v));
+    fallbacks[i++] = s.stats().fallbacks;
+  }
+  CHECK(fallbacks[1] <= fallbacks[0]);
+}
