@@ -463,4 +463,17 @@ inline std::vector<double> coarsest_inverse(const CoarseOp& c) {
   return inv;
 }
 
+// Whether the coarsest operator (n entries, now) moved by more than tol of its
+// largest entry since its inverse was computed from `was`. If not, the old
+// inverse is kept: an SPD approximation of the new one, so the cycle stays SPD
+// (docs/theory.md), and a few broken bonds hardly move a level whose nodes
+// span thousands of fine nodes, while the dense inverse costs ~10 ms on the
+// host at 216 unknowns (405,000 nodes), in most steps of a paper-scale run.
+inline bool coarsest_moved(const std::vector<double>& was, const double* now, std::size_t n, double tol = 1e-3) {
+  if (was.size() != n) return true;
+  double m = 0, d = 0;
+  for (std::size_t i = 0; i < n; ++i) m = std::fmax(m, std::fabs(was[i])), d = std::fmax(d, std::fabs(now[i] - was[i]));
+  return d > tol * m;
+}
+
 }  // namespace peritherm::pmb::gmg

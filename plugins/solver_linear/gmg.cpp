@@ -91,7 +91,12 @@ void Gmg::setup(GmgFine f) {
 #pragma omp parallel for schedule(static)
     for (long long J = 0; J < nc; ++J) inverse3(&C.A[9 * (J * nb + mid)], &C.inv[9 * J]);
   }
-  coarse_inv_ = coarsest_inverse(coarse_op(L - 1));
+  const std::vector<double>& Ac = lv_[L - 1].A;
+  if (coarsest_moved(coarse_A_, Ac.data(), Ac.size())) {
+    coarse_inv_ = coarsest_inverse(coarse_op(L - 1));
+    coarse_A_ = Ac;
+    ++coarse_inverses_;
+  }
   for (int l = 0; l < L; ++l) {
     const std::size_t n = static_cast<std::size_t>((l == 0 ? 2 : 3) * static_cast<long long>(shape_[l].nx) * shape_[l].ny);
     Level& V = lv_[l];

@@ -15,8 +15,9 @@
 //                before and after each coarse correction (weight omega < 1)
 //
 // Nothing of the hierarchy's shape depends on the bonds; setup() rebuilds the
-// operators (milliseconds on the GPU), refresh_fine() only level 0's data
-// (for amg_lag-like reuse: the coarse levels stay as they were).
+// operators (milliseconds on the GPU; on the same object it keeps the
+// coarsest inverse when the coarsest operator hardly moved), refresh_fine()
+// only level 0's data (for amg_lag-like reuse: the coarse levels stay as they were).
 #include <cstdint>
 #include <vector>
 
@@ -58,6 +59,9 @@ class Gmg {
     return l == 0 ? 2LL * shape_[0].nx * shape_[0].ny : 3LL * shape_[l].nx * shape_[l].ny;
   }
   const std::vector<pmb::gmg::LevelShape>& shape() const { return shape_; }
+  // dense inverses of the coarsest level computed (a setup whose coarsest operator moved
+  // by at most 1e-3 of its largest entry keeps the previous one: gmg_law.hpp, coarsest_moved)
+  long coarse_inverses() const { return coarse_inverses_; }
   // the coarse operator of level l >= 1 (block stencil; tests)
   const std::vector<double>& op(int l) const { return lv_[l].A; }
 
@@ -76,6 +80,8 @@ class Gmg {
   std::vector<pmb::gmg::LevelShape> shape_;
   std::vector<Level> lv_;
   std::vector<double> coarse_inv_;
+  std::vector<double> coarse_A_;  // the coarsest operator coarse_inv_ inverts (coarsest_moved)
+  long coarse_inverses_ = 0;
 };
 
 }  // namespace peritherm::linear

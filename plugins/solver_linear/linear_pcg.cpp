@@ -265,6 +265,7 @@ std::map<std::string, double> LinearPcgSolver::statistics() const {
     m["gmg_builds"] = double(st_.gmg_builds);
     m["gmg_lagged"] = double(st_.gmg_lagged);
     m["gmg_levels"] = double(st_.gmg_levels);
+    m["gmg_coarse_inverses"] = double(st_.gmg_coarse_inverses);
   }
   return m;
 }
@@ -731,13 +732,14 @@ void LinearPcgSolver::build_gmg(const LinearProblem& pb) {
   GmgOptions go;
   go.aggregate = o_.gmg_aggregate, go.smoothing = o_.gmg_smoothing, go.omega = o_.gmg_omega;
   go.cycle = o_.gmg_cycle, go.max_coarse = o_.gmg_coarse, go.scale = o_.gmg_scale;
-  I.gmg = std::make_unique<Gmg>(go);
+  if (!I.gmg) I.gmg = std::make_unique<Gmg>(go);  // the same object: it may keep its coarsest inverse
   I.gmg->setup(std::move(f));
   I.gmg_age = 0;
   I.gmg_fresh_iterations = -1;
   I.gmg_stale = false;
   ++st_.gmg_builds;
   st_.gmg_levels = I.gmg->levels();
+  st_.gmg_coarse_inverses = I.gmg->coarse_inverses();
 }
 
 void LinearPcgSolver::apply_rows(const Eigen::VectorXd& x, Eigen::VectorXd& y) const {

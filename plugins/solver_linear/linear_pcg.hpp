@@ -102,6 +102,7 @@ struct LinearPcgStats {
   long gmg_builds = 0;          // gmg: hierarchies built (coarse operators from the bonds)
   long gmg_lagged = 0;          // gmg: setups that kept the coarse levels (gmg_lag), level 0 refreshed
   int gmg_levels = 0;           // gmg: levels of the last build (fine included)
+  long gmg_coarse_inverses = 0; // gmg: dense inverses of the coarsest level (builds keep it while it hardly moved)
 };
 
 class LinearPcgSolver final : public Solver {

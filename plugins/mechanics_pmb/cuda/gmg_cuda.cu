@@ -237,10 +237,13 @@ void CudaGmg::build(const double* dg, const std::uint8_t* mask, cudaStream_t s) 
   std::vector<double> A(nA);
   PT_CUDA(cudaMemcpyAsync(A.data(), lv_[L - 1].A.get(), sizeof(double) * nA, cudaMemcpyDeviceToHost, s));
   PT_CUDA(cudaStreamSynchronize(s));
+  if (!coarsest_moved(coarse_A_, A.data(), A.size())) return;  // the previous inverse still fits (gmg.cpp alike)
   const std::vector<double> inv = coarsest_inverse(CoarseOp{cs.nx, cs.ny, cs.r, A.data()});
   if (coarse_inv_.size() != inv.size()) coarse_inv_.allocate(inv.size());
   PT_CUDA(cudaMemcpyAsync(coarse_inv_.get(), inv.data(), sizeof(double) * inv.size(), cudaMemcpyHostToDevice, s));
   PT_CUDA(cudaStreamSynchronize(s));
+  coarse_A_ = std::move(A);
+  ++coarse_inverses_;
 }
 
 double* CudaGmg::cycle(int l, const double* b0, double* x0, double* y0, const int* act, cudaStream_t s) {

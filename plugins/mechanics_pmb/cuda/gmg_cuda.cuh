@@ -40,6 +40,7 @@ class CudaGmg {
   // z = M r ([x | y] layout, r and z 0 on masked dofs).
   void enqueue_apply(const double* r, double* z, const int* active, cudaStream_t s);
   int levels() const { return static_cast<int>(shape_.size()); }
+  long coarse_inverses() const { return coarse_inverses_; }
 
  private:
   struct Level {
@@ -58,6 +59,8 @@ class CudaGmg {
   std::vector<Level> lv_;
   Buffer<double> inv0_, tmp0_, coarse_inv_;
   Buffer<double> r0_;  // level 0's residual
+  std::vector<double> coarse_A_;  // the coarsest operator coarse_inv_ inverts (gmg_law.hpp, coarsest_moved)
+  long coarse_inverses_ = 0;
 };
 
 }  // namespace peritherm::pmb::cuda

@@ -308,6 +308,7 @@ std::map<std::string, double> CudaLinearPcgSolver::statistics() const {
     m["gmg_lagged"] = double(gmg_lagged_);
     m["gmg_levels"] = double(gmg_levels_);
     m["linear_precond_seconds"] = precond_seconds_;
+    m["gmg_coarse_inverses"] = b_ && b_->gmg ? double(b_->gmg->coarse_inverses()) : 0.0;
   }
   return m;
 }
