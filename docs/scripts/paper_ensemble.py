@@ -651,21 +651,28 @@ def fig8_points(pool, v=0.1):
     return out
 
 
-MARKERS = {   # family -> (marker, colour, filled, label): peritherm_plot.py's Fig. 6 markers
-    "none": ("v", "#404040", True, "no crack growth"),
-    "straight": ("D", "#1f4e9c", True, "straight"),
-    "oscillating": ("+", "#1a9641", False, "oscillating"),
-    "branched": ("x", "#d7301f", False, "branched"),
-    "irregular": ("o", "#8c6d31", False, "irregular (no paper class)"),
-    "failed": ("s", "#b000b0", False, "failed / interrupted"),
-    "not_run": ("$?$", "#b0b0b0", False, "not run"),
-}
+def _paper_markers():
+    """family -> (marker, colour, filled, label): peritherm_plot.py's Fig. 6 markers (one table for
+    both pictures), plus this script's two states of a case that has no class."""
+    sys.path.insert(0, os.path.join(REPO, "framework", "app"))
+    try:
+        from peritherm_plot import MARKERS as base
+    finally:
+        sys.path.pop(0)
+    m = {k: v for k, v in base.items() if k}
+    m["irregular"] = m["irregular"][:3] + ("irregular (no paper class)",)
+    m["failed"] = ("s", "#b000b0", False, "failed / interrupted")
+    m["not_run"] = ("$?$", "#b0b0b0", False, "not run")
+    return m
+
+
 
 
 PAPER_OFFSET = 0.017   # mm/s: the paper's open markers sit this far left of the grid point
 
 
 def plot_fig6(pool, out, plt):
+    MARKERS = _paper_markers()
     fig, ax = plt.subplots(figsize=(7.5, 6.0), dpi=150, layout="constrained")
     groups = {}
     for v, w in GRIDS[6]:
