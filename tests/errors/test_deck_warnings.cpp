@@ -98,6 +98,14 @@ TEST_CASE("active_region all warns about the unneeded solve and rigid-body modes
   CHECK(has(warnings_of({"active_region.mode=all"}), "rigid-body"));
 }
 
+TEST_CASE("gmg on a plate with no fixed node warns (every solve fell back to ncg, session 7)", "[deck][warnings]") {
+  const std::vector<std::string> pcg{"solver.type=linear_pcg"};
+  auto with = [&](std::vector<std::string> o) { o.insert(o.begin(), pcg.begin(), pcg.end()); return o; };
+  CHECK(has(warnings_of(with({"active_region.mode=all", "solver.preconditioner=gmg"})), "rigid-body modes, and every solve falls back"));
+  CHECK_FALSE(has(warnings_of(with({"solver.preconditioner=gmg"})), "every solve falls back"));
+  CHECK_FALSE(has(warnings_of(with({"active_region.mode=all", "solver.preconditioner=block_jacobi"})), "every solve falls back"));
+}
+
 TEST_CASE("the existing increment warning still fires", "[deck][warnings]") {
   // dx = 0.4/6 mm = 0.0667 mm; 0.1 mm per step exceeds it (steps shortened so the
   // inactive region survives: -4.5 + 0.1 * 200 + 10 < 30 mm)
