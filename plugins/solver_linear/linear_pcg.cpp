@@ -954,12 +954,44 @@ SolveReport LinearPcgSolver::solve(MechanicsModel& model, std::span<double> u, c
   const long R = static_cast<long>(row_node_.size());
   std::vector<double> F(2 * N);
   Eigen::VectorXd rhs(2 * R), du(2 * R);
+  // gmg on a plate with no fixed node (active_region.mode: all): K is singular along the
+  // plate's three rigid-body modes and the nonlinear force F(u) is not exactly orthogonal to
+  // them; the multigrid's coarse correction resolves that direction and puts a rigid rotation
+  // into du, which the nonlinear force rejects (every solve fell back to ncg: session 7). The
+  // rigid modes (on the active rows, orthonormalised) are projected out of the right-hand side
+  // and out of each correction. The other preconditioners barely excite that direction and
+  // keep their iterates (and the GPU's, which has no such projection yet).
+  std::vector<Eigen::VectorXd> rigid;
+  if (o_.preconditioner == Precond::Gmg && R > 0 &&
+      std::none_of(key_fixed_.begin(), key_fixed_.end(), [](auto f) { return f != 0; })) {
+    const Grid& g = pb.grid;
+    double xc = 0, yc = 0;
+    for (long r = 0; r < R; ++r) xc += g.xn(static_cast<std::size_t>(row_node_[r])), yc += g.yn(static_cast<std::size_t>(row_node_[r]));
+    xc /= double(R), yc /= double(R);
+    for (int m = 0; m < 3; ++m) {
+      Eigen::VectorXd b = Eigen::VectorXd::Zero(2 * R);
+      for (long r = 0; r < R; ++r) {
+        const std::size_t n = static_cast<std::size_t>(row_node_[r]);
+        const double bx = m == 0 ? 1.0 : m == 1 ? 0.0 : -(g.yn(n) - yc);
+        const double by = m == 0 ? 0.0 : m == 1 ? 1.0 : (g.xn(n) - xc);
+        b[2 * r] = row_active_[2 * r] ? bx : 0.0;
+        b[2 * r + 1] = row_active_[2 * r + 1] ? by : 0.0;
+      }
+      for (const auto& q : rigid) b -= q.dot(b) * q;  // Gram-Schmidt
+      const double nb = b.norm();
+      if (nb > 0) rigid.push_back(b / nb);
+    }
+  }
+  auto deflate = [&](Eigen::VectorXd& v) {
+    for (const auto& q : rigid) v -= q.dot(v) * q;
+  };
   auto gather = [&](const std::vector<double>& v) {
     for (long r = 0; r < R; ++r) {
       const std::size_t n = static_cast<std::size_t>(row_node_[r]);
       rhs[2 * r] = row_active_[2 * r] ? v[n] : 0.0;
       rhs[2 * r + 1] = row_active_[2 * r + 1] ? v[n + N] : 0.0;
     }
+    deflate(rhs);
   };
   auto update = [&]() {
     for (long r = 0; r < R; ++r) {
@@ -1002,6 +1034,7 @@ SolveReport LinearPcgSolver::solve(MechanicsModel& model, std::span<double> u, c
     gather(F);
     bool ok = false;
     pcg(rhs, du, lin2, ok);
+    deflate(du);
     if (!ok) {
       why = "PCG did not converge";
       break;

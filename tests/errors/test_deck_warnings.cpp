@@ -98,12 +98,16 @@ TEST_CASE("active_region all warns about the unneeded solve and rigid-body modes
   CHECK(has(warnings_of({"active_region.mode=all"}), "rigid-body"));
 }
 
-TEST_CASE("gmg on a plate with no fixed node warns (every solve fell back to ncg, session 7)", "[deck][warnings]") {
-  const std::vector<std::string> pcg{"solver.type=linear_pcg"};
+TEST_CASE("gmg on the cuda backend on a plate with no fixed node warns (most solves fell back to ncg, session 7)",
+          "[deck][warnings]") {
+  const std::vector<std::string> pcg{"solver.type=linear_pcg", "execution.backend=cuda"};
   auto with = [&](std::vector<std::string> o) { o.insert(o.begin(), pcg.begin(), pcg.end()); return o; };
-  CHECK(has(warnings_of(with({"active_region.mode=all", "solver.preconditioner=gmg"})), "rigid-body modes, and every solve falls back"));
-  CHECK_FALSE(has(warnings_of(with({"solver.preconditioner=gmg"})), "every solve falls back"));
-  CHECK_FALSE(has(warnings_of(with({"active_region.mode=all", "solver.preconditioner=block_jacobi"})), "every solve falls back"));
+  CHECK(has(warnings_of(with({"active_region.mode=all", "solver.preconditioner=gmg"})), "rigid-body modes, and most solves fall back"));
+  CHECK_FALSE(has(warnings_of(with({"solver.preconditioner=gmg"})), "most solves fall back"));
+  CHECK_FALSE(has(warnings_of(with({"active_region.mode=all", "solver.preconditioner=block_jacobi"})), "most solves fall back"));
+  // the CPU twin projects the rigid-body modes out (test_linear_gmg): no warning on the cpu backend
+  CHECK_FALSE(has(warnings_of({"solver.type=linear_pcg", "active_region.mode=all", "solver.preconditioner=gmg"}),
+                  "most solves fall back"));
 }
 
 TEST_CASE("the existing increment warning still fires", "[deck][warnings]") {
