@@ -31,6 +31,7 @@
 
 #include "io/h5.hpp"
 #include "support/shell.hpp"
+#include "support/small_quench.hpp"
 
 using namespace peritherm;
 namespace fs = std::filesystem;
@@ -46,20 +47,15 @@ const int kNodes = 45 * 15;
 // `calm`: the front moves 1e-5 mm a step, so no bond breaks and a step after
 // the first is one cheap warm-started solve (tests that need many steps).
 std::string quench_deck(const std::string& run, bool calm = false) {
-  return std::string(R"(domain: {length: 12 mm, width: 4 mm, horizon: 0.8 mm, m: 3}
-material: {thermal_expansion: 9e-6 1/K}
-precracks:
-  - {start: [0 mm, 0 mm], length: 1 mm, angle: 45}
-)") + (calm ? "cold_front: {start: -3 mm, increment: 0.00001 mm}" : "cold_front: {start: -3 mm, increment: 0.12 mm}") +
-         R"(
-active_region: {mode: front, inactive_beyond: 7 mm}
-thermal: {type: analytical, T0: 20 degC, T_gap: 300 degC, H: 4 mm, L_D: 1 mm}
-failure:
-  - type: critical_stretch
-  - type: bridging_bonds
-analysis:
-  - type: crack
-)" + "run: " + run + "\n";
+  // the tests' small quench deck (support/small_quench.hpp) with this test's run line
+  auto swap = [](std::string d, const std::string& from, const std::string& to) {
+    const auto at = d.find(from);
+    REQUIRE(at != std::string::npos);
+    return d.replace(at, from.size(), to);
+  };
+  std::string d = swap(peritherm_test::kSmallQuench, "run: {steps: 16, output_every: 4, checkpoint_every: 0}",
+                       "run: " + run);
+  return calm ? swap(d, "increment: 0.12 mm", "increment: 0.00001 mm") : d;
 }
 
 // A run that is still going when the test signals it: the front barely

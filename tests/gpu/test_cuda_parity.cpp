@@ -7,6 +7,7 @@
 #include <catch2/catch.hpp>
 
 #include "support/skip.hpp"
+#include "support/small_quench.hpp"
 
 #ifdef PERITHERM_CUDA_BUILD
 #include <yaml-cpp/yaml.h>
@@ -607,24 +608,12 @@ TEST_CASE("cuda failure rounds on the device break exactly the CPU criteria's bo
 }
 
 namespace {
-// A small quench deck (12 x 4 mm, delta 0.4 mm, m 6: 180 x 60 nodes), G0(T),
-// both criteria, the crack analysis; the front passes the notch (x = 0) at
-// step 25 and ends 1.8 mm past it, so bonds break (REQUIRE below).
-const char* kDeviceQuench = R"(domain: {length: 12 mm, width: 4 mm, horizon: 0.4 mm, m: 6}
-material: {thermal_expansion: 9e-6 1/K, fracture_energy: {model: temperature_dependent}}
-precracks:
-  - {start: [0 mm, 0 mm], length: 1 mm, angle: 45}
-cold_front: {start: -3 mm, increment: 0.12 mm}
-active_region: {mode: front, inactive_beyond: 7 mm}
-thermal: {type: analytical, T0: 20 degC, T_gap: 300 degC, H: 4 mm, L_D: 1 mm}
-failure:
-  - type: critical_stretch
-  - type: bridging_bonds
-analysis:
-  - type: crack
-execution: {backend: cuda}
-run: {steps: 40, output_every: 10, checkpoint_every: 0}
-)";
+// The tests' small quench deck (support/small_quench.hpp) at delta 0.4 mm, m 6 (180 x 60
+// nodes), with G0(T), on the cuda backend, 40 steps: the front passes the notch (x = 0) at
+// step 25 and ends 1.8 mm past it, so bonds break (REQUIRE below). A case's own sets follow.
+const std::vector<std::string> kDeviceQuenchSets{
+    "domain.horizon=0.4mm", "domain.m=6", "material.fracture_energy.model=temperature_dependent",
+    "execution.backend=cuda", "run.steps=40", "run.output_every=10"};
 
 std::filesystem::path fresh_dir(const std::string& name) {
   // under the temporary folder (the carried binary runs where its build folder does not exist)
@@ -644,7 +633,9 @@ struct RunResult {
 RunResult run_deck(const std::vector<std::string>& sets, const std::string& dir, std::optional<int> stop_after = {},
                    bool resume = false) {
   Log quiet(Log::Quiet);
-  Simulation s(load_deck_string(kDeviceQuench, "q.yaml", ".", sets, registry()), registry(), quiet);
+  std::vector<std::string> all = kDeviceQuenchSets;
+  all.insert(all.end(), sets.begin(), sets.end());
+  Simulation s(load_deck_string(peritherm_test::kSmallQuench, "q.yaml", ".", all, registry()), registry(), quiet);
   RunOptions o;
   o.output_dir = dir;
   o.stop_after = stop_after;
