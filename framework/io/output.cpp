@@ -1,3 +1,4 @@
+#include "core/format.hpp"
 #include "io/output.hpp"
 
 #include <algorithm>
@@ -16,11 +17,7 @@ namespace peritherm {
 
 namespace {
 
-std::string num(double v) {
-  char b[40];
-  std::snprintf(b, sizeof b, "%.17g", v);
-  return b;
-}
+std::string num(double v) { return format_g(v, 17); }
 
 // Field name -> (XDMF attribute name, components, dataset type for XDMF).
 struct FieldInfo {

@@ -1,3 +1,4 @@
+#include "core/format.hpp"
 #include "run/plugin.hpp"
 
 #include <sstream>
@@ -29,11 +30,7 @@ Summary::Item* Summary::find(const std::string& key) {
     if (k == key) return &v;
   return nullptr;
 }
-static std::string num(double v) {
-  std::ostringstream os;
-  os << std::setprecision(12) << v;
-  return os.str();
-}
+static std::string num(double v) { return format_g(v, 12); }
 void Summary::set(const std::string& key, double v) {
   Item it{std::isfinite(v) ? num(v) : std::string(".nan"), true, v};
   if (auto* p = find(key)) *p = it; else items_.emplace_back(key, it);

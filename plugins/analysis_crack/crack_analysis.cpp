@@ -1,5 +1,6 @@
 // Crack-path extraction and classification; see crack_analysis.hpp for the
 // steps and docs/analysis.md for the thresholds.
+#include "core/format.hpp"
 #include "crack_analysis.hpp"
 
 #include <algorithm>
@@ -639,9 +640,7 @@ namespace {
 std::string num(double v) {
   if (std::isnan(v)) return ".nan";
   if (std::isinf(v)) return v > 0 ? ".inf" : "-.inf";
-  char b[32];
-  std::snprintf(b, sizeof b, "%.6g", v);
-  return b;
+  return format_g(v, 6);
 }
 
 }  // namespace

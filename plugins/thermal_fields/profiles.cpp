@@ -9,6 +9,7 @@
 #include <fstream>
 #include <sstream>
 
+#include "core/format.hpp"
 #include "core/units.hpp"
 #include "thermal_fields.hpp"
 
@@ -63,12 +64,7 @@ double eq15_blend(double T1, double v1, double T2, double v2, double v) {
 // --- files ----------------------------------------------------------------------
 namespace {
 
-std::string num(double v) {
-  std::ostringstream o;
-  o.precision(10);
-  o << v;
-  return o.str();
-}
+std::string num(double v) { return format_g(v, 10); }
 
 std::string trim(const std::string& s) {
   const auto b = s.find_first_not_of(" \t\r\n");

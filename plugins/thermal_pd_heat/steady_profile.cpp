@@ -9,6 +9,7 @@
 
 #include <yaml-cpp/yaml.h>
 
+#include "core/format.hpp"
 #include "core/error.hpp"
 #include "core/registry.hpp"
 #include "core/units.hpp"
@@ -18,14 +19,6 @@
 
 namespace peritherm::plugins {
 
-namespace {
-std::string g6(double v) {
-  std::ostringstream o;
-  o.precision(6);
-  o << v;
-  return o.str();
-}
-}  // namespace
 
 // In the frame of the water line the plate moves towards -x at v; with T uniform across
 // the width (insulated edges, exchange independent of y) pd_heat's steady state solves
@@ -83,9 +76,9 @@ std::string steady_profile_text(const Params& heat, const Material& mat, double 
   std::vector<std::string> notes = {
       "pd_heat 1D limit (docs/heat.md): k T'' + rho c v T' - (H/b)(T - T_env) = 0, h_c = H/2 per face, e = b",
       "pd_heat: bath " + heat.string("bath") + ", gap_mode " + heat.string("gap_mode") + ", oven " +
-          heat.string("oven") + "; H_water = " + g6(heat.real("h_water")) + ", H_air = " + g6(heat.real("h_air")) +
-          ", H_oven = " + g6(heat.real("h_oven")) + " W/(m^2 K) (both faces), b = " +
-          g6(heat.real("thickness") * 1e3) + " mm",
+          heat.string("oven") + "; H_water = " + format_g(heat.real("h_water"), 6) + ", H_air = " + format_g(heat.real("h_air"), 6) +
+          ", H_oven = " + format_g(heat.real("h_oven"), 6) + " W/(m^2 K) (both faces), b = " +
+          format_g(heat.real("thickness") * 1e3, 6) + " mm",
       "a prescribed region is a Dirichlet end (x = 0 bath, x = gap oven); beyond the samples the end values hold",
       "no heat transfer coefficient was fitted to any profile: every value comes from the deck"};
   if (!origin.empty()) notes.push_back("deck: " + origin);
@@ -180,7 +173,7 @@ int thermal_profile_body(Registry& reg, int argc, char** argv, const char* usage
     std::ofstream f(out);
     if (!f || !(f << text) || !(f.flush()))
       throw RunError("thermal-profile: cannot write " + out);
-    std::cerr << "wrote " << out << " (v = " << g6(speed * 1e3) << " mm/s)\n";
+    std::cerr << "wrote " << out << " (v = " << format_g(speed * 1e3, 6) << " mm/s)\n";
   }
   return 0;
 }
