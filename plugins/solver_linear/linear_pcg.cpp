@@ -67,6 +67,17 @@ bool all_finite(std::span<const double> v) {
     if (!std::isfinite(x)) return false;
   return true;
 }
+// The unknown nodes (row r -> grid node rows[r]) with their grid indices and positions:
+// what sa_amg's setup and rigid_body_modes read.
+std::vector<SaAmgNode> unknown_nodes(const std::vector<long>& rows, const Grid& g) {
+  std::vector<SaAmgNode> nodes(rows.size());
+  for (std::size_t r = 0; r < rows.size(); ++r) {
+    const std::size_t n = static_cast<std::size_t>(rows[r]);
+    nodes[r] = {static_cast<int>(n % g.nx), static_cast<int>(n / g.nx), g.xn(n), g.yn(n)};
+  }
+  return nodes;
+}
+
 }  // namespace
 
 struct LinearPcgSolver::Impl {
@@ -673,11 +684,7 @@ void LinearPcgSolver::build_amg(const LinearProblem& pb) {
   ao.smoothing = o_.amg_smoothing;
   ao.filter_radius = o_.amg_filter;
   I.amg = std::make_unique<SaAmg>(ao);
-  std::vector<SaAmgNode> nodes(static_cast<std::size_t>(R));
-  for (long r = 0; r < R; ++r) {
-    const std::size_t n = static_cast<std::size_t>(row_node_[r]);
-    nodes[r] = {static_cast<int>(n % g.nx), static_cast<int>(n / g.nx), g.xn(n), g.yn(n)};
-  }
+  const std::vector<SaAmgNode> nodes = unknown_nodes(row_node_, g);
   if (o_.amg_lag > 0 || dead_count_ > 0) {
     I.amg_K = compacted();  // the fresh assembly's pattern (sa_amg reads pinned rows from it)
     I.amg->setup(I.amg_K, nodes);
@@ -964,19 +971,11 @@ SolveReport LinearPcgSolver::solve(MechanicsModel& model, std::span<double> u, c
   std::vector<Eigen::VectorXd> rigid;
   if (o_.preconditioner == Precond::Gmg && R > 0 &&
       std::none_of(key_fixed_.begin(), key_fixed_.end(), [](auto f) { return f != 0; })) {
-    const Grid& g = pb.grid;
-    double xc = 0, yc = 0;
-    for (long r = 0; r < R; ++r) xc += g.xn(static_cast<std::size_t>(row_node_[r])), yc += g.yn(static_cast<std::size_t>(row_node_[r]));
-    xc /= double(R), yc /= double(R);
+    const Eigen::MatrixXd B = rigid_body_modes(unknown_nodes(row_node_, pb.grid));
     for (int m = 0; m < 3; ++m) {
-      Eigen::VectorXd b = Eigen::VectorXd::Zero(2 * R);
-      for (long r = 0; r < R; ++r) {
-        const std::size_t n = static_cast<std::size_t>(row_node_[r]);
-        const double bx = m == 0 ? 1.0 : m == 1 ? 0.0 : -(g.yn(n) - yc);
-        const double by = m == 0 ? 0.0 : m == 1 ? 1.0 : (g.xn(n) - xc);
-        b[2 * r] = row_active_[2 * r] ? bx : 0.0;
-        b[2 * r + 1] = row_active_[2 * r + 1] ? by : 0.0;
-      }
+      Eigen::VectorXd b = B.col(m);
+      for (long i = 0; i < 2 * R; ++i)
+        if (!row_active_[static_cast<std::size_t>(i)]) b[i] = 0.0;
       for (const auto& q : rigid) b -= q.dot(b) * q;  // Gram-Schmidt
       const double nb = b.norm();
       if (nb > 0) rigid.push_back(b / nb);

@@ -145,6 +145,21 @@ SaAmg::SpMat filtered(const SaAmg::SpMat& A, const std::vector<int>& ci, const s
 
 }  // namespace
 
+Eigen::MatrixXd rigid_body_modes(const std::vector<SaAmgNode>& nodes) {
+  const long R0 = static_cast<long>(nodes.size());
+  double xm = 0, ym = 0, ext = 0;
+  for (const auto& p : nodes) xm += p.x, ym += p.y;
+  if (R0) xm /= static_cast<double>(R0), ym /= static_cast<double>(R0);
+  for (const auto& p : nodes) ext = std::max({ext, std::abs(p.x - xm), std::abs(p.y - ym)});
+  if (!(ext > 0)) ext = 1;
+  Eigen::MatrixXd B = Eigen::MatrixXd::Zero(2 * R0, 3);
+  for (long r = 0; r < R0; ++r) {
+    const double x = (nodes[r].x - xm) / ext, y = (nodes[r].y - ym) / ext;
+    B(2 * r, 0) = 1, B(2 * r + 1, 1) = 1, B(2 * r, 2) = -y, B(2 * r + 1, 2) = x;
+  }
+  return B;
+}
+
 void SaAmg::setup(const SpMat& A, const std::vector<SaAmgNode>& nodes) {
   PERITHERM_VERIFY(A.rows() == A.cols() && A.rows() == 2 * static_cast<Eigen::Index>(nodes.size()),
                    "sa_amg: the matrix must have 2 rows per node");
@@ -156,18 +171,9 @@ void SaAmg::setup(const SpMat& A, const std::vector<SaAmgNode>& nodes) {
   // Level 0: 2 dofs per node; near-null space = rigid-body modes (positions
   // centred and scaled to O(1) so that the three columns are comparable).
   std::vector<int> ci(R0), cj(R0);
-  double xm = 0, ym = 0, ext = 0;
-  for (const auto& p : nodes) xm += p.x, ym += p.y;
-  if (R0) xm /= static_cast<double>(R0), ym /= static_cast<double>(R0);
-  for (const auto& p : nodes) ext = std::max({ext, std::abs(p.x - xm), std::abs(p.y - ym)});
-  if (!(ext > 0)) ext = 1;
-  Eigen::MatrixXd B = Eigen::MatrixXd::Zero(2 * R0, 3);
+  Eigen::MatrixXd B = rigid_body_modes(nodes);
   const Eigen::VectorXd d0 = A.diagonal();
-  for (long r = 0; r < R0; ++r) {
-    ci[r] = nodes[r].i, cj[r] = nodes[r].j;
-    const double x = (nodes[r].x - xm) / ext, y = (nodes[r].y - ym) / ext;
-    B(2 * r, 0) = 1, B(2 * r + 1, 1) = 1, B(2 * r, 2) = -y, B(2 * r + 1, 2) = x;
-  }
+  for (long r = 0; r < R0; ++r) ci[r] = nodes[r].i, cj[r] = nodes[r].j;
   // Pinned rows (identity rows of K: no stiffness in that direction) carry no mode.
   for (long r = 0; r < R0; ++r)
     for (int c = 0; c < 2; ++c) {

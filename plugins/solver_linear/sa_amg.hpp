@@ -24,6 +24,7 @@
 // Cycle (apply): one V-cycle, nu damped-Jacobi sweeps (weight 4/(3 rho)) before
 // and after the coarse correction: a symmetric positive-definite operator, as
 // PCG needs.
+#include <Eigen/Dense>
 #include <Eigen/Sparse>
 #include <Eigen/SparseCholesky>
 #include <memory>
@@ -48,6 +49,12 @@ struct SaAmgNode {  // one fine unknown node: grid indices, position; its dofs a
   int i = 0, j = 0;
   double x = 0, y = 0;
 };
+
+// The plate's three rigid-body modes (x, y translation, in-plane rotation) on the
+// unknown nodes, 2 R x 3, rows interleaved (x, y) as in SaAmg::setup; positions
+// centred and scaled to O(1) so that the three columns are comparable. The amg's
+// near-null space, and what linear_pcg projects out on a plate with no fixed node.
+Eigen::MatrixXd rigid_body_modes(const std::vector<SaAmgNode>& nodes);
 
 class SaAmg {
  public:
