@@ -110,22 +110,30 @@ PERITHERM_HD inline void times_T(const double* B, int rows, const double* T, dou
     }
 }
 
+// The three rigid-body modes (x, y translation, in-plane rotation about a
+// centre X) at a level-0 node with dof mask (ax, ay), d = X_n - X in fine
+// spacings: B (2 x 3, rows x, y) = S C(d), S the node's selection of its
+// masked translations. The aggregates' bases below, and the GPU linear_pcg's
+// projection of a floating plate's rigid modes (cuda/pcg_cuda.cu).
+PERITHERM_HD inline void fine_modes(bool ax, bool ay, double dx, double dy, double* B) {
+  const double S[6] = {ax ? 1.0 : 0.0, 0, 0, 0, ay ? 1.0 : 0.0, 0};
+  shifted_modes(S, 2, dx, dy, B);
+}
+
 // Level 0 -> 1: the basis of aggregate (Ji, Jj): R_J (9) and the prolongation
 // blocks of its fine nodes (6 per node: x row, y row; P0 + 6 n).
 PERITHERM_HD inline void basis_fine(int Ji, int Jj, int a, int nx, int ny, const std::uint8_t* mask, double* RJ,
                                     double* P0) {
   const int N = nx * ny;
   const double cx = centre(Ji, a), cy = centre(Jj, a);
-  double G[9] = {0, 0, 0, 0, 0, 0, 0, 0, 0}, T[9], S[6], B[6];
+  double G[9] = {0, 0, 0, 0, 0, 0, 0, 0, 0}, T[9], B[6];
   for (int pass = 0; pass < 2; ++pass) {
     for (int pj = 0; pj < a; ++pj)
       for (int pi = 0; pi < a; ++pi) {
         const int i = a * Ji + pi, j = a * Jj + pj;
         if (i >= nx || j >= ny) continue;
         const int n = j * nx + i;
-        S[0] = mask[n] ? 1.0 : 0.0, S[1] = 0, S[2] = 0;
-        S[3] = 0, S[4] = mask[n + N] ? 1.0 : 0.0, S[5] = 0;
-        shifted_modes(S, 2, i - cx, j - cy, B);
+        fine_modes(mask[n] != 0, mask[n + N] != 0, i - cx, j - cy, B);
         if (pass == 0) add_gram(B, 2, G);
         else times_T(B, 2, T, P0 + 6 * static_cast<long long>(n));
       }
