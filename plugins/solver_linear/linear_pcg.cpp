@@ -967,7 +967,8 @@ SolveReport LinearPcgSolver::solve(MechanicsModel& model, std::span<double> u, c
   // into du, which the nonlinear force rejects (every solve fell back to ncg: session 7). The
   // rigid modes (on the active rows, orthonormalised) are projected out of the right-hand side
   // and out of each correction. The other preconditioners barely excite that direction and
-  // keep their iterates (and the GPU's, which has no such projection yet).
+  // keep their iterates. The GPU gmg projects the same modes (cuda/pcg_cuda.cu, RigidModes:
+  // orthogonalised analytically in grid indices, the same span).
   std::vector<Eigen::VectorXd> rigid;
   if (o_.preconditioner == Precond::Gmg && R > 0 &&
       std::none_of(key_fixed_.begin(), key_fixed_.end(), [](auto f) { return f != 0; })) {

@@ -8,6 +8,8 @@
 //   per correction (modified Newton, at most max_corrections):
 //                force     F = F(u), |F|^2 (the true PMB force, Eq. 12)
 //                PCG       K du = mask F from du = 0, to |r| <= linear_rtol sqrt(tol2)
+//                          (gmg on a plate with no fixed node: the rigid-body
+//                          modes projected out of mask F and out of du, as the CPU)
 //                update    u_keep = u; u += du; F(u), |F|^2; undo when |F| grew
 //   ends at Eq. 13b (|F|^2 <= tol2, as ncg), else the GPU ncg finishes.
 //
@@ -260,6 +262,136 @@ __global__ void __launch_bounds__(256) k_dir(PcgArgs a, const double* z, double*
     p[i] = fma(be, p[i], z[i]);
 }
 
+// gmg on a plate with no fixed node (active_region.mode: all): the rigid-body
+// projection of linear_pcg.cpp (its lambda `deflate`: the three rigid modes on
+// the dof mask, orthonormalised, projected out of the right-hand side and out
+// of each correction). The span of {t_x, t_y, rotation} on the masked dofs
+// does not depend on the origin or the scale of the coordinates, so the modes
+// are taken in grid indices (i, j), n = j nx + i, and orthogonalised
+// analytically: b0 = e_x on Mx (the masked x dofs), b1 = e_y on My, b2 the
+// rotation about (ibar, jbar), ibar the mean i over My, jbar the mean j over
+// Mx (b2 = -(j - jbar) on Mx, (i - ibar) on My: orthogonal to b0 and b1).
+// The projection is v -= sum_c b_c (b_c.v) / |b_c|^2, |b0|^2 = |Mx|,
+// |b1|^2 = |My|, |b2|^2 = sum_Mx (j - jbar)^2 + sum_My (i - ibar)^2, from
+// integer sums (exact, deterministic). A mode with |b_c|^2 = 0 is dropped (as
+// the CPU's Gram-Schmidt does); with any fixed node nothing is projected.
+struct RigidModes {
+  // sums over the mask (k_rigid_sums): |Mx|, sum_Mx j, sum_Mx j^2, |My|, sum_My i, sum_My i^2, fixed nodes
+  unsigned long long sum[7];
+  // k_rigid_finish: the rotation's centre, 1 / |b_c|^2 (0: mode dropped), whether to project at all
+  double ibar, jbar, w[3];
+  int on;
+};
+
+// The modes at node n (gmg_law.hpp: the formula of the multigrid's aggregates).
+__device__ __forceinline__ void rigid_modes_at(const RigidModes& m, int n, int nx, bool ax, bool ay, double* Bn) {
+  gmg::fine_modes(ax, ay, (n % nx) - m.ibar, (n / nx) - m.jbar, Bn);
+}
+
+// The integer sums of RigidModes over the dof mask (m->sum zeroed before).
+__global__ void __launch_bounds__(256) k_rigid_sums(int N, int nx, const std::uint8_t* mask, const std::uint8_t* fixed,
+                                                    RigidModes* m) {
+  unsigned long long s[7] = {0, 0, 0, 0, 0, 0, 0};
+  for (int n = blockIdx.x * blockDim.x + threadIdx.x; n < N; n += gridDim.x * blockDim.x) {
+    const unsigned long long i = static_cast<unsigned long long>(n % nx), j = static_cast<unsigned long long>(n / nx);
+    if (mask[n]) s[0] += 1, s[1] += j, s[2] += j * j;
+    if (mask[n + N]) s[3] += 1, s[4] += i, s[5] += i * i;
+    if (fixed[n]) s[6] += 1;
+  }
+  __shared__ unsigned long long sh[7][32];
+  const int lane = threadIdx.x & 31, wid = threadIdx.x >> 5, nwarp = (blockDim.x + 31) >> 5;
+  for (int c = 0; c < 7; ++c) {
+    for (int o = 16; o > 0; o >>= 1) s[c] += __shfl_down_sync(0xffffffffu, s[c], o);
+    if (lane == 0) sh[c][wid] = s[c];
+  }
+  __syncthreads();
+  if (threadIdx.x < 7) {
+    unsigned long long t = 0;
+    for (int w = 0; w < nwarp; ++w) t += sh[threadIdx.x][w];
+    if (t) atomicAdd(&m->sum[threadIdx.x], t);  // integers: the order does not matter
+  }
+}
+
+// The derived values (one thread).
+__global__ void k_rigid_finish(RigidModes* m) {
+  const unsigned long long* s = m->sum;
+  const double cx = double(s[0]), cy = double(s[3]);
+  m->jbar = s[0] ? double(s[1]) / cx : 0.0;
+  m->ibar = s[3] ? double(s[4]) / cy : 0.0;
+  const double vx = s[0] ? double(s[2]) - double(s[1]) * double(s[1]) / cx : 0.0;
+  const double vy = s[3] ? double(s[5]) - double(s[4]) * double(s[4]) / cy : 0.0;
+  const double r2 = vx + vy;
+  m->w[0] = s[0] ? 1.0 / cx : 0.0;
+  m->w[1] = s[3] ? 1.0 / cy : 0.0;
+  m->w[2] = r2 > 0 && isfinite(r2) ? 1.0 / r2 : 0.0;
+  m->on = s[6] == 0 && (m->w[0] > 0 || m->w[1] > 0 || m->w[2] > 0);
+}
+
+// deflate, pass 1: per block, b_c.v over the masked dofs into part[3 block + c].
+__global__ void __launch_bounds__(256) k_rigid_dots(int N, int nx, const std::uint8_t* mask, const RigidModes* rm,
+                                                    const double* v, double* part) {
+  const RigidModes m = *rm;
+  if (!m.on) return;
+  double s[3] = {0, 0, 0};
+  for (int n = blockIdx.x * blockDim.x + threadIdx.x; n < N; n += gridDim.x * blockDim.x) {
+    const bool ax = mask[n], ay = mask[n + N];
+    if (!ax && !ay) continue;
+    double Bn[6];
+    rigid_modes_at(m, n, nx, ax, ay, Bn);
+    const double vx = ax ? v[n] : 0.0, vy = ay ? v[n + N] : 0.0;
+    for (int c = 0; c < 3; ++c) s[c] += Bn[c] * vx + Bn[3 + c] * vy;
+  }
+  __shared__ double sh[3][32];
+  const int lane = threadIdx.x & 31, wid = threadIdx.x >> 5, nwarp = (blockDim.x + 31) >> 5;
+  for (int c = 0; c < 3; ++c) {
+    for (int o = 16; o > 0; o >>= 1) s[c] += __shfl_down_sync(0xffffffffu, s[c], o);
+    if (lane == 0) sh[c][wid] = s[c];
+  }
+  __syncthreads();
+  if (threadIdx.x < 3) {
+    double t = 0;
+    for (int w = 0; w < nwarp; ++w) t += sh[threadIdx.x][w];
+    part[3 * blockIdx.x + threadIdx.x] = t;
+  }
+}
+
+// deflate, pass 2: every block sums the nparts partials in block order (the
+// same sums in every block: deterministic), then out = mask (v - sum_c b_c
+// w_c (b_c.v)) (in place when out == v). Projection off: out = mask v.
+__global__ void __launch_bounds__(256) k_rigid_remove(int N, int nx, const std::uint8_t* mask, const RigidModes* rm,
+                                                      const double* part, int nparts, const double* v, double* out) {
+  const RigidModes m = *rm;
+  __shared__ double sh[3][32];
+  __shared__ double coef[3];
+  if (m.on) {
+    double s[3] = {0, 0, 0};
+    for (int b = threadIdx.x; b < nparts; b += blockDim.x)
+      for (int c = 0; c < 3; ++c) s[c] += part[3 * b + c];
+    const int lane = threadIdx.x & 31, wid = threadIdx.x >> 5, nwarp = (blockDim.x + 31) >> 5;
+    for (int c = 0; c < 3; ++c) {
+      for (int o = 16; o > 0; o >>= 1) s[c] += __shfl_down_sync(0xffffffffu, s[c], o);
+      if (lane == 0) sh[c][wid] = s[c];
+    }
+    __syncthreads();
+    if (threadIdx.x < 3) {
+      double t = 0;
+      for (int w = 0; w < nwarp; ++w) t += sh[threadIdx.x][w];
+      coef[threadIdx.x] = m.w[threadIdx.x] * t;
+    }
+    __syncthreads();
+  }
+  for (int n = blockIdx.x * blockDim.x + threadIdx.x; n < N; n += gridDim.x * blockDim.x) {
+    const bool ax = mask[n], ay = mask[n + N];
+    double vx = ax ? v[n] : 0.0, vy = ay ? v[n + N] : 0.0;
+    if (m.on && (ax || ay)) {
+      double Bn[6];
+      rigid_modes_at(m, n, nx, ax, ay, Bn);
+      for (int c = 0; c < 3; ++c) vx -= coef[c] * Bn[c], vy -= coef[c] * Bn[3 + c];
+    }
+    out[n] = ax ? vx : 0.0, out[n + N] = ay ? vy : 0.0;
+  }
+}
+
 __global__ void k_add(double* u, const double* x, int n) {
   for (int i = blockIdx.x * blockDim.x + threadIdx.x; i < n; i += gridDim.x * blockDim.x) u[i] += x[i];
 }
@@ -278,6 +410,11 @@ struct CudaLinearPcgSolver::Buffers {
   Buffer<std::uint8_t> gmg_fixed, gmg_mask;
   Buffer<int> gmg_flag;
   bool gmg_built = false;
+  // gmg: the rigid-body projection (RigidModes above): its geometry, the
+  // per-block partials of its dot products (3 per vector block) and the
+  // projected right-hand side fd (2N)
+  Buffer<RigidModes> rigid;
+  Buffer<double> rigid_part, fd;
   std::unique_ptr<GraphPair> graphs;  // gmg: the PCG graphs, captured once (threads per node graphs_G)
   int graphs_G = 0;
   explicit Buffers(int n) : N(n) {
@@ -398,7 +535,10 @@ struct CudaLinearPcgSolver::Run {
     k_precond<<<nb, 256, 0, sm>>>(a, B.dg.get(), B.has_bonds.get(), B.mask.get(), B.inv.get(),
                                   mg ? int(CudaPcgOptions::BlockJacobi) : S.o_.preconditioner);
     PT_CUDA(cudaGetLastError());
-    if (mg) setup_gmg();
+    if (mg) {
+      setup_gmg();
+      rigid_geometry();
+    }
     PT_CUDA(cudaMemcpyAsync(B.u.get(), u_host.data(), sizeof(double) * n2, cudaMemcpyHostToDevice, sm));
     // One graph per slot: ipg iterations (matvec, update, dir), then the state to pinned slot s.
     // gmg: every pointer the graphs use (the solver's buffers, the model's
@@ -450,6 +590,9 @@ struct CudaLinearPcgSolver::Run {
       B.gmg_fixed.allocate(N);
       B.gmg_mask.allocate(2 * std::size_t(N));
       B.gmg_flag.allocate(1);
+      B.rigid.allocate(1);
+      B.rigid_part.allocate(3 * std::size_t(vg));
+      B.fd.allocate(2 * std::size_t(N));
     } else {
       PT_CUDA(cudaMemsetAsync(B.gmg_flag.get(), 0, sizeof(int), sm));
       k_changed<<<vg, 256, 0, sm>>>(static_cast<long long>(nw), I.words.get(), B.gmg_words.get(), N, I.fixed.get(),
@@ -483,6 +626,25 @@ struct CudaLinearPcgSolver::Run {
     S.precond_seconds_ += std::chrono::duration<double>(Clock::now() - tb).count();
   }
 
+  // gmg: the rigid-body projection's geometry from this setup's dof mask and
+  // fixed mask (RigidModes; asynchronous, one pass over the nodes).
+  void rigid_geometry() {
+    PERITHERM_VERIFY(B.rigid && B.rigid_part.size() >= 3 * std::size_t(vg) && B.fd.size() == n2,
+                     "linear_pcg (cuda): the rigid-body projection's buffers are missing or too small");
+    PT_CUDA(cudaMemsetAsync(B.rigid.get(), 0, sizeof(RigidModes), sm));
+    k_rigid_sums<<<vg, 256, 0, sm>>>(N, I.nx, B.mask.get(), I.fixed.get(), B.rigid.get());
+    k_rigid_finish<<<1, 1, 0, sm>>>(B.rigid.get());
+    PT_CUDA(cudaGetLastError());
+  }
+
+  // gmg: out = mask v with the rigid-body modes projected out (linear_pcg.cpp's
+  // deflate; just mask v where the projection is off: a fixed node). out may be v.
+  void deflate(const double* v, double* out) {
+    k_rigid_dots<<<vg, 256, 0, sm>>>(N, I.nx, B.mask.get(), B.rigid.get(), v, B.rigid_part.get());
+    k_rigid_remove<<<vg, 256, 0, sm>>>(N, I.nx, B.mask.get(), B.rigid.get(), B.rigid_part.get(), vg, v, out);
+    PT_CUDA(cudaGetLastError());
+  }
+
   // |F(u)|^2 on the device, read back (the residual of Eq. 13b)
   double residual() {
     I.launch_force(B.u.get(), B.F.get(), nullptr, kDotFF, kStore);
@@ -502,11 +664,17 @@ struct CudaLinearPcgSolver::Run {
     throw RunError(os.str());
   }
 
-  // PCG on K du = mask F from du = 0 (F in B.F): returns whether it reached target2.
+  // PCG on K du = mask F from du = 0 (F in B.F; gmg: the rigid modes projected
+  // out of mask F first, into B.fd): returns whether it reached target2.
   bool pcg() {
     const bool mg = S.o_.preconditioner == CudaPcgOptions::Gmg;
-    k_start<<<vg, 256, 0, sm>>>(a, B.F.get(), B.mask.get(), mg ? nullptr : B.inv.get(), B.x.get(), B.r.get(),
-                                B.z.get(), B.p.get());
+    const double* rhs = B.F.get();
+    if (mg) {
+      deflate(B.F.get(), B.fd.get());
+      rhs = B.fd.get();
+    }
+    k_start<<<vg, 256, 0, sm>>>(a, rhs, B.mask.get(), mg ? nullptr : B.inv.get(), B.x.get(), B.r.get(), B.z.get(),
+                                B.p.get());
     if (mg) {  // z = M r, p = z, r.z (skipped when the start already meets the target)
       B.gmg->enqueue_apply(B.r.get(), B.z.get(), &B.st.get()->active, sm);
       k_rz<<<vg, 256, 0, sm>>>(a, B.r.get(), B.z.get(), B.p.get(), 1);
@@ -559,6 +727,7 @@ struct CudaLinearPcgSolver::Run {
         why = "PCG did not converge";
         break;
       }
+      if (S.o_.preconditioner == CudaPcgOptions::Gmg) deflate(B.x.get(), B.x.get());  // du, as the CPU
       PT_CUDA(cudaMemcpyAsync(B.keep.get(), B.u.get(), sizeof(double) * n2, cudaMemcpyDeviceToDevice, sm));
       k_add<<<std::min<int>((int(n2) + 255) / 256, DeviceMechanics::kVecBlocksMax), 256, 0, sm>>>(B.u.get(), B.x.get(),
                                                                                                   int(n2));
