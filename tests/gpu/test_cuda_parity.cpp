@@ -12,6 +12,7 @@
 #ifdef PERITHERM_CUDA_BUILD
 #include <yaml-cpp/yaml.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
@@ -157,6 +158,7 @@ double converged_alike(const SolveReport& rc, const SolveReport& rg, const std::
 // whose bits differ at the end.
 struct BreakCounts {
   std::size_t cpu = 0, gpu = 0, differ = 0;
+  std::vector<long> it_cpu, it_gpu;  // the iterations of each solve, in order (the CPU and GPU solve in step)
 };
 BreakCounts break_four_steps(Quench& qc, Quench& qg, pmb::PmbModel& cpu, MechanicsModel& gm, Solver& cs,
                              Solver& gs) {
@@ -178,6 +180,7 @@ BreakCounts break_four_steps(Quench& qc, Quench& qg, pmb::PmbModel& cpu, Mechani
       auto rg = gs.solve(gm, ug, stg);
       REQUIRE(rc.converged);
       REQUIRE(rg.converged);
+      b.it_cpu.push_back(rc.iterations), b.it_gpu.push_back(rg.iterations);
       qc.fields.u = uc;
       qg.fields.u = ug;
       compute_damage(qc.g, qc.st, qc.bonds, qc.fields.damage);
@@ -489,6 +492,68 @@ TEST_CASE("cuda linear_pcg gmg matches the CPU twin", "[cuda][parity][gmg]") {
     REQUIRE(b.cpu > 0);
     CHECK(b.differ <= 2 * (b.cpu / 100));  // as for ncg and block_jacobi: 1 % of the broken bonds
     CHECK(stg.at("linear_fallbacks") == 0);
+  }
+}
+
+// gmg on a plate with no fixed node (what active_region.mode: all gives): K is
+// singular along the three rigid-body modes, and without their projection
+// most GPU solves fell back to ncg (session 7: fig13_delta0.2). The CPU
+// (linear_pcg.cpp, deflate: Gram-Schmidt of rigid_body_modes in centred,
+// scaled coordinates) and the GPU (pcg_cuda.cu, RigidModes: orthogonal by
+// construction in grid indices) project the same span out of mask F and out
+// of du; the projectors agree to rounding (4e-14 of the vector, checked on the
+// host). One solve from the thermal-expansion guess (linear_pcg_pair's
+// checks), then four steps of the quench with bond breaking (12 solves, 301
+// bonds on the CPU): both converge every solve without the ncg fallback (the
+// counter linear_fallbacks, the summary's solver.linear_fallbacks; the CPU
+// with its projection switched off falls back in 3 of these 12 solves,
+// measured, so the check sees a missing or a wrong projection); per solve the
+// PCG iterations agree within 10 % + 2 (the gmg cases above, with a fixed
+// region, gave identical counts: the band is for a stop one or two iterations
+// earlier or later where rounding puts |r| at the target); the broken bonds by
+// the other cases' 1 % rule.
+TEST_CASE("cuda linear_pcg gmg on a plate with no fixed node matches the CPU twin (rigid-body projection)",
+          "[cuda][parity][gmg]") {
+  if (!have_device()) return;
+  const auto* es = registry().find(PluginKind::Solver, "linear_pcg");
+  auto floating = [](Quench& q) { std::fill(q.fields.fixed.begin(), q.fields.fixed.end(), 0); };
+  {
+    Quench qc, qg;
+    floating(qc), floating(qg);
+    pmb::PmbModel cpu(qc.g, qc.st, qc.mat);
+    auto setup = qg.setup("cuda");
+    auto gm = registry().find(PluginKind::Mechanics, "pmb")->mechanics(params(PluginKind::Mechanics, "pmb", "{}"), setup);
+    for (double eps : {5e-5, 1e-8}) {
+      const auto [stc, stg] = linear_pcg_pair("{preconditioner: gmg, operator: matrix_free", eps, qc, qg, cpu, *gm);
+      CHECK(stc.at("linear_fallbacks") == 0);
+      CHECK(stg.at("linear_fallbacks") == 0);
+    }
+  }
+  for (const char* d : {"{preconditioner: gmg, operator: matrix_free}", "{preconditioner: gmg, gmg_lag: 3}"}) {
+    INFO(d);
+    Quench qc, qg;
+    floating(qc), floating(qg);
+    pmb::PmbModel cpu(qc.g, qc.st, qc.mat);
+    auto setup = qg.setup("cuda");
+    auto gm = registry().find(PluginKind::Mechanics, "pmb")->mechanics(params(PluginKind::Mechanics, "pmb", "{}"), setup);
+    auto cs = es->solver(params(PluginKind::Solver, "linear_pcg", d), qc.setup("cpu"));
+    auto gs = es->solver(params(PluginKind::Solver, "linear_pcg", d), setup);
+    REQUIRE(dynamic_cast<pmb::cuda::CudaLinearPcgSolver*>(gs.get()) != nullptr);
+    const BreakCounts b = break_four_steps(qc, qg, cpu, *gm, *cs, *gs);
+    const auto stc = cs->statistics(), stg = gs->statistics();
+    std::printf("linear_pcg %s, no fixed node: bonds broken over 4 steps: cpu %zu, gpu %zu, bond halves differing "
+                "%zu; PCG iterations cpu %.0f gpu %.0f in %zu solves; fallbacks cpu %.0f gpu %.0f\n",
+                d, b.cpu, b.gpu, b.differ, stc.at("linear_pcg_iterations"), stg.at("linear_pcg_iterations"),
+                b.it_cpu.size(), stc.at("linear_fallbacks"), stg.at("linear_fallbacks"));
+    CHECK(stc.at("linear_fallbacks") == 0);
+    CHECK(stg.at("linear_fallbacks") == 0);
+    REQUIRE(b.it_cpu.size() == b.it_gpu.size());
+    for (std::size_t k = 0; k < b.it_cpu.size(); ++k) {
+      INFO("solve " << k << ": PCG iterations cpu " << b.it_cpu[k] << ", gpu " << b.it_gpu[k]);
+      CHECK(std::abs(b.it_gpu[k] - b.it_cpu[k]) <= 2 + b.it_cpu[k] / 10);
+    }
+    REQUIRE(b.cpu > 0);
+    CHECK(b.differ <= 2 * (b.cpu / 100));
   }
 }
 
