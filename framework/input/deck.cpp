@@ -672,16 +672,6 @@ static Deck load_tree(YAML::Node root, const std::string& file, const std::strin
     d.warnings.push_back("active_region.mode: all solves for the whole plate, also where nothing changes (paper: "
                          "inactive beyond 5 mm into the oven), and fixes no node: the plate has rigid-body "
                          "modes; measured effect in docs/performance.md");
-  // The GPU multigrid of linear_pcg does not yet remove a floating plate's rigid-body modes
-  // (the CPU twin does, since session 7): measured on an H200, most solves of such a plate
-  // end in the ncg fallback.
-  if (d.active_region.string("mode") == "all" && d.execution.string("backend") == "cuda" &&
-      d.solver.type == "linear_pcg" && d.solver.params.has("preconditioner") &&
-      d.solver.params.string("preconditioner") == "gmg")
-    d.warnings.push_back("solver.preconditioner: gmg on the cuda backend with active_region.mode: all (no node "
-                         "fixed): the GPU multigrid does not yet remove the plate's rigid-body modes, and most "
-                         "solves fall back to ncg (measured: docs/performance.md, \"GPU multigrid\"); use "
-                         "block_jacobi here");
   return d;
 }
 

@@ -98,16 +98,18 @@ TEST_CASE("active_region all warns about the unneeded solve and rigid-body modes
   CHECK(has(warnings_of({"active_region.mode=all"}), "rigid-body"));
 }
 
-TEST_CASE("gmg on the cuda backend on a plate with no fixed node warns (most solves fell back to ncg, session 7)",
+TEST_CASE("gmg on a plate with no fixed node does not warn about ncg fallbacks, on either backend",
           "[deck][warnings]") {
+  // Session 7 warned on the cuda backend: the GPU multigrid did not yet project the floating
+  // plate's rigid-body modes out and most solves fell back to ncg. Both backends project them
+  // now (linear_pcg.cpp's deflate, cuda/pcg_cuda.cu's RigidModes): no such warning on either.
   const std::vector<std::string> pcg{"solver.type=linear_pcg", "execution.backend=cuda"};
   auto with = [&](std::vector<std::string> o) { o.insert(o.begin(), pcg.begin(), pcg.end()); return o; };
-  CHECK(has(warnings_of(with({"active_region.mode=all", "solver.preconditioner=gmg"})), "rigid-body modes, and most solves fall back"));
-  CHECK_FALSE(has(warnings_of(with({"solver.preconditioner=gmg"})), "most solves fall back"));
-  CHECK_FALSE(has(warnings_of(with({"active_region.mode=all", "solver.preconditioner=block_jacobi"})), "most solves fall back"));
-  // the CPU twin projects the rigid-body modes out (test_linear_gmg): no warning on the cpu backend
+  CHECK_FALSE(has(warnings_of(with({"active_region.mode=all", "solver.preconditioner=gmg"})), "fall back"));
   CHECK_FALSE(has(warnings_of({"solver.type=linear_pcg", "active_region.mode=all", "solver.preconditioner=gmg"}),
-                  "most solves fall back"));
+                  "fall back"));
+  // the mode-all warning itself (the unneeded solve, the rigid-body modes) stays
+  CHECK(has(warnings_of(with({"active_region.mode=all", "solver.preconditioner=gmg"})), "rigid-body"));
 }
 
 TEST_CASE("the existing increment warning still fires", "[deck][warnings]") {
