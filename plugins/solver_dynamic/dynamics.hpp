@@ -34,12 +34,25 @@ PERITHERM_HD inline double critical_time_step(double rho, double bond_stiffness_
   return hd::sqrt(2.0 * rho / bond_stiffness_sum);
 }
 
-// Velocity Verlet, first and second half kick (inv_rho = 1 / rho, damping c_v in 1/s).
+// Velocity Verlet, first and second half kick (inv_rho = 1 / rho, damping c_v in 1/s)
+// and the drift. Written with the IEEE operations one by one (hd::*_rn: no
+// contraction into fused multiply-adds on the device; on the host, whose build
+// has no FMA contraction, the very operations of v * (1 - 0.5 c dt) + 0.5 dt F
+// inv_rho etc. in C++'s left-to-right order), so that the device time loop
+// gives the CPU loop's bits from the same forces.
 PERITHERM_HD inline double verlet_first_half(double v, double F, double inv_rho, double dt, double damping) {
-  return v * (1.0 - 0.5 * damping * dt) + 0.5 * dt * F * inv_rho;
+  // v * (1.0 - 0.5 * damping * dt) + 0.5 * dt * F * inv_rho
+  const double keep = hd::sub_rn(1.0, hd::mul_rn(hd::mul_rn(0.5, damping), dt));
+  return hd::add_rn(hd::mul_rn(v, keep), hd::mul_rn(hd::mul_rn(hd::mul_rn(0.5, dt), F), inv_rho));
 }
 PERITHERM_HD inline double verlet_second_half(double v_half, double F, double inv_rho, double dt, double damping) {
-  return (v_half + 0.5 * dt * F * inv_rho) / (1.0 + 0.5 * damping * dt);
+  // (v_half + 0.5 * dt * F * inv_rho) / (1.0 + 0.5 * damping * dt)
+  const double kick = hd::add_rn(v_half, hd::mul_rn(hd::mul_rn(hd::mul_rn(0.5, dt), F), inv_rho));
+  return hd::div_rn(kick, hd::add_rn(1.0, hd::mul_rn(hd::mul_rn(0.5, damping), dt)));
+}
+// u_{n+1} = u_n + dt v_{n+1/2}
+PERITHERM_HD inline double verlet_drift(double u, double v_half, double dt) {
+  return hd::add_rn(u, hd::mul_rn(dt, v_half));
 }
 
 // Kinetic energy of one dof per unit thickness (J/m): 1/2 rho v^2 dV.

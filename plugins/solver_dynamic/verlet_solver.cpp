@@ -132,7 +132,7 @@ SolveReport VerletSolver::integrate(MechanicsModel& model, std::span<double> u, 
     for (std::size_t i = 0; i < n; ++i) {
       if (!moves[i]) continue;
       v[i] = verlet_first_half(v[i], F[i], inv_rho, dt, c);
-      u[i] += dt * v[i];
+      u[i] = verlet_drift(u[i], v[i], dt);
     }
     time_ += dt;
     if (hook && (s + 1) % o_.failure_every == 0) {
