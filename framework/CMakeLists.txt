@@ -2,7 +2,7 @@
 # executable share one registry and one set of types).
 # The plugin ABI: the one number, configured into core/version.hpp (with
 # project(VERSION)) and exported in PerithermConfig.cmake.
-set(PERITHERM_ABI_VERSION 5)  # 5: DeviceStep, FailureCriterion::device_failure (issue 15), Setup::bonds (issue 21), FailureHook, Solver::save/load (issue 22)
+set(PERITHERM_ABI_VERSION 5)  # 5: DeviceStep, FailureCriterion::device_failure (issue 15), Setup::bonds (issue 21), FailureHook, Solver::save/load, FailureHook::on_device / break_bonds_on_device (issue 22)
 set(PERITHERM_ABI_VERSION ${PERITHERM_ABI_VERSION} PARENT_SCOPE)
 configure_file(${CMAKE_CURRENT_SOURCE_DIR}/core/version.hpp.in
   ${CMAKE_CURRENT_BINARY_DIR}/configured/core/version.hpp @ONLY)

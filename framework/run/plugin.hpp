@@ -117,6 +117,20 @@ class FailureHook {
  public:
   virtual ~FailureHook() = default;
   virtual long break_bonds() = 0;
+  // The same call for a solver whose u lives on the GPU (a device time loop),
+  // where the run's failure rounds are on the device (on_device(): the model
+  // has a DeviceStep and every criterion a device implementation; the
+  // kernel's execution.failure_rounds). The solver first makes its device u
+  // the model's kept solution (DeviceMechanics::keep_solution(d_u,
+  // fields.u.data()); fields.u itself need not be current meanwhile); the
+  // criteria then run on the device fields and change the device bond bits,
+  // which the device force pass reads as they are: the model is not prepared
+  // again. The host's bits and damage are brought up to date once, when the
+  // solve returns. Where on_device() is false, break_bonds_on_device()
+  // returns -1 and does nothing: the solver copies u into fields.u and calls
+  // break_bonds().
+  virtual bool on_device() const { return false; }
+  virtual long break_bonds_on_device() { return -1; }
 };
 
 // The state of the run handed to plugins during the step cycle.

@@ -159,6 +159,8 @@ struct Simulation::SolveFailure final : FailureHook {
   RunState& state;
   SolveFailure(Simulation& s, RunState& st) : sim(s), state(st) {}
   long break_bonds() override { return sim.break_bonds_in_solve(state); }
+  bool on_device() const override { return sim.device_step_ != nullptr; }
+  long break_bonds_on_device() override { return sim.device_step_ ? sim.break_bonds_in_solve_device(state) : -1; }
 };
 
 // The failure criteria inside a solve (a dynamic solver's time loop): the
@@ -179,6 +181,38 @@ long Simulation::break_bonds_in_solve(RunState& state) {
   if (broken) model_->prepare(state);
   broken_in_solve_ += broken;
   return broken;
+}
+
+// The same inside a solve whose u is on the device (a device time loop; the
+// solver made it the model's kept solution): device_round's round, without
+// its copies to the host. The criteria change the device bits, which the
+// device force pass reads as they are (no prepare); the host's bits and
+// damage come back once, when the solve returns (sync_host_bonds).
+long Simulation::break_bonds_in_solve_device(RunState& state) {
+  if (device_failure_.empty()) return 0;  // no criteria: nothing to compute (the round after the solve still runs)
+  DeviceStep& ds = *device_step_;
+  ds.begin_round(state);
+  long broken = 0;
+  for (std::size_t ci = 0; ci < device_failure_.size(); ++ci) {
+    const std::size_t b = device_failure_[ci]->apply(ds.fields());
+    broken += static_cast<long>(b);
+    broken_by_criterion_[ci] += static_cast<long long>(b);
+    if (b) ds.update_damage();
+  }
+  if (broken) host_bonds_stale_ = true, host_damage_current_ = false;
+  host_velocity_stale_ = true;
+  broken_in_solve_ += broken;
+  return broken;
+}
+
+// After a solve that broke bonds on the device: the device bits and damage
+// into the host's (a new host version, which the device bits then equal).
+void Simulation::sync_host_bonds() {
+  if (!device_step_ || !host_bonds_stale_) return;
+  device_step_->bonds_to_host(bonds_);
+  device_step_->damage_to_host(fields_.damage);
+  host_damage_current_ = true;
+  host_bonds_stale_ = false;
 }
 
 StepInfo Simulation::step_info(int k) const {
@@ -282,6 +316,7 @@ void Simulation::do_step(int k, RunState& state) {
     broken_in_solve_ = 0;
     damage_current_ = false;
     SolveReport r = solver_->solve(*model_, fields_.u, state);
+    sync_host_bonds();  // bonds a device time loop broke (FailureHook::break_bonds_on_device)
     lap(times_.solve);  // includes the failure criteria a dynamic solver calls (FailureHook)
     rec.bonds_broken += broken_in_solve_;
     rec.iterations += r.iterations;

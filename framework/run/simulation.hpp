@@ -67,6 +67,7 @@ class Simulation {
   const BondState& bonds() const { return bonds_; }
   const Fields& fields() const { return fields_; }
   const Summary& summary() const { return summary_; }
+  const Solver& solver() const { return *solver_; }
   const std::vector<StepRecord>& records() const { return records_; }
   double reference_temperature() const { return T_ref_; }
   std::string output_path(const std::string& suffix) const;
@@ -82,6 +83,8 @@ class Simulation {
   // The FailureHook of RunState (plugin.hpp): the failure criteria inside a solve.
   struct SolveFailure;
   long break_bonds_in_solve(RunState& state);
+  long break_bonds_in_solve_device(RunState& state);  // the failure rounds on the device, u the solver's there
+  void sync_host_bonds();  // the host's bits and damage from the device after such a solve
   void save_checkpoint(int k, double wall_so_far);
   int load_checkpoint();
   void write_summary(const std::string& status, double wall);
@@ -117,6 +120,7 @@ class Simulation {
   std::vector<std::unique_ptr<DeviceFailure>> device_failure_;
   bool host_damage_current_ = false;  // fields_.damage is the device's (device rounds)
   bool host_velocity_stale_ = false;  // fields_.velocity lags the device's (device rounds)
+  bool host_bonds_stale_ = false;     // a solve broke bonds on the device: the host's bits lag (sync_host_bonds)
   long broken_in_solve_ = 0;   // bonds the FailureHook broke during the current solve
   bool damage_current_ = false;  // fields_.damage matches the bonds (for the FailureHook)
   std::vector<std::unique_ptr<Analysis>> analysis_;
