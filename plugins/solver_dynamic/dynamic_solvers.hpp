@@ -9,8 +9,10 @@
 // "Dynamic solvers".
 #include <cstdint>
 #include <map>
+#include <memory>
 #include <span>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "run/plugin.hpp"
@@ -74,8 +76,39 @@ struct VerletOptions {
   long max_time_steps = 1000000;    // per load step
   int failure_every = 1;        // call the failure criteria every this many time steps
   bool initial_equilibrium = true;  // the first solve relaxes with adr, then starts at rest
+  bool device_loop = true;      // time_loop auto: on the device where the model has a device view
   AdrOptions adr;               // for the initial equilibrium
 };
+
+// The device side of verlet's time loop on a GPU backend (verlet_cuda.cu,
+// built with the CUDA backend): u, v and F of one load step on the device of
+// the model's device view, in its stream, the force the model's device force
+// pass, the half kicks and the drift one small kernel calling dynamics.hpp.
+// The control flow (steps, failure checks, non-finite checks, counters) is
+// VerletSolver::integrate's, next to the host loop's.
+class DeviceVerletLoop {
+ public:
+  virtual ~DeviceVerletLoop() = default;
+  // u, v (2N) and the fixed mask (N; empty: none fixed) to the device, then F = F(u).
+  virtual void begin(std::span<const double> u, std::span<const double> v, std::span<const std::uint8_t> fixed) = 0;
+  // On the moving dofs: the second half kick of the previous step with the
+  // current F (when second_half_first), then the first half kick and the drift.
+  virtual void kick_drift(bool second_half_first, double inv_rho, double dt, double damping) = 0;
+  virtual void force() = 0;  // F = F(u)
+  virtual void second_half(double inv_rho, double dt, double damping) = 0;
+  virtual bool finite() = 0;  // every u and v finite (one synchronisation)
+  // sum_i kinetic_energy(rho, v_i, dV) and sum_i F_i^2, fixed-order block sums (deterministic; one synchronisation).
+  virtual std::pair<double, double> kinetic_and_residual(double rho, double dV) = 0;
+  // The device u as the model's kept solution (DeviceMechanics::keep_solution) for host_u: a device failure round reads it.
+  virtual void keep_u(const double* host_u) = 0;
+  virtual void u_to_host(std::span<double> u) = 0;                  // (a failure check on the host)
+  // The model's prepare ran (a failure check on the host broke bonds): its
+  // copies to the device (bond bits) are complete before the next force pass.
+  virtual void model_prepared() = 0;
+  virtual void to_host(std::span<double> u, std::span<double> v) = 0;  // u and v (end of the load step)
+};
+// The device loop for a model's device view (CUDA builds only: verlet_cuda.cu).
+std::unique_ptr<DeviceVerletLoop> make_device_verlet_loop(DeviceMechanics& dev);
 
 class VerletSolver final : public Solver {
  public:
@@ -85,9 +118,13 @@ class VerletSolver final : public Solver {
   // duration (or time_steps), breaking bonds through state.failure.
   SolveReport solve(MechanicsModel& model, std::span<double> u, const RunState& state) override;
   // The time loop itself (tests): `steps` steps of dt, the velocity v (2N,
-  // in/out), fixed (N, may be empty) held at rest; hook may be null.
+  // in/out), fixed (N, may be empty) held at rest; hook may be null. On the
+  // device where the model has a device view (and options().device_loop),
+  // else on the host; u and v come back to the host either way.
   SolveReport integrate(MechanicsModel& model, std::span<double> u, std::span<double> v,
                         std::span<const std::uint8_t> fixed, long steps, double dt, FailureHook* hook);
+  // Which loop integrate runs for this model: "device" or "host".
+  std::string time_loop(MechanicsModel& model) const;
   std::map<std::string, double> statistics() const override;
   void save(CheckpointWriter& w) const override;
   void load(CheckpointReader& r) override;
@@ -100,7 +137,19 @@ class VerletSolver final : public Solver {
 
  private:
   void choose_time_step(const MechanicsModel& model, Log* log);
+  SolveReport integrate_host(MechanicsModel& model, std::span<double> u, std::span<double> v,
+                             std::span<const std::uint8_t> fixed, long steps, double dt, FailureHook* hook);
+  SolveReport integrate_device(MechanicsModel& model, DeviceVerletLoop& loop, std::span<double> u,
+                               std::span<double> v, std::span<const std::uint8_t> fixed, long steps, double dt,
+                               FailureHook* hook);
+  DeviceVerletLoop* device_loop(MechanicsModel& model);  // null: the host loop
+  void log_time_loop(MechanicsModel& model, Log& log);
   VerletOptions o_;
+  bool cuda_backend_ = false;  // execution.backend cuda (the log says which loop runs)
+  bool loop_logged_ = false, host_hook_logged_ = false;
+  Log* log_ = nullptr;  // the run's (solve), for a note from the time loop
+  std::unique_ptr<DeviceVerletLoop> dev_loop_;
+  DeviceMechanics* dev_loop_for_ = nullptr;  // the device view dev_loop_ was made for
   AdrSolver adr_;
   std::vector<double> v_;   // velocity (m/s), 2N, carried between load steps
   bool started_ = false;    // the first solve (initial equilibrium) is done

@@ -1,8 +1,9 @@
 // Registration of the dynamic solvers (issue 22): `verlet` (explicit
-// dynamics, velocity Verlet) and `adr` (adaptive dynamic relaxation). Both
-// run on the host through the MechanicsModel interface; with
-// execution.backend cuda they call the GPU model's host-vector force (a
-// warning says so): no device time loop is built.
+// dynamics, velocity Verlet) and `adr` (adaptive dynamic relaxation). With
+// execution.backend cuda verlet runs its time loop on the device
+// (cuda/verlet_cuda.cu; its log line says which loop runs); adr runs on the
+// host through the GPU model's host-vector force (a warning says so): no
+// device ADR loop is built.
 #include "core/log.hpp"
 #include "core/registry.hpp"
 #include "core/schema.hpp"

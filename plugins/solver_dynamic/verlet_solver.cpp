@@ -22,7 +22,11 @@ Schema verlet_schema() {
            "increment) is integrated over its duration increment / (cold_front.speed * speedup), or over "
            "time_steps steps; the thermal field is held during the load step (it moves with the step "
            "cycle); the failure criteria break bonds inside the time loop; the velocity is carried "
-           "between load steps and kept in the checkpoint");
+           "between load steps and kept in the checkpoint. With execution.backend cuda the time loop runs "
+           "on the device (time_loop auto): u, v and the force stay on the GPU for the whole load step, the "
+           "failure checks run on the device where the failure rounds do, u and v come back to the host "
+           "at the end of each load step (the initial adr equilibrium runs on the host through the GPU "
+           "model's host-vector force)");
   s.add_real("safety_factor", 0.7, Dimension::None,
              "the time step is at most safety_factor * dt_crit, dt_crit = sqrt(2 rho / sum_j C_ij V_j) "
              "(Silling and Askari 2005) from the model's linearised bond stiffness (interior node)")
@@ -52,6 +56,11 @@ Schema verlet_schema() {
                "at rest) or rest (start from the initial guess at rest and integrate)");
   s.add_real("initial_eps_cg", 5e-5, Dimension::None, "Eq. 13b tolerance of the initial adr relaxation")
       .positive();
+  s.add_choice("time_loop", "auto", {"auto", "host"},
+               "where the time loop runs: auto (on the device where the model has a device view, i.e. "
+               "execution.backend cuda: u, v and F stay on the GPU for the load step; else on the host) or "
+               "host (always on the host, through the model's host-vector force: on cuda each force "
+               "evaluation copies u and F between host and GPU; the reference for the device loop)");
   return s;
 }
 
@@ -64,6 +73,8 @@ VerletSolver::VerletSolver(const Params& p, const Setup& s) : adr_(AdrOptions{})
   o_.max_time_steps = p.integer("max_time_steps");
   o_.failure_every = static_cast<int>(p.integer("failure_every"));
   o_.initial_equilibrium = p.string("initial_state") == "equilibrium";
+  o_.device_loop = p.string("time_loop") == "auto";
+  cuda_backend_ = s.backend == "cuda";
   o_.adr.eps_cg = p.real("initial_eps_cg");
   o_.increment = s.front.increment;
   o_.speed = s.front.speed;
@@ -72,9 +83,7 @@ VerletSolver::VerletSolver(const Params& p, const Setup& s) : adr_(AdrOptions{})
     p.error("time_steps",
             "verlet integrates each load step over its duration increment / (cold_front.speed * speedup): give "
             "cold_front.speed, or solver.time_steps > 0 (time steps per load step)");
-  if (s.backend == "cuda")
-    s.log.warn("solver.verlet: runs on the host through the model's host-vector force (each force evaluation "
-               "copies u and F between host and GPU); a device time loop is not built");
+  // which time loop runs is logged at the first solve (it depends on the model: log_time_loop)
 }
 
 double VerletSolver::critical_time_step(const MechanicsModel& model) const {
@@ -111,8 +120,60 @@ void VerletSolver::choose_time_step(const MechanicsModel& model, Log* log) {
   }
 }
 
+DeviceVerletLoop* VerletSolver::device_loop(MechanicsModel& model) {
+#ifdef PERITHERM_HAVE_CUDA
+  DeviceMechanics* dev = o_.device_loop ? model.device_mechanics() : nullptr;
+  if (!dev) return nullptr;
+  if (!dev_loop_ || dev_loop_for_ != dev) {
+    dev_loop_ = make_device_verlet_loop(*dev);
+    dev_loop_for_ = dev;
+  }
+  return dev_loop_.get();
+#else
+  (void)model;
+  return nullptr;
+#endif
+}
+
+std::string VerletSolver::time_loop(MechanicsModel& model) const {
+#ifdef PERITHERM_HAVE_CUDA
+  return o_.device_loop && model.device_mechanics() ? "device" : "host";
+#else
+  (void)model;
+  return "host";
+#endif
+}
+
+void VerletSolver::log_time_loop(MechanicsModel& model, Log& log) {
+  if (loop_logged_) return;
+  loop_logged_ = true;
+  if (time_loop(model) == "device") {
+    log.info("solver.verlet: the time loop runs on the device (u, v and F on the GPU for each load step of " +
+             std::to_string(n_) + " time steps; u and v to the host at its end)" +
+             (o_.initial_equilibrium ? "; the initial adr equilibrium runs on the host through the model's "
+                                       "host-vector force"
+                                     : ""));
+  } else if (cuda_backend_) {
+    const std::string why = o_.device_loop ? "the mechanics model has no device view" : "time_loop: host";
+    const std::string what = "solver.verlet: the time loop runs on the host (" + why +
+                             "), through the model's host-vector force (each force evaluation copies u and F "
+                             "between host and GPU)";
+    if (o_.device_loop)
+      log.warn(what);
+    else
+      log.info(what);
+  }
+}
+
 SolveReport VerletSolver::integrate(MechanicsModel& model, std::span<double> u, std::span<double> v,
                                     std::span<const std::uint8_t> fixed, long steps, double dt, FailureHook* hook) {
+  if (DeviceVerletLoop* loop = device_loop(model)) return integrate_device(model, *loop, u, v, fixed, steps, dt, hook);
+  return integrate_host(model, u, v, fixed, steps, dt, hook);
+}
+
+SolveReport VerletSolver::integrate_host(MechanicsModel& model, std::span<double> u, std::span<double> v,
+                                         std::span<const std::uint8_t> fixed, long steps, double dt,
+                                         FailureHook* hook) {
   using Clock = std::chrono::steady_clock;
   const auto t0 = Clock::now();
   const long ev0 = model.force_evaluations();
@@ -168,8 +229,88 @@ SolveReport VerletSolver::integrate(MechanicsModel& model, std::span<double> u, 
   return rep;
 }
 
+// The time loop on the device: integrate_host's steps in the same order on
+// device vectors (the same dynamics.hpp functions, the same force pass), so
+// that the same forces give the same bits. Host-device traffic per time step:
+// none, but at a failure check (every failure_every steps, with a hook): on
+// the device failure rounds a device-to-device copy of u (keep_u) and the
+// criteria's counts; on the host ones (a criterion without a device
+// implementation) u to the host (and, when bonds broke, the model's prepare
+// copies the new bits to the device). Every 256 steps and at the end a flag
+// for the non-finite check; at the end of the load step the kinetic energy
+// and F.F (one reduction), u and v to the host.
+SolveReport VerletSolver::integrate_device(MechanicsModel& model, DeviceVerletLoop& loop, std::span<double> u,
+                                           std::span<double> v, std::span<const std::uint8_t> fixed, long steps,
+                                           double dt, FailureHook* hook) {
+  using Clock = std::chrono::steady_clock;
+  const auto t0 = Clock::now();
+  const long ev0 = model.force_evaluations();
+  const std::size_t n = model.dofs(), N = n / 2;
+  PERITHERM_VERIFY(u.size() == n && v.size() == n, "verlet: u or v has the wrong size");
+  PERITHERM_VERIFY(fixed.empty() || fixed.size() == N, "verlet: the fixed mask has the wrong size");
+  if (!fixed.empty())
+    for (std::size_t i = 0; i < N; ++i)
+      if (fixed[i]) v[i] = v[i + N] = 0.0;
+  const double inv_rho = 1.0 / o_.density, c = o_.damping;
+  const bool on_device = hook && hook->on_device();
+  if (hook && !on_device && !host_hook_logged_ && log_) {
+    host_hook_logged_ = true;
+    log_->info("solver.verlet: the failure criteria run on the host (not every criterion has a device "
+               "implementation, or execution.failure_rounds: host): the device time loop copies u to the host "
+               "at each failure check (every " + std::to_string(o_.failure_every) + " time steps)");
+  }
+  loop.begin(u, v, fixed);  // F = F(u_0)
+  bool finite = true, kick_pending = false;
+  long s = 0;
+  for (; s < steps && finite; ++s) {
+    loop.kick_drift(kick_pending, inv_rho, dt, c);  // (the last step's second half kick,) v_{n+1/2}, u_{n+1}
+    time_ += dt;
+    if (hook && (s + 1) % o_.failure_every == 0) {
+      long b;
+      if (on_device) {
+        loop.keep_u(u.data());
+        b = hook->break_bonds_on_device();  // the device bits change; the force below reads them
+      } else {
+        loop.u_to_host(u);
+        b = hook->break_bonds();  // breaks at u_{n+1}; when bonds broke, the model's prepare copies the bits
+        if (b) loop.model_prepared();
+      }
+      PERITHERM_VERIFY(b >= 0, "verlet: the failure hook refused the device round it offered");
+      if (b) {
+        bonds_broken_ += b;
+        ++break_steps_;
+        last_break_time_ = time_;
+      }
+    }
+    loop.force();
+    kick_pending = true;
+    if ((s & 255) == 255 || s + 1 == steps) {
+      loop.second_half(inv_rho, dt, c);
+      kick_pending = false;
+      finite = loop.finite();
+    }
+  }
+  total_steps_ += s;
+  const auto [ke, rr] = loop.kinetic_and_residual(o_.density, model.node_volume());
+  loop.to_host(u, v);
+  loop.keep_u(u.data());  // the round after the solve reads the final u where it is
+  kinetic_ = ke;
+  max_kinetic_ = std::max(max_kinetic_, ke);
+  SolveReport rep;
+  rep.converged = finite;
+  rep.status = finite ? "converged" : "non_finite";
+  rep.iterations = s;
+  rep.force_evaluations = model.force_evaluations() - ev0;
+  rep.residual2 = rr;
+  rep.tolerance2 = pmb::residual_tolerance2(model, static_cast<double>(model.free_dofs()), o_.adr.eps_cg);
+  rep.seconds = std::chrono::duration<double>(Clock::now() - t0).count();
+  return rep;
+}
+
 SolveReport VerletSolver::solve(MechanicsModel& model, std::span<double> u, const RunState& state) {
   if (n_ == 0) choose_time_step(model, &state.log);
+  log_ = &state.log;
+  log_time_loop(model, state.log);
   if (v_.size() != model.dofs()) v_.assign(model.dofs(), 0.0);
   if (!started_) {
     started_ = true;
