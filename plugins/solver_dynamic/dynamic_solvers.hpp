@@ -99,7 +99,8 @@ class DeviceVerletLoop {
   virtual bool finite() = 0;  // every u and v finite (one synchronisation)
   // sum_i kinetic_energy(rho, v_i, dV) and sum_i F_i^2, fixed-order block sums (deterministic; one synchronisation).
   virtual std::pair<double, double> kinetic_and_residual(double rho, double dV) = 0;
-  // The device u as the model's kept solution (DeviceMechanics::keep_solution) for host_u: a device failure round reads it.
+  // The device u as the model's kept solution for host_u (DeviceMechanics::
+  // u_solved, u_solved_for, as keep_solution sets them): a device failure round reads it.
   virtual void keep_u(const double* host_u) = 0;
   virtual void u_to_host(std::span<double> u) = 0;                  // (a failure check on the host)
   // The model's prepare ran (a failure check on the host broke bonds): its
