@@ -17,6 +17,7 @@
 #include <cstring>
 #include <filesystem>
 #include <limits>
+#include <map>
 #include <memory>
 #include <optional>
 #include <vector>
@@ -27,6 +28,7 @@
 #include "core/registry.hpp"
 #include "core/schema.hpp"
 #include "cuda/pmb_cuda.hpp"
+#include "dynamic_solvers.hpp"
 #include "input/deck.hpp"
 #include "run/simulation.hpp"
 #include "linear_pcg.hpp"
@@ -684,6 +686,192 @@ TEST_CASE("cuda run: failure rounds on the device give the host path's run step 
     CHECK(same_words(r.bonds, d.bonds));
     CHECK(same_bits(r.fields.u, d.fields.u));
     CHECK(same_bits(r.fields.damage, d.fields.damage));
+  }
+}
+
+// ---------------------------------------------------------------------------
+// verlet's device time loop (issue 22, item 1: plugins/solver_dynamic/cuda/verlet_cuda.cu):
+// u, v and F on the GPU for the whole load step, the failure checks on the
+// device failure rounds (or on the host ones, u copied at each check), against
+// the CPU loop on the tests' small quench deck (support/small_quench.hpp: 45 x
+// 15 nodes, m 3) run through the step driver.
+
+namespace {
+struct VerletRun {
+  std::vector<StepRecord> records;
+  std::vector<std::uint32_t> bonds;
+  std::vector<double> u, v;  // displacement and verlet's velocity after the last load step
+  std::map<std::string, double> stats;  // the solver's statistics (summary solver.*)
+  std::string rounds, log;              // execution.failure_rounds, the run's log
+};
+VerletRun run_verlet(const std::vector<std::string>& sets, const std::string& name) {
+  // the log at its normal level into a file: it says which time loop ran
+  std::FILE* f = std::tmpfile();
+  REQUIRE(f != nullptr);
+  VerletRun r;
+  {
+    Log log(Log::Normal, f);
+    std::vector<std::string> all = {"run.output_every=100", "execution.threads=1"};
+    all.insert(all.end(), sets.begin(), sets.end());
+    Simulation s(load_deck_string(peritherm_test::kSmallQuench, "q.yaml", ".", all, registry()), registry(), log);
+    RunOptions o;
+    o.output_dir = fresh_dir(name).string();
+    REQUIRE(s.run(o) == 0);
+    const auto* vs = dynamic_cast<const dynamic::VerletSolver*>(&s.solver());
+    REQUIRE(vs != nullptr);
+    r.records = s.records();
+    r.bonds.assign(s.bonds().words().begin(), s.bonds().words().end());
+    r.u = s.fields().u;
+    r.v = vs->velocity();
+    r.stats = vs->statistics();
+    r.rounds = s.summary().text("execution.failure_rounds");
+  }
+  std::fflush(f);
+  std::rewind(f);
+  char buf[4096];
+  std::size_t got;
+  while ((got = std::fread(buf, 1, sizeof buf, f)) > 0) r.log.append(buf, got);
+  std::fclose(f);
+  return r;
+}
+bool ran_on_device(const VerletRun& r) { return r.log.find("the time loop runs on the device") != std::string::npos; }
+// max |a - b| / max |b|
+double rel_diff(const std::vector<double>& a, const std::vector<double>& b) {
+  REQUIRE(a.size() == b.size());
+  double d = 0;
+  for (std::size_t i = 0; i < a.size(); ++i) d = std::max(d, std::abs(a[i] - b[i]));
+  const double m = maxabs(b);
+  return m > 0 ? d / m : d;
+}
+std::vector<std::string> keys_of(const std::map<std::string, double>& m) {
+  std::vector<std::string> k;
+  for (const auto& [key, value] : m) k.push_back(key);
+  return k;
+}
+}  // namespace
+
+TEST_CASE("cuda verlet: the device time loop gives the CPU loop's u and v", "[cuda][parity][verlet]") {
+  if (!have_device()) return;
+  // No failure criteria; 7 load steps (0..6) of 100 time steps from the thermal-expansion guess
+  // at rest (initial_state rest: no adr, whose host reductions would follow the fast forces'
+  // rounding into a different iterate: here the two runs differ by the forces' rounding only).
+  const long steps = 7 * 100;
+  const std::vector<std::string> base = {"failure=[]", "run.steps=6"};
+  auto with = [&](std::vector<std::string> extra, const char* solver) {
+    std::vector<std::string> v = base;
+    v.push_back(solver);
+    v.insert(v.end(), extra.begin(), extra.end());
+    return v;
+  };
+  const char* kAuto = "solver={type: verlet, time_steps: 100, damping: 1e5, initial_state: rest}";
+  const char* kHost = "solver={type: verlet, time_steps: 100, damping: 1e5, initial_state: rest, time_loop: host}";
+  const VerletRun cpu = run_verlet(with({}, kAuto), "verlet_cpu");
+  const VerletRun ieee = run_verlet(with({"execution.backend=cuda", "mechanics.cuda_fp64=ieee"}, kAuto), "verlet_ieee");
+  const VerletRun fast = run_verlet(with({"execution.backend=cuda"}, kAuto), "verlet_fast");
+  const VerletRun fast_host = run_verlet(with({"execution.backend=cuda"}, kHost), "verlet_fast_host");
+  CHECK(!ran_on_device(cpu));
+  CHECK(ran_on_device(ieee));
+  CHECK(ran_on_device(fast));
+  CHECK(!ran_on_device(fast_host));
+  CHECK(fast_host.log.find("time_loop: host") != std::string::npos);
+  REQUIRE(cpu.stats.at("time_steps") == steps);
+  for (const VerletRun* r : {&ieee, &fast, &fast_host}) {
+    CHECK(keys_of(r->stats) == keys_of(cpu.stats));  // the same statistics keys as the host loop
+    CHECK(r->stats.at("time_steps") == steps);
+    CHECK(r->stats.at("simulated_time_seconds") == cpu.stats.at("simulated_time_seconds"));
+    CHECK(r->stats.at("time_step_seconds") == cpu.stats.at("time_step_seconds"));
+    REQUIRE(r->records.size() == cpu.records.size());
+    for (std::size_t i = 0; i < cpu.records.size(); ++i)  // 1 + 100 force evaluations per load step
+      CHECK(r->records[i].force_evaluations == cpu.records[i].force_evaluations);
+  }
+  const double ieee_u = rel_diff(ieee.u, cpu.u), ieee_v = rel_diff(ieee.v, cpu.v);
+  const double fast_u = rel_diff(fast.u, cpu.u), fast_v = rel_diff(fast.v, cpu.v);
+  const double ke_ieee = std::abs(ieee.stats.at("kinetic_energy") / cpu.stats.at("kinetic_energy") - 1);
+  std::printf("verlet device loop, %ld time steps: ieee vs cpu max|du|/max|u| %.3e, max|dv|/max|v| %.3e (%s); "
+              "fast vs cpu %.3e, %.3e; fast device vs fast host loop %s; kinetic energy ieee/cpu - 1 = %.2e\n",
+              steps, ieee_u, ieee_v, same_bits(ieee.u, cpu.u) && same_bits(ieee.v, cpu.v) ? "bit-identical" : "differ",
+              fast_u, fast_v, same_bits(fast.u, fast_host.u) && same_bits(fast.v, fast_host.v) ? "bit-identical" : "differ",
+              ke_ieee);
+  // (1) ieee: the force pass is the CPU kernel's operations one by one (bit-identical bond
+  // forces, the per-node sum in the CPU's order of offsets), the kicks and the drift are the
+  // same dynamics.hpp functions of IEEE operations rounded one by one (no contraction on the
+  // device, none in the host build): the two loops are the same computation. Expected
+  // bit-identical; the bound is the brief's 1e-13 of the largest value.
+  CHECK(ieee_u <= 1e-13);
+  CHECK(ieee_v <= 1e-13);
+  // (2) the device loop against the host loop on the same GPU model (fast): the same force
+  // pass on the same u, the same operations per dof: identical, bit for bit.
+  CHECK(same_bits(fast.u, fast_host.u));
+  CHECK(same_bits(fast.v, fast_host.v));
+  // (3) fast against the CPU: each force evaluation differs by rounding, a relative eps_F of
+  // max|F| (the force test's fp64 bound is 1e-10, its measured value ~1e-13; eps_F = 1e-12
+  // here). The difference e of the two trajectories obeys the linearised, stable equation
+  // rho e'' = -K e + delta: per mode of frequency w the response to a forcing delta over a
+  // time t is at most t delta / (rho w), against the mode's own amplitude ~ F / (rho w^2):
+  // a relative error <= eps_F w t, and w dt <= 2 dt / dt_crit = 1.4 (safety factor 0.7), so
+  // <= 1.4 n eps_F after n steps, the same for v; a factor 2 for the max norm over the modes
+  // and the PMB's mild nonlinearity: 2.8 n eps_F (2e-9 at n = 700).
+  const double bound = 2.8 * double(steps) * 1e-12;
+  CHECK(fast_u <= bound);
+  CHECK(fast_v <= bound);
+  // the kinetic energy: the same v summed in another order (block sums): to rounding
+  CHECK(ke_ieee <= 1e-12);
+}
+
+TEST_CASE("cuda verlet: bonds break in the device time loop as in the CPU loop", "[cuda][parity][verlet]") {
+  if (!have_device()) return;
+  // test_dynamic's verlet deck: 24 load steps of 150 time steps, the adr equilibrium first,
+  // critical_stretch and bridging_bonds after every drift (failure_every 1) or every 4th;
+  // cuda_fp64 ieee. The CPU loop, the device loop with the failure rounds on the device, and
+  // (failure_every 1) the device loop with the failure rounds on the host (u copied at each
+  // check). Exact: bit-identical forces (ieee) and kicks (dynamics.hpp, IEEE operations one
+  // by one), the adr's reductions on the host of the same forces, and the criteria the same
+  // host-device functions on the same u (the failure-round tests above): the same run, so the
+  // same bonds break in the same load step, and u and v are the same bits.
+  for (const char* every : {"1", "4"}) {
+    INFO("failure_every " << every);
+    const std::string solver =
+        std::string("solver={type: verlet, time_steps: 150, damping: 1e5, failure_every: ") + every + "}";
+    const std::vector<std::string> base = {solver, "run.steps=24"};
+    auto with = [&](std::vector<std::string> extra) {
+      std::vector<std::string> v = base;
+      v.insert(v.end(), extra.begin(), extra.end());
+      return v;
+    };
+    const VerletRun cpu = run_verlet(base, std::string("verlet_break_cpu_") + every);
+    std::vector<VerletRun> gpu;
+    gpu.push_back(run_verlet(with({"execution.backend=cuda", "mechanics.cuda_fp64=ieee"}),
+                             std::string("verlet_break_dev_") + every));
+    if (std::string(every) == "1")
+      gpu.push_back(run_verlet(with({"execution.backend=cuda", "mechanics.cuda_fp64=ieee", "execution.failure_rounds=host"}),
+                               "verlet_break_host_rounds"));
+    const double in_loop = cpu.stats.at("bonds_broken_in_time_loop");
+    REQUIRE(in_loop > 0);  // the deck must break bonds inside the time loop
+    for (std::size_t g = 0; g < gpu.size(); ++g) {
+      const VerletRun& r = gpu[g];
+      INFO("failure rounds " << r.rounds);
+      CHECK(r.rounds == (g == 0 ? "\"device\"" : "\"host\""));
+      CHECK(ran_on_device(r));
+      if (g == 1) CHECK(r.log.find("copies u to the host at each failure check") != std::string::npos);
+      REQUIRE(r.records.size() == cpu.records.size());
+      long differ_steps = 0;
+      for (std::size_t i = 0; i < cpu.records.size(); ++i) {
+        INFO("load step " << cpu.records[i].step);
+        CHECK(r.records[i].bonds_broken == cpu.records[i].bonds_broken);
+        CHECK(r.records[i].iterations == cpu.records[i].iterations);
+        differ_steps += r.records[i].bonds_broken != cpu.records[i].bonds_broken;
+      }
+      CHECK(r.stats.at("bonds_broken_in_time_loop") == in_loop);
+      CHECK(r.stats.at("last_break_time_seconds") == cpu.stats.at("last_break_time_seconds"));
+      CHECK(keys_of(r.stats) == keys_of(cpu.stats));
+      CHECK(same_words(r.bonds, cpu.bonds));
+      CHECK(same_bits(r.u, cpu.u));
+      CHECK(same_bits(r.v, cpu.v));
+      std::printf("verlet failure_every %s, rounds %s: %g bonds broken in the time loop (cpu %g), %ld load steps "
+                  "with another count, u %s, v %s\n",
+                  every, r.rounds.c_str(), r.stats.at("bonds_broken_in_time_loop"), in_loop, differ_steps,
+                  same_bits(r.u, cpu.u) ? "bit-identical" : "differs", same_bits(r.v, cpu.v) ? "bit-identical" : "differs");
+    }
   }
 }
 #else
