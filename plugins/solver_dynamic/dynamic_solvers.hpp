@@ -126,6 +126,12 @@ class VerletSolver final : public Solver {
                         std::span<const std::uint8_t> fixed, long steps, double dt, FailureHook* hook);
   // Which loop integrate runs for this model: "device" or "host".
   std::string time_loop(MechanicsModel& model) const;
+  // The device loop's control flow on the given primitives (what integrate
+  // runs with the CUDA loop; tests give it a host implementation of the
+  // primitives and compare it with the host loop bit for bit).
+  SolveReport integrate_device(MechanicsModel& model, DeviceVerletLoop& loop, std::span<double> u,
+                               std::span<double> v, std::span<const std::uint8_t> fixed, long steps, double dt,
+                               FailureHook* hook);
   std::map<std::string, double> statistics() const override;
   void save(CheckpointWriter& w) const override;
   void load(CheckpointReader& r) override;
@@ -140,9 +146,6 @@ class VerletSolver final : public Solver {
   void choose_time_step(const MechanicsModel& model, Log* log);
   SolveReport integrate_host(MechanicsModel& model, std::span<double> u, std::span<double> v,
                              std::span<const std::uint8_t> fixed, long steps, double dt, FailureHook* hook);
-  SolveReport integrate_device(MechanicsModel& model, DeviceVerletLoop& loop, std::span<double> u,
-                               std::span<double> v, std::span<const std::uint8_t> fixed, long steps, double dt,
-                               FailureHook* hook);
   DeviceVerletLoop* device_loop(MechanicsModel& model);  // null: the host loop
   void log_time_loop(MechanicsModel& model, Log& log);
   VerletOptions o_;

@@ -4,14 +4,18 @@
 // sparse LU) solve on an elastic plate, and verlet through the step driver:
 // bonds breaking inside the time loop, kill-and-resume equal to one run.
 #include <catch2/catch.hpp>
+#include <yaml-cpp/yaml.h>
 
 #include <omp.h>
 
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <filesystem>
 
+#include "core/schema.hpp"
 #include "dynamic_solvers.hpp"
+#include "dynamics.hpp"
 #include "input/deck.hpp"
 #include "ncg_solver.hpp"
 #include "pmb_fixture.hpp"
@@ -318,4 +322,196 @@ TEST_CASE("verlet at the paper's speed: a load step too long is refused with wha
   const std::string status = sim.summary().text("run.status");
   CHECK(status.find("max_time_steps") != std::string::npos);
   CHECK(status.find("speedup") != std::string::npos);
+}
+
+namespace {
+// A host implementation of the device loop's primitives (the CUDA one: solver_dynamic/cuda/
+// verlet_cuda.cu, the same per-dof operations), so that the device loop's control flow
+// (VerletSolver::integrate_device: the fused kicks, the failure checks on both paths of the
+// hook, the non-finite checks, the counters) is checked here against the host loop.
+struct HostDeviceLoop final : peritherm::dynamic::DeviceVerletLoop {
+  MechanicsModel& m;
+  std::vector<double> u, v, F;
+  std::vector<std::uint8_t> fixed;
+  long keeps = 0, copies = 0, prepared = 0, begins = 0;
+  const double* kept_for = nullptr;
+  explicit HostDeviceLoop(MechanicsModel& model) : m(model) {}
+  bool moves(std::size_t i) const {
+    const std::size_t N = u.size() / 2;
+    return !fixed[i < N ? i : i - N];
+  }
+  void begin(std::span<const double> u0, std::span<const double> v0, std::span<const std::uint8_t> fx) override {
+    ++begins;
+    u.assign(u0.begin(), u0.end());
+    v.assign(v0.begin(), v0.end());
+    fixed.assign(u.size() / 2, 0);
+    if (!fx.empty()) fixed.assign(fx.begin(), fx.end());
+    F.assign(u.size(), 0.0);
+    m.force(u, F);
+  }
+  void kick_drift(bool second_first, double inv_rho, double dt, double c) override {
+    for (std::size_t i = 0; i < u.size(); ++i) {
+      if (!moves(i)) continue;
+      if (second_first) v[i] = peritherm::dynamic::verlet_second_half(v[i], F[i], inv_rho, dt, c);
+      v[i] = peritherm::dynamic::verlet_first_half(v[i], F[i], inv_rho, dt, c);
+      u[i] = peritherm::dynamic::verlet_drift(u[i], v[i], dt);
+    }
+  }
+  void force() override { m.force(u, F); }
+  void second_half(double inv_rho, double dt, double c) override {
+    for (std::size_t i = 0; i < u.size(); ++i)
+      if (moves(i)) v[i] = peritherm::dynamic::verlet_second_half(v[i], F[i], inv_rho, dt, c);
+  }
+  bool finite() override {
+    for (std::size_t i = 0; i < u.size(); ++i)
+      if (!std::isfinite(u[i]) || !std::isfinite(v[i])) return false;
+    return true;
+  }
+  std::pair<double, double> kinetic_and_residual(double rho, double dV) override {
+    double ke = 0, ff = 0;  // the host loop's order (the CUDA loop: block sums)
+    for (std::size_t i = 0; i < u.size(); ++i) ke += peritherm::dynamic::kinetic_energy(rho, v[i], dV), ff += F[i] * F[i];
+    return {ke, ff};
+  }
+  void keep_u(const double* host_u) override { ++keeps, kept_for = host_u; }
+  void u_to_host(std::span<double> h) override { ++copies, std::copy(u.begin(), u.end(), h.begin()); }
+  void model_prepared() override { ++prepared; }
+  void to_host(std::span<double> hu, std::span<double> hv) override {
+    std::copy(u.begin(), u.end(), hu.begin());
+    std::copy(v.begin(), v.end(), hv.begin());
+  }
+};
+
+// The kernel's hook in small: critical_stretch (a fixed s0) on the plate's state, the model
+// prepared again when bonds broke. With `dev` set it offers the device path: the round reads
+// the loop's u as the device round reads the kept solution (the host u is not current).
+struct StretchHook final : FailureHook {
+  Plate& p;
+  FailureCriterion& crit;
+  Fields f;
+  Log log{Log::Quiet};
+  HostDeviceLoop* dev = nullptr;
+  long calls = 0, break_events = 0;
+  StretchHook(Plate& plate, FailureCriterion& c) : p(plate), crit(c) {
+    f.resize(p.N());
+    f.T = p.T;
+    f.fixed = p.fixed;
+  }
+  RunState state() { return RunState{p.g, p.st, p.mat, p.bonds, f, StepInfo{}, p.T_ref, log}; }
+  long round() {
+    ++calls;
+    RunState st = state();
+    const long b = static_cast<long>(crit.apply(st));
+    break_events += b ? 1 : 0;
+    return b;
+  }
+  long break_bonds() override {
+    const long b = round();
+    if (b) p.prepare();
+    return b;
+  }
+  bool on_device() const override { return dev != nullptr; }
+  long break_bonds_on_device() override {
+    if (!dev) return -1;
+    REQUIRE(dev->kept_for == f.u.data());  // the solver kept its u for the host array it was given
+    const std::vector<double> host_u = f.u;
+    f.u = dev->u;  // the round reads the kept (device) u
+    const long b = round();
+    f.u = host_u;  // the host array stays as the solver left it
+    return b;      // no prepare: the model reads the bits as they are
+  }
+};
+}  // namespace
+
+TEST_CASE("verlet: the device loop's control flow gives the host loop's bits", "[dynamic][verlet]") {
+  OneThread one;
+  // A 5 x 3 mm plate (delta 0.5 mm, m 3), its left 0.5 mm fixed, released at rest from u = 0
+  // under a cold stripe (the thermal strain pulls it) with a notch; critical_stretch at a fixed
+  // s0 low enough that bonds break during the run. Three runs of three calls of 300 time steps
+  // (the non-finite check at step 255 falls inside a call), failure checks every 3rd step:
+  // the host loop, the device loop's control flow with the host hook (u to the host at each
+  // check) and with the device hook (the kept u).
+  Registry reg;
+  register_builtin_plugins(reg);
+  const Registry::Entry* e = reg.find(PluginKind::Failure, "critical_stretch");
+  REQUIRE(e != nullptr);
+  struct Run {
+    Plate p{5e-3, 3e-3, 0.5e-3, 3, 0.0, -1.5e-3};
+    std::unique_ptr<FailureCriterion> crit;
+    std::unique_ptr<StretchHook> hook;
+    std::unique_ptr<HostDeviceLoop> loop;
+    std::vector<double> v;
+    VerletSolver s{VerletOptions{}};
+    std::vector<SolveReport> reps;
+  };
+  Run runs[3];
+  ColdFront front;
+  Log quiet(Log::Quiet);
+  for (Run& r : runs) {
+    elastic_scene(r.p);
+    Setup setup{r.p.g, r.p.st, r.p.mat, front, ".", quiet};
+    Diagnostics diag;
+    Params prm = e->schema.validate(YAML::Load("{s0: 2.0e-4}"), "failure[0]", "test", diag, {"type"});
+    diag.raise_if_any();
+    r.crit = e->failure(prm, setup);
+    r.hook = std::make_unique<StretchHook>(r.p, *r.crit);
+    r.loop = std::make_unique<HostDeviceLoop>(*r.p.model);
+    r.v.assign(2 * r.p.N(), 0.0);
+    VerletOptions o;
+    o.density = r.p.mat.density;
+    o.damping = 1e5;
+    o.failure_every = 3;
+    r.s = VerletSolver{o};
+  }
+  runs[2].hook->dev = runs[2].loop.get();
+  const double dt = 0.7 * runs[0].s.critical_time_step(*runs[0].p.model);
+  for (int call = 0; call < 3; ++call)
+    for (int k = 0; k < 3; ++k) {
+      Run& r = runs[k];
+      std::vector<double>& u = r.hook->f.u;  // the solver's u is the state's, as in the step driver
+      r.reps.push_back(k == 0 ? r.s.integrate(*r.p.model, u, r.v, r.p.fixed, 300, dt, r.hook.get())
+                              : r.s.integrate_device(*r.p.model, *r.loop, u, r.v, r.p.fixed, 300, dt, r.hook.get()));
+      REQUIRE(r.reps.back().converged);
+    }
+  const auto bits = [](const std::vector<double>& a, const std::vector<double>& b) {
+    return a.size() == b.size() && std::memcmp(a.data(), b.data(), sizeof(double) * a.size()) == 0;
+  };
+  const auto st0 = runs[0].s.statistics();
+  std::printf("verlet device-loop control flow: %g bonds broken in %ld checks with breaks, kinetic energy %.6e\n",
+              st0.at("bonds_broken_in_time_loop"), runs[0].hook->break_events, st0.at("kinetic_energy"));
+  REQUIRE(st0.at("bonds_broken_in_time_loop") > 0);
+  for (int k = 1; k < 3; ++k) {
+    INFO("device-loop run " << k << (k == 1 ? " (host hook)" : " (device hook)"));
+    const Run& r = runs[k];
+    CHECK(bits(r.hook->f.u, runs[0].hook->f.u));
+    CHECK(bits(r.v, runs[0].v));
+    CHECK(std::equal(r.p.bonds.words().begin(), r.p.bonds.words().end(), runs[0].p.bonds.words().begin()));
+    CHECK(r.s.statistics() == st0);  // every key, every value (the kinetic energy summed in the host's order here)
+    for (std::size_t i = 0; i < r.reps.size(); ++i) {
+      CHECK(r.reps[i].iterations == runs[0].reps[i].iterations);
+      CHECK(r.reps[i].force_evaluations == runs[0].reps[i].force_evaluations);
+    }
+    CHECK(r.hook->calls == runs[0].hook->calls);  // 3 x 300 / 3 checks
+    CHECK(r.loop->begins == 3);
+  }
+  CHECK(runs[0].hook->calls == 300);
+  // the host hook: u to the host at each check, the model's copies waited for after each break
+  CHECK(runs[1].loop->copies == runs[1].hook->calls);
+  CHECK(runs[1].loop->prepared == runs[1].hook->break_events);
+  CHECK(runs[1].loop->keeps == 3);  // the final u of each call
+  // the device hook: u kept at each check and at the end of each call, never copied to the host meanwhile
+  CHECK(runs[2].loop->copies == 0);
+  CHECK(runs[2].loop->prepared == 0);
+  CHECK(runs[2].loop->keeps == runs[2].hook->calls + 3);
+
+  SECTION("a blow-up stops both loops at the same step with non_finite") {
+    Run& h = runs[0];
+    Run& d = runs[1];
+    std::vector<double> uh = h.hook->f.u, vh = h.v, ud = d.hook->f.u, vd = d.v;
+    const auto rh = h.s.integrate(*h.p.model, uh, vh, h.p.fixed, 5000, 5 * dt, nullptr);
+    const auto rd = d.s.integrate_device(*d.p.model, *d.loop, ud, vd, d.p.fixed, 5000, 5 * dt, nullptr);
+    CHECK(rh.status == "non_finite");
+    CHECK(rd.status == "non_finite");
+    CHECK(rd.iterations == rh.iterations);
+    CHECK(rh.iterations % 256 == 0);  // found at a check (every 256 steps)
+  }
 }
