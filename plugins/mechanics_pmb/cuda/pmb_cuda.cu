@@ -309,12 +309,15 @@ void DeviceMechanics::allocate_state() {
   dd.allocate(2 * std::size_t(N));
 }
 
-// The node thermal values of policy P (bond_law.hpp) to the device.
+// The node thermal values of policy P (bond_law.hpp) to the device, in the
+// model's stream (from pageable memory the call returns once h is staged, so
+// h may go; the stream's kernels run after the copy lands).
 template <class P, class V>
-static void upload_node_values(const double* T_host, int N, const pmb::bond::Thermal& t, Buffer<V>& dst) {
+static void upload_node_values(const double* T_host, int N, const pmb::bond::Thermal& t, Buffer<V>& dst,
+                               cudaStream_t s) {
   std::vector<V> h(N);
   for (int n = 0; n < N; ++n) h[n] = P::node_thermal(T_host[n], t);
-  PT_CUDA(cudaMemcpy(dst.get(), h.data(), sizeof(V) * N, cudaMemcpyHostToDevice));
+  PT_CUDA(cudaMemcpyAsync(dst.get(), h.data(), sizeof(V) * N, cudaMemcpyHostToDevice, s));
 }
 
 void DeviceMechanics::prepare(const double* T_host, const std::uint32_t* words_host, std::size_t nwords,
@@ -322,25 +325,30 @@ void DeviceMechanics::prepare(const double* T_host, const std::uint32_t* words_h
   PERITHERM_VERIFY(nwords == std::size_t(N) * W, "pmb (cuda): bond state does not match the grid");
   thermal = pmb::bond::Thermal::of(thermal.alpha, T_ref);
   PT_CUDA(cudaStreamSynchronize(stream));
+  // Every upload goes into the model's stream (non-blocking: a plain cudaMemcpy
+  // on the legacy stream returns from pageable memory before its DMA lands and
+  // is not ordered before this stream's kernels).
   // The device bits are copied from the host unless they already are this
   // version of these host bits (the failure rounds on the device changed
   // them and refreshed the host from them: DeviceStep::bonds_to_host).
   if (bonds_version == 0 || this->words_host != words_host || words_version != bonds_version) {
-    PT_CUDA(cudaMemcpy(words.get(), words_host, sizeof(std::uint32_t) * nwords, cudaMemcpyHostToDevice));
+    PT_CUDA(cudaMemcpyAsync(words.get(), words_host, sizeof(std::uint32_t) * nwords, cudaMemcpyHostToDevice, stream));
     this->words_host = words_host;
     words_version = bonds_version;
   }
-  PT_CUDA(cudaMemcpy(fixed.get(), fixed_host, N, cudaMemcpyHostToDevice));
+  PT_CUDA(cudaMemcpyAsync(fixed.get(), fixed_host, N, cudaMemcpyHostToDevice, stream));
   switch (arith) {
-    case Arithmetic::Fp64Ieee: upload_node_values<pmb::bond::Ieee>(T_host, N, thermal, node_d); break;
-    case Arithmetic::Fp64: upload_node_values<pmb::bond::Fast>(T_host, N, thermal, node_d); break;
-    case Arithmetic::Fp32: upload_node_values<pmb::bond::Fp32>(T_host, N, thermal, node_f); break;
+    case Arithmetic::Fp64Ieee: upload_node_values<pmb::bond::Ieee>(T_host, N, thermal, node_d, stream); break;
+    case Arithmetic::Fp64: upload_node_values<pmb::bond::Fast>(T_host, N, thermal, node_d, stream); break;
+    case Arithmetic::Fp32: upload_node_values<pmb::bond::Fp32>(T_host, N, thermal, node_f, stream); break;
   }
   if (keep_T && arith != Arithmetic::Fp64Ieee) {
     if (!T) T.allocate(N);
-    PT_CUDA(cudaMemcpy(T.get(), T_host, sizeof(double) * N, cudaMemcpyHostToDevice));
+    PT_CUDA(cudaMemcpyAsync(T.get(), T_host, sizeof(double) * N, cudaMemcpyHostToDevice, stream));
   }
   T_prepared = keep_T || arith == Arithmetic::Fp64Ieee;
+  // the host arrays are the caller's again when this returns, pinned or not
+  PT_CUDA(cudaStreamSynchronize(stream));
   u_solved_for = nullptr;  // a solve follows: the last one's u is no longer current
   prepared = true;
 }

@@ -152,10 +152,9 @@ class CudaVerletLoop final : public DeviceVerletLoop {
     d_.u_solved_for = host_u;
   }
 
-  // The model's prepare copies with cudaMemcpy on the legacy default stream,
-  // which the model's non-blocking stream does not wait for (a copy from
-  // pageable memory may return before its DMA lands): wait for the device.
-  void model_prepared() override { PT_CUDA(cudaDeviceSynchronize()); }
+  // The model's prepare copies in the model's stream and synchronises it
+  // (DeviceMechanics::prepare): nothing left to wait for.
+  void model_prepared() override {}
 
   void u_to_host(std::span<double> u) override {
     PERITHERM_VERIFY(u.size() == 2 * static_cast<std::size_t>(N_), "verlet (cuda): u has the wrong size");
