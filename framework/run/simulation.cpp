@@ -183,14 +183,9 @@ long Simulation::break_bonds_in_solve(RunState& state) {
   return broken;
 }
 
-// The same inside a solve whose u is on the device (a device time loop; the
-// solver made it the model's kept solution): device_round's round, without
-// its copies to the host. The criteria change the device bits, which the
-// device force pass reads as they are (no prepare); the host's bits and
-// damage come back once, when the solve returns (sync_host_bonds).
-long Simulation::break_bonds_in_solve_device(RunState& state) {
-  if (device_failure_.empty()) return 0;  // no criteria: nothing to compute (the round after the solve still runs)
-  DeviceStep& ds = *device_step_;
+// One round of the device criteria on the device fields (the damage updated
+// after each criterion that broke bonds): the bonds it broke.
+long Simulation::device_criteria(DeviceStep& ds, RunState& state) {
   ds.begin_round(state);
   long broken = 0;
   for (std::size_t ci = 0; ci < device_failure_.size(); ++ci) {
@@ -199,6 +194,18 @@ long Simulation::break_bonds_in_solve_device(RunState& state) {
     broken_by_criterion_[ci] += static_cast<long long>(b);
     if (b) ds.update_damage();
   }
+  return broken;
+}
+
+// The same inside a solve whose u is on the device (a device time loop; the
+// solver made it the model's kept solution): device_round's round, without
+// its copies to the host. The criteria change the device bits, which the
+// device force pass reads as they are (no prepare); the host's bits and
+// damage come back once, when the solve returns (sync_host_bonds).
+long Simulation::break_bonds_in_solve_device(RunState& state) {
+  if (device_failure_.empty()) return 0;  // no criteria: nothing to compute (the round after the solve still runs)
+  DeviceStep& ds = *device_step_;
+  const long broken = device_criteria(ds, state);
   if (broken) host_bonds_stale_ = true, host_damage_current_ = false;
   host_velocity_stale_ = true;
   broken_in_solve_ += broken;
@@ -395,14 +402,7 @@ void Simulation::do_step(int k, RunState& state) {
 // on the device, so that the damage need not come back either.
 long Simulation::device_round(RunState& state) {
   DeviceStep& ds = *device_step_;
-  ds.begin_round(state);
-  long broken = 0;
-  for (std::size_t ci = 0; ci < device_failure_.size(); ++ci) {
-    const std::size_t b = device_failure_[ci]->apply(ds.fields());
-    broken += static_cast<long>(b);
-    broken_by_criterion_[ci] += static_cast<long long>(b);
-    if (b) ds.update_damage();
-  }
+  const long broken = device_criteria(ds, state);
   if (broken) ds.bonds_to_host(bonds_);
   if (broken || !host_damage_current_) {
     ds.damage_to_host(fields_.damage);
@@ -457,10 +457,24 @@ int Simulation::load_checkpoint() {
   if (!fs::exists(path)) throw InputError(SourceMark{path, -1, -1}, "", "--resume: no checkpoint file");
   H5File f = open_checkpoint(path);
   CheckpointReader r(f, "");
-  if (r.string("deck") != deck_.resolved_yaml())
-    throw InputError(SourceMark{path, -1, -1}, "",
-                     "--resume: the checkpoint was written for a different deck (resolved decks differ); "
-                     "resume with the same deck and --set options");
+  const std::string stored = r.string("deck");
+  if (stored != deck_.resolved_yaml()) {
+    // A checkpoint of an older build lacks the keys added since (each with its
+    // default). Its deck resolved by this build must then be this run's deck:
+    // the same values everywhere, the new keys at their defaults.
+    std::string again;
+    try {
+      again = load_deck_string(stored, deck_.name, deck_.dir, {}, reg_).resolved_yaml();
+    } catch (const std::exception&) {
+      again.clear();  // not a deck this build reads: refused below
+    }
+    if (again != deck_.resolved_yaml())
+      throw InputError(SourceMark{path, -1, -1}, "",
+                       "--resume: the checkpoint was written for a different deck (resolved decks differ); "
+                       "resume with the same deck and --set options");
+    log_.warn("--resume: the checkpoint's deck was written by an older build; it lacks keys added since, which "
+              "take their defaults (the deck resolved by this build is this run's)");
+  }
   auto meta = r.i64("meta");
   if (meta.size() != 3 || meta[1] != static_cast<std::int64_t>(grid_.size()))
     throw RunError("checkpoint " + path + " does not match this grid");

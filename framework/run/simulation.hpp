@@ -91,6 +91,7 @@ class Simulation {
   void describe_run();
   // One failure round on the device (device_step_ and device_failure_ set): returns the bonds broken.
   long device_round(RunState& state);
+  long device_criteria(DeviceStep& ds, RunState& state);  // one round of the device criteria
   // The host's velocity from the device (the failure rounds on the device keep it there).
   void sync_host_velocity();
 

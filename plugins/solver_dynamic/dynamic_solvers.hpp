@@ -148,6 +148,8 @@ class VerletSolver final : public Solver {
                              std::span<const std::uint8_t> fixed, long steps, double dt, FailureHook* hook);
   DeviceVerletLoop* device_loop(MechanicsModel& model);  // null: the host loop
   void log_time_loop(MechanicsModel& model, Log& log);
+  SolveReport end_load_step(const MechanicsModel& model, long steps_done, bool finite, double kinetic,
+                            double residual2, long ev0, double seconds);
   VerletOptions o_;
   bool cuda_backend_ = false;  // execution.backend cuda (the log says which loop runs)
   bool loop_logged_ = false, host_hook_logged_ = false;

@@ -171,6 +171,28 @@ SolveReport VerletSolver::integrate(MechanicsModel& model, std::span<double> u, 
   return integrate_host(model, u, v, fixed, steps, dt, hook);
 }
 
+namespace {
+double since(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+}  // namespace
+
+// The end of a load step, either loop: the kinetic energy kept, the report.
+SolveReport VerletSolver::end_load_step(const MechanicsModel& model, long steps_done, bool finite, double kinetic,
+                                        double residual2, long ev0, double seconds) {
+  kinetic_ = kinetic;
+  max_kinetic_ = std::max(max_kinetic_, kinetic);
+  SolveReport rep;
+  rep.converged = finite;
+  rep.status = finite ? "converged" : "non_finite";
+  rep.iterations = steps_done;
+  rep.force_evaluations = model.force_evaluations() - ev0;
+  rep.residual2 = residual2;
+  rep.tolerance2 = pmb::residual_tolerance2(model, static_cast<double>(model.free_dofs()), o_.adr.eps_cg);
+  rep.seconds = seconds;
+  return rep;
+}
+
 SolveReport VerletSolver::integrate_host(MechanicsModel& model, std::span<double> u, std::span<double> v,
                                          std::span<const std::uint8_t> fixed, long steps, double dt,
                                          FailureHook* hook) {
@@ -216,17 +238,7 @@ SolveReport VerletSolver::integrate_host(MechanicsModel& model, std::span<double
   const double dV = model.node_volume();
   double ke = 0;
   for (std::size_t i = 0; i < n; ++i) ke += kinetic_energy(o_.density, v[i], dV);
-  kinetic_ = ke;
-  max_kinetic_ = std::max(max_kinetic_, ke);
-  SolveReport rep;
-  rep.converged = finite;
-  rep.status = finite ? "converged" : "non_finite";
-  rep.iterations = s;
-  rep.force_evaluations = model.force_evaluations() - ev0;
-  rep.residual2 = pmb::det_dot(F, F);
-  rep.tolerance2 = pmb::residual_tolerance2(model, static_cast<double>(model.free_dofs()), o_.adr.eps_cg);
-  rep.seconds = std::chrono::duration<double>(Clock::now() - t0).count();
-  return rep;
+  return end_load_step(model, s, finite, ke, pmb::det_dot(F, F), ev0, since(t0));
 }
 
 // The time loop on the device: integrate_host's steps in the same order on
@@ -294,17 +306,7 @@ SolveReport VerletSolver::integrate_device(MechanicsModel& model, DeviceVerletLo
   const auto [ke, rr] = loop.kinetic_and_residual(o_.density, model.node_volume());
   loop.to_host(u, v);
   loop.keep_u(u.data());  // the round after the solve reads the final u where it is
-  kinetic_ = ke;
-  max_kinetic_ = std::max(max_kinetic_, ke);
-  SolveReport rep;
-  rep.converged = finite;
-  rep.status = finite ? "converged" : "non_finite";
-  rep.iterations = s;
-  rep.force_evaluations = model.force_evaluations() - ev0;
-  rep.residual2 = rr;
-  rep.tolerance2 = pmb::residual_tolerance2(model, static_cast<double>(model.free_dofs()), o_.adr.eps_cg);
-  rep.seconds = std::chrono::duration<double>(Clock::now() - t0).count();
-  return rep;
+  return end_load_step(model, s, finite, ke, rr, ev0, since(t0));
 }
 
 SolveReport VerletSolver::solve(MechanicsModel& model, std::span<double> u, const RunState& state) {

@@ -109,6 +109,62 @@ TEST_CASE("resume refuses a checkpoint written for another deck", "[driver][resu
   CHECK_THROWS_WITH(s.run(o), Catch::Contains("written for a different deck"));
 }
 
+TEST_CASE("resume takes a checkpoint of an older build whose deck lacks a key added since (at its default)",
+          "[driver][resume]") {
+  Log quiet(Log::Quiet);
+  Registry reg;
+  register_builtin_plugins(reg);
+  const fs::path d = fresh_dir("olderdeck");
+  {
+    Simulation s(load_deck_string(kQuench, "q.yaml", ".", {}, reg), reg, quiet);
+    RunOptions o;
+    o.output_dir = d.string();
+    o.stop_after = 2;
+    REQUIRE(s.run(o) == 3);
+  }
+  // The checkpoint as an older build wrote it: its resolved deck without the
+  // run section's warm_start line (a key with a default, as keys added later are).
+  const std::string ck = (d / "q.checkpoint.h5").string();
+  {
+    H5File f = H5File::open_rw(ck);
+    std::string deck = f.read_string("/deck");
+    const std::string line = "  warm_start: previous\n";
+    const auto at = deck.find(line);
+    REQUIRE(at != std::string::npos);
+    deck.erase(at, line.size());
+    f.write_string("/deck", deck);
+  }
+  {
+    Simulation s(load_deck_string(kQuench, "q.yaml", ".", {}, reg), reg, quiet);
+    RunOptions o;
+    o.output_dir = d.string();
+    o.resume = true;
+    CHECK(s.run(o) == 0);
+  }
+  // A value that differs is still refused (the older deck said warm_start: previous_plus_thermal).
+  {
+    Simulation s(load_deck_string(kQuench, "q.yaml", ".", {}, reg), reg, quiet);
+    RunOptions o;
+    o.output_dir = d.string();
+    o.stop_after = 2;
+    fs::remove(d / "q.h5");
+    REQUIRE(s.run(o) == 3);
+  }
+  {
+    H5File f = H5File::open_rw(ck);
+    std::string deck = f.read_string("/deck");
+    const auto at = deck.find("warm_start: previous");
+    REQUIRE(at != std::string::npos);
+    deck.replace(at, std::string("warm_start: previous").size(), "warm_start: previous_plus_thermal");
+    f.write_string("/deck", deck);
+  }
+  Simulation s(load_deck_string(kQuench, "q.yaml", ".", {}, reg), reg, quiet);
+  RunOptions o;
+  o.output_dir = d.string();
+  o.resume = true;
+  CHECK_THROWS_WITH(s.run(o), Catch::Contains("written for a different deck"));
+}
+
 TEST_CASE("a NaN injected by a plugin stops the run cleanly with valid files", "[driver][errors]") {
   Log quiet(Log::Quiet);
   Registry reg;

@@ -288,6 +288,24 @@ __device__ __forceinline__ void rigid_modes_at(const RigidModes& m, int n, int n
   gmg::fine_modes(ax, ay, (n % nx) - m.ibar, (n / nx) - m.jbar, Bn);
 }
 
+// Block sum of C values per thread (every thread calls it: it synchronises):
+// thread c < C returns the block's sum of value c, the warps taken in order
+// (deterministic); other threads return 0.
+template <int C, class T>
+__device__ __forceinline__ T block_sum_each(T (&s)[C]) {
+  __shared__ T sh[C][32];
+  const int lane = threadIdx.x & 31, wid = threadIdx.x >> 5, nwarp = (blockDim.x + 31) >> 5;
+  for (int c = 0; c < C; ++c) {
+    for (int o = 16; o > 0; o >>= 1) s[c] += __shfl_down_sync(0xffffffffu, s[c], o);
+    if (lane == 0) sh[c][wid] = s[c];
+  }
+  __syncthreads();
+  T t = 0;
+  if (threadIdx.x < C)
+    for (int w = 0; w < nwarp; ++w) t += sh[threadIdx.x][w];
+  return t;
+}
+
 // The integer sums of RigidModes over the dof mask (m->sum zeroed before).
 __global__ void __launch_bounds__(256) k_rigid_sums(int N, int nx, const std::uint8_t* mask, const std::uint8_t* fixed,
                                                     RigidModes* m) {
@@ -298,18 +316,8 @@ __global__ void __launch_bounds__(256) k_rigid_sums(int N, int nx, const std::ui
     if (mask[n + N]) s[3] += 1, s[4] += i, s[5] += i * i;
     if (fixed[n]) s[6] += 1;
   }
-  __shared__ unsigned long long sh[7][32];
-  const int lane = threadIdx.x & 31, wid = threadIdx.x >> 5, nwarp = (blockDim.x + 31) >> 5;
-  for (int c = 0; c < 7; ++c) {
-    for (int o = 16; o > 0; o >>= 1) s[c] += __shfl_down_sync(0xffffffffu, s[c], o);
-    if (lane == 0) sh[c][wid] = s[c];
-  }
-  __syncthreads();
-  if (threadIdx.x < 7) {
-    unsigned long long t = 0;
-    for (int w = 0; w < nwarp; ++w) t += sh[threadIdx.x][w];
-    if (t) atomicAdd(&m->sum[threadIdx.x], t);  // integers: the order does not matter
-  }
+  const unsigned long long t = block_sum_each(s);
+  if (threadIdx.x < 7 && t) atomicAdd(&m->sum[threadIdx.x], t);  // integers: the order does not matter
 }
 
 // The derived values (one thread).
@@ -341,18 +349,8 @@ __global__ void __launch_bounds__(256) k_rigid_dots(int N, int nx, const std::ui
     const double vx = ax ? v[n] : 0.0, vy = ay ? v[n + N] : 0.0;
     for (int c = 0; c < 3; ++c) s[c] += Bn[c] * vx + Bn[3 + c] * vy;
   }
-  __shared__ double sh[3][32];
-  const int lane = threadIdx.x & 31, wid = threadIdx.x >> 5, nwarp = (blockDim.x + 31) >> 5;
-  for (int c = 0; c < 3; ++c) {
-    for (int o = 16; o > 0; o >>= 1) s[c] += __shfl_down_sync(0xffffffffu, s[c], o);
-    if (lane == 0) sh[c][wid] = s[c];
-  }
-  __syncthreads();
-  if (threadIdx.x < 3) {
-    double t = 0;
-    for (int w = 0; w < nwarp; ++w) t += sh[threadIdx.x][w];
-    part[3 * blockIdx.x + threadIdx.x] = t;
-  }
+  const double t = block_sum_each(s);
+  if (threadIdx.x < 3) part[3 * blockIdx.x + threadIdx.x] = t;
 }
 
 // deflate, pass 2: every block sums the nparts partials in block order (the
@@ -361,23 +359,13 @@ __global__ void __launch_bounds__(256) k_rigid_dots(int N, int nx, const std::ui
 __global__ void __launch_bounds__(256) k_rigid_remove(int N, int nx, const std::uint8_t* mask, const RigidModes* rm,
                                                       const double* part, int nparts, const double* v, double* out) {
   const RigidModes m = *rm;
-  __shared__ double sh[3][32];
   __shared__ double coef[3];
-  if (m.on) {
+  if (m.on) {  // the same for every thread of the block
     double s[3] = {0, 0, 0};
     for (int b = threadIdx.x; b < nparts; b += blockDim.x)
       for (int c = 0; c < 3; ++c) s[c] += part[3 * b + c];
-    const int lane = threadIdx.x & 31, wid = threadIdx.x >> 5, nwarp = (blockDim.x + 31) >> 5;
-    for (int c = 0; c < 3; ++c) {
-      for (int o = 16; o > 0; o >>= 1) s[c] += __shfl_down_sync(0xffffffffu, s[c], o);
-      if (lane == 0) sh[c][wid] = s[c];
-    }
-    __syncthreads();
-    if (threadIdx.x < 3) {
-      double t = 0;
-      for (int w = 0; w < nwarp; ++w) t += sh[threadIdx.x][w];
-      coef[threadIdx.x] = m.w[threadIdx.x] * t;
-    }
+    const double t = block_sum_each(s);
+    if (threadIdx.x < 3) coef[threadIdx.x] = m.w[threadIdx.x] * t;
     __syncthreads();
   }
   for (int n = blockIdx.x * blockDim.x + threadIdx.x; n < N; n += gridDim.x * blockDim.x) {
