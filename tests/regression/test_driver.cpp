@@ -46,6 +46,18 @@ std::string without_wall_time(const std::string& summary) {
   return out.str();
 }
 
+// The small quench into folder d (with --set options): stopped after stop_after steps
+// (0: to the end), or resumed from d's checkpoint. Returns run()'s exit code.
+int quench_run(Registry& reg, Log& log, const fs::path& d, int stop_after, bool resume = false,
+               const std::vector<std::string>& sets = {}) {
+  Simulation s(load_deck_string(kQuench, "q.yaml", ".", sets, reg), reg, log);
+  RunOptions o;
+  o.output_dir = d.string();
+  if (stop_after > 0) o.stop_after = stop_after;
+  o.resume = resume;
+  return s.run(o);
+}
+
 }  // namespace
 
 TEST_CASE("kill and resume gives the same result as an uninterrupted run", "[driver][resume]") {
@@ -95,18 +107,9 @@ TEST_CASE("resume refuses a checkpoint written for another deck", "[driver][resu
   Registry reg;
   register_builtin_plugins(reg);
   const fs::path d = fresh_dir("otherdeck");
-  {
-    Simulation s(load_deck_string(kQuench, "q.yaml", ".", {}, reg), reg, quiet);
-    RunOptions o;
-    o.output_dir = d.string();
-    o.stop_after = 2;
-    REQUIRE(s.run(o) == 3);
-  }
-  Simulation s(load_deck_string(kQuench, "q.yaml", ".", {"thermal.T_gap=250"}, reg), reg, quiet);
-  RunOptions o;
-  o.output_dir = d.string();
-  o.resume = true;
-  CHECK_THROWS_WITH(s.run(o), Catch::Contains("written for a different deck"));
+  REQUIRE(quench_run(reg, quiet, d, 2) == 3);
+  CHECK_THROWS_WITH(quench_run(reg, quiet, d, 0, true, {"thermal.T_gap=250"}),
+                    Catch::Contains("written for a different deck"));
 }
 
 TEST_CASE("resume takes a checkpoint of an older build whose deck lacks a key added since (at its default)",
@@ -115,13 +118,7 @@ TEST_CASE("resume takes a checkpoint of an older build whose deck lacks a key ad
   Registry reg;
   register_builtin_plugins(reg);
   const fs::path d = fresh_dir("olderdeck");
-  {
-    Simulation s(load_deck_string(kQuench, "q.yaml", ".", {}, reg), reg, quiet);
-    RunOptions o;
-    o.output_dir = d.string();
-    o.stop_after = 2;
-    REQUIRE(s.run(o) == 3);
-  }
+  REQUIRE(quench_run(reg, quiet, d, 2) == 3);
   // The checkpoint as an older build wrote it: its resolved deck without the
   // run section's warm_start line (a key with a default, as keys added later are).
   const std::string ck = (d / "q.checkpoint.h5").string();
@@ -134,22 +131,10 @@ TEST_CASE("resume takes a checkpoint of an older build whose deck lacks a key ad
     deck.erase(at, line.size());
     f.write_string("/deck", deck);
   }
-  {
-    Simulation s(load_deck_string(kQuench, "q.yaml", ".", {}, reg), reg, quiet);
-    RunOptions o;
-    o.output_dir = d.string();
-    o.resume = true;
-    CHECK(s.run(o) == 0);
-  }
+  CHECK(quench_run(reg, quiet, d, 0, true) == 0);
   // A value that differs is still refused (the older deck said warm_start: previous_plus_thermal).
-  {
-    Simulation s(load_deck_string(kQuench, "q.yaml", ".", {}, reg), reg, quiet);
-    RunOptions o;
-    o.output_dir = d.string();
-    o.stop_after = 2;
-    fs::remove(d / "q.h5");
-    REQUIRE(s.run(o) == 3);
-  }
+  fs::remove(d / "q.h5");
+  REQUIRE(quench_run(reg, quiet, d, 2) == 3);
   {
     H5File f = H5File::open_rw(ck);
     std::string deck = f.read_string("/deck");
@@ -158,11 +143,7 @@ TEST_CASE("resume takes a checkpoint of an older build whose deck lacks a key ad
     deck.replace(at, std::string("warm_start: previous").size(), "warm_start: previous_plus_thermal");
     f.write_string("/deck", deck);
   }
-  Simulation s(load_deck_string(kQuench, "q.yaml", ".", {}, reg), reg, quiet);
-  RunOptions o;
-  o.output_dir = d.string();
-  o.resume = true;
-  CHECK_THROWS_WITH(s.run(o), Catch::Contains("written for a different deck"));
+  CHECK_THROWS_WITH(quench_run(reg, quiet, d, 0, true), Catch::Contains("written for a different deck"));
 }
 
 TEST_CASE("a NaN injected by a plugin stops the run cleanly with valid files", "[driver][errors]") {
