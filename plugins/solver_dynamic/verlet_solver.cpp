@@ -5,6 +5,7 @@
 #include <cmath>
 #include <sstream>
 
+#include "core/clock.hpp"
 #include "core/error.hpp"
 #include "core/schema.hpp"
 #include "dynamic_solvers.hpp"
@@ -171,12 +172,6 @@ SolveReport VerletSolver::integrate(MechanicsModel& model, std::span<double> u, 
   return integrate_host(model, u, v, fixed, steps, dt, hook);
 }
 
-namespace {
-double since(std::chrono::steady_clock::time_point t0) {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-}
-}  // namespace
-
 // The end of a load step, either loop: the kinetic energy kept, the report.
 SolveReport VerletSolver::end_load_step(const MechanicsModel& model, long steps_done, bool finite, double kinetic,
                                         double residual2, long ev0, double seconds) {
@@ -238,7 +233,7 @@ SolveReport VerletSolver::integrate_host(MechanicsModel& model, std::span<double
   const double dV = model.node_volume();
   double ke = 0;
   for (std::size_t i = 0; i < n; ++i) ke += kinetic_energy(o_.density, v[i], dV);
-  return end_load_step(model, s, finite, ke, pmb::det_dot(F, F), ev0, since(t0));
+  return end_load_step(model, s, finite, ke, pmb::det_dot(F, F), ev0, seconds_since(t0));
 }
 
 // The time loop on the device: integrate_host's steps in the same order on
@@ -306,7 +301,7 @@ SolveReport VerletSolver::integrate_device(MechanicsModel& model, DeviceVerletLo
   const auto [ke, rr] = loop.kinetic_and_residual(o_.density, model.node_volume());
   loop.to_host(u, v);
   loop.keep_u(u.data());  // the round after the solve reads the final u where it is
-  return end_load_step(model, s, finite, ke, rr, ev0, since(t0));
+  return end_load_step(model, s, finite, ke, rr, ev0, seconds_since(t0));
 }
 
 SolveReport VerletSolver::solve(MechanicsModel& model, std::span<double> u, const RunState& state) {

@@ -10,6 +10,7 @@
 #include <numeric>
 #include <sstream>
 
+#include "core/clock.hpp"
 #include "core/error.hpp"
 #include "core/schema.hpp"
 #include "ncg_solver.hpp"
@@ -21,7 +22,6 @@ namespace peritherm::linear {
 
 namespace {
 using Clock = std::chrono::steady_clock;
-double since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
 
 Precond parse_precond(const std::string& s) {
   if (s == "none") return Precond::None;
@@ -342,7 +342,7 @@ bool LinearPcgSolver::setup(const LinearProblem& pb, const LinearBondStiffness& 
   }
   build_preconditioner(pb, dg_);
   have_setup_ = true;
-  st_.setup_seconds += since(t0);
+  st_.setup_seconds += seconds_since(t0);
   return false;
 }
 
@@ -615,7 +615,7 @@ void LinearPcgSolver::assemble(const LinearProblem& pb, const std::vector<double
   }
   dead_.clear();
   dead_count_ = 0;
-  st_.assembly_seconds += since(ta);
+  st_.assembly_seconds += seconds_since(ta);
 }
 
 void LinearPcgSolver::build_preconditioner(const LinearProblem& pb, const std::vector<double>& dg) {
@@ -648,7 +648,7 @@ void LinearPcgSolver::build_preconditioner(const LinearProblem& pb, const std::v
     PERITHERM_VERIFY(impl_->ic.info() == Eigen::Success,
                      "linear_pcg: incomplete Cholesky factorisation failed (try preconditioner block_jacobi)");
   }
-  st_.precond_seconds += since(tp);
+  st_.precond_seconds += seconds_since(tp);
 }
 
 void LinearPcgSolver::build_amg(const LinearProblem& pb) {
@@ -883,7 +883,7 @@ long LinearPcgSolver::pcg(const Eigen::VectorXd& rhs, Eigen::VectorXd& x, double
   }
   ++st_.pcg_solves;
   st_.pcg_iterations += it;
-  st_.pcg_seconds += since(t0);
+  st_.pcg_seconds += seconds_since(t0);
   return it;
 }
 
@@ -940,7 +940,7 @@ SolveReport LinearPcgSolver::solve(MechanicsModel& model, std::span<double> u, c
     rep.residual2 = res2;
     rep.iterations = st_.pcg_iterations - it0;
     rep.force_evaluations = model.force_evaluations() - ev0;
-    rep.seconds = since(t0);
+    rep.seconds = seconds_since(t0);
     st_.last_pcg_iterations = rep.iterations;
     st_.last_corrections = st_.corrections - co0;
     if (log) {

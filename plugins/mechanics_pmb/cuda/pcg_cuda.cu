@@ -523,10 +523,7 @@ struct CudaLinearPcgSolver::Run {
     k_precond<<<nb, 256, 0, sm>>>(a, B.dg.get(), B.has_bonds.get(), B.mask.get(), B.inv.get(),
                                   mg ? int(CudaPcgOptions::BlockJacobi) : S.o_.preconditioner);
     PT_CUDA(cudaGetLastError());
-    if (mg) {
-      setup_gmg();
-      rigid_geometry();
-    }
+    if (mg) setup_gmg();
     PT_CUDA(cudaMemcpyAsync(B.u.get(), u_host.data(), sizeof(double) * n2, cudaMemcpyHostToDevice, sm));
     // One graph per slot: ipg iterations (matvec, update, dir), then the state to pinned slot s.
     // gmg: every pointer the graphs use (the solver's buffers, the model's
@@ -593,6 +590,7 @@ struct CudaLinearPcgSolver::Run {
       changed = flag != 0;
     }
     if (!changed) return;
+    rigid_geometry();  // the projection's geometry depends on the dof mask and the fixed mask only
     const auto tb = Clock::now();
     if (S.o_.gmg_lag > 0 && B.gmg_built && S.gmg_age_ < S.o_.gmg_lag && !S.gmg_stale_) {
       B.gmg->refresh(B.dg.get(), B.mask.get(), sm);

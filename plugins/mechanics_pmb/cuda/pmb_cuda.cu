@@ -353,11 +353,11 @@ void DeviceMechanics::prepare(const double* T_host, const std::uint32_t* words_h
   prepared = true;
 }
 
-void DeviceMechanics::keep_solution(const double* d_u, const double* host_u) {
+void DeviceMechanics::keep_solution(const double* d_u, const double* host_u, bool wait) {
   if (!u_solved) u_solved.allocate(2 * std::size_t(N));
   PT_CUDA(cudaMemcpyAsync(u_solved.get(), d_u, sizeof(double) * 2 * std::size_t(N), cudaMemcpyDeviceToDevice, stream));
-  // the solver frees its buffers after this: the copy must be done first
-  PT_CUDA(cudaStreamSynchronize(stream));
+  // a solver that frees its buffers after this needs the copy done first
+  if (wait) PT_CUDA(cudaStreamSynchronize(stream));
   u_solved_for = host_u;
 }
 

@@ -337,7 +337,9 @@ struct DeviceMechanics {
   // copy u back to the host, so that the failure round needs no copy of u.
   Buffer<double> u_solved;
   const double* u_solved_for = nullptr;
-  void keep_solution(const double* d_u, const double* host_u);
+  // wait: synchronise the stream after the copy (for a solver that frees d_u
+  // right after); false where d_u outlives it (verlet's device loop).
+  void keep_solution(const double* d_u, const double* host_u, bool wait = true);
   int blocks() const { return static_cast<int>((static_cast<long long>(N) * group + block - 1) / block); }
   // Sets G (1, 2 or 4; RunError otherwise, or G > 1 with Fp64Ieee).
   void set_group(int g);

@@ -92,7 +92,6 @@ class CudaVerletLoop final : public DeviceVerletLoop {
     const std::size_t n = 2 * static_cast<std::size_t>(N_);
     PERITHERM_VERIFY(d_.N == N_ && u.size() == n && v.size() == n && (fixed.empty() || fixed.size() == n / 2),
                      "verlet (cuda): vector sizes differ from the model's 2N");
-    model_prepared();  // the step's prepare (before the solve) copied T, the fixed mask and maybe the bits
     const cudaStream_t sm = d_.stream;
     PT_CUDA(cudaMemcpyAsync(u_.get(), u.data(), sizeof(double) * n, cudaMemcpyHostToDevice, sm));
     PT_CUDA(cudaMemcpyAsync(v_.get(), v.data(), sizeof(double) * n, cudaMemcpyHostToDevice, sm));
@@ -142,15 +141,9 @@ class CudaVerletLoop final : public DeviceVerletLoop {
     return {host_out_[0], host_out_[1]};
   }
 
-  // DeviceMechanics::keep_solution without its synchronisation (which is
-  // there for solvers that free their u right after): this u outlives the
-  // copy, and the round's kernels follow it in the same stream.
-  void keep_u(const double* host_u) override {
-    const std::size_t n = 2 * static_cast<std::size_t>(N_);
-    if (!d_.u_solved) d_.u_solved.allocate(n);
-    PT_CUDA(cudaMemcpyAsync(d_.u_solved.get(), u_.get(), sizeof(double) * n, cudaMemcpyDeviceToDevice, d_.stream));
-    d_.u_solved_for = host_u;
-  }
+  // Without the synchronisation: this u outlives the copy, and the round's
+  // kernels follow it in the same stream.
+  void keep_u(const double* host_u) override { d_.keep_solution(u_.get(), host_u, false); }
 
   // The model's prepare copies in the model's stream and synchronises it
   // (DeviceMechanics::prepare): nothing left to wait for.
