@@ -465,8 +465,12 @@ int Simulation::load_checkpoint() {
     std::string again;
     try {
       again = load_deck_string(stored, deck_.name, deck_.dir, {}, reg_).resolved_yaml();
-    } catch (const std::exception&) {
-      again.clear();  // not a deck this build reads: refused below
+    } catch (const std::exception& e) {
+      // Not a deck this build reads (an unknown key or plugin, a library that
+      // no longer loads): say why, instead of calling it another deck.
+      throw InputError(SourceMark{path, -1, -1}, "",
+                       std::string("--resume: this build cannot read the deck stored in the checkpoint (") + e.what() +
+                           "); resume with the build that wrote it, or start again");
     }
     if (again != deck_.resolved_yaml())
       throw InputError(SourceMark{path, -1, -1}, "",

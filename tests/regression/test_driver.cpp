@@ -146,6 +146,28 @@ TEST_CASE("resume takes a checkpoint of an older build whose deck lacks a key ad
   CHECK_THROWS_WITH(quench_run(reg, quiet, d, 0, true), Catch::Contains("written for a different deck"));
 }
 
+TEST_CASE("resume says why when this build cannot read the checkpoint's deck", "[driver][resume][errors]") {
+  Log quiet(Log::Quiet);
+  Registry reg;
+  register_builtin_plugins(reg);
+  const fs::path d = fresh_dir("unreadabledeck");
+  REQUIRE(quench_run(reg, quiet, d, 2) == 3);
+  // The stored deck names a failure plugin this build does not have (as a deck of
+  // a shared-library plugin does when the library is not loaded): not "another deck".
+  const std::string ck = (d / "q.checkpoint.h5").string();
+  {
+    H5File f = H5File::open_rw(ck);
+    std::string deck = f.read_string("/deck");
+    const auto at = deck.find("type: critical_stretch");
+    REQUIRE(at != std::string::npos);
+    deck.replace(at, std::string("type: critical_stretch").size(), "type: not_in_this_build");
+    f.write_string("/deck", deck);
+  }
+  CHECK_THROWS_WITH(quench_run(reg, quiet, d, 0, true),
+                    Catch::Contains("cannot read the deck stored in the checkpoint") &&
+                        Catch::Contains("not_in_this_build"));
+}
+
 TEST_CASE("a NaN injected by a plugin stops the run cleanly with valid files", "[driver][errors]") {
   Log quiet(Log::Quiet);
   Registry reg;
