@@ -25,6 +25,7 @@
 // deterministic (fixed-order block sums, block_sum2_last). The summation order
 // over bonds differs from the CPU's matrix-free product, so the iterates agree
 // to rounding, not bit for bit (test_cuda_parity).
+#include <cstddef>
 #include <cuda_runtime.h>
 
 #include <chrono>
@@ -403,6 +404,7 @@ struct CudaLinearPcgSolver::Buffers {
   // projected right-hand side fd (2N)
   Buffer<RigidModes> rigid;
   Buffer<double> rigid_part, fd;
+  int rigid_on = 0;  // RigidModes::on, read back by rigid_geometry
   std::unique_ptr<GraphPair> graphs;  // gmg: the PCG graphs, captured once (threads per node graphs_G)
   int graphs_G = 0;
   explicit Buffers(int n) : N(n) {
@@ -621,12 +623,19 @@ struct CudaLinearPcgSolver::Run {
     k_rigid_sums<<<vg, 256, 0, sm>>>(N, I.nx, B.mask.get(), I.fixed.get(), B.rigid.get());
     k_rigid_finish<<<1, 1, 0, sm>>>(B.rigid.get());
     PT_CUDA(cudaGetLastError());
+    // whether it projects at all, on the host (one read per geometry change): with
+    // a fixed node deflate is a masking only, and the solves skip what they can
+    PT_CUDA(cudaMemcpyAsync(&B.rigid_on, reinterpret_cast<const char*>(B.rigid.get()) + offsetof(RigidModes, on),
+                            sizeof(int), cudaMemcpyDeviceToHost, sm));
+    PT_CUDA(cudaStreamSynchronize(sm));
+    ++S.syncs_;
   }
 
   // gmg: out = mask v with the rigid-body modes projected out (linear_pcg.cpp's
   // deflate; just mask v where the projection is off: a fixed node). out may be v.
   void deflate(const double* v, double* out) {
-    k_rigid_dots<<<vg, 256, 0, sm>>>(N, I.nx, B.mask.get(), B.rigid.get(), v, B.rigid_part.get());
+    if (B.rigid_on)  // off: k_rigid_remove alone is out = mask v
+      k_rigid_dots<<<vg, 256, 0, sm>>>(N, I.nx, B.mask.get(), B.rigid.get(), v, B.rigid_part.get());
     k_rigid_remove<<<vg, 256, 0, sm>>>(N, I.nx, B.mask.get(), B.rigid.get(), B.rigid_part.get(), vg, v, out);
     PT_CUDA(cudaGetLastError());
   }
@@ -655,7 +664,7 @@ struct CudaLinearPcgSolver::Run {
   bool pcg() {
     const bool mg = S.o_.preconditioner == CudaPcgOptions::Gmg;
     const double* rhs = B.F.get();
-    if (mg) {
+    if (mg && B.rigid_on) {  // projection off: k_start masks F itself
       deflate(B.F.get(), B.fd.get());
       rhs = B.fd.get();
     }
