@@ -144,6 +144,11 @@ Schema linear_pcg_schema() {
             "cap on modified-Newton steps per solve with polish (each: one PCG solve and one force "
             "evaluation); measured: 1-2 on the quench deck")
       .range(1, std::nullopt);
+  s.add_int("backtrack", 3,
+            "polish: when a correction does not reduce |F|, halve it up to this many times (one force "
+            "evaluation each) before the fallback; 0: fall back at once (before session 9). Steps whose "
+            "full correction reduces |F| are unchanged")
+      .range(0, 20);
   s.add_choice("fallback", "ncg", {"ncg", "none"},
                "when a polish correction fails (PCG cap or K not positive on a direction: a mechanism at "
                "the crack; or |F| not reduced; or max_corrections reached): ncg = undo it and finish the "
@@ -222,6 +227,7 @@ LinearPcgSolver::LinearPcgSolver(const Params& p, const Setup&) {
   o_.max_linear_iterations = p.integer("max_linear_iterations");
   o_.polish = p.boolean("polish");
   o_.max_corrections = p.integer("max_corrections");
+  o_.backtrack = static_cast<int>(p.integer("backtrack"));
   o_.ic_shift = p.real("ic_shift");
   o_.amg_aggregate = static_cast<int>(p.integer("amg_aggregate"));
   o_.amg_smoothing = static_cast<int>(p.integer("amg_smoothing"));
@@ -262,6 +268,7 @@ std::map<std::string, double> LinearPcgSolver::statistics() const {
                                   {"linear_pcg_solves", double(st_.pcg_solves)},
                                   {"linear_corrections", double(st_.corrections)},
                                   {"linear_fallbacks", double(st_.fallbacks)},
+                                  {"linear_backtracks", double(st_.backtracks)},
                                   {"linear_setup_seconds", st_.setup_seconds},
                                   {"linear_incremental_updates", double(st_.incremental_updates)},
                                   {"linear_precond_seconds", st_.precond_seconds},
@@ -1044,7 +1051,20 @@ SolveReport LinearPcgSolver::solve(MechanicsModel& model, std::span<double> u, c
     ++k;
     ++st_.corrections;
     model.force(u, F);
-    const double r2 = ddot(F);
+    double r2 = ddot(F);
+    // Backtracking: u_keep + a du with a = 1/2, 1/4, ... while |F| is not reduced
+    // (the reference K overshoots where the tangent has moved away from it).
+    for (int b = 0; b < o_.backtrack && !(std::isfinite(r2) && r2 < res2); ++b) {
+      const double a = std::ldexp(1.0, -(b + 1));
+      for (long r = 0; r < R; ++r) {
+        const std::size_t n = static_cast<std::size_t>(row_node_[r]);
+        u[n] = u_keep[n] + a * du[2 * r];
+        u[n + N] = u_keep[n + N] + a * du[2 * r + 1];
+      }
+      ++st_.backtracks;
+      model.force(u, F);
+      r2 = ddot(F);
+    }
     if (!std::isfinite(r2) || r2 >= res2) {
       std::copy(u_keep.begin(), u_keep.end(), u.begin());
       model.force(u, F);

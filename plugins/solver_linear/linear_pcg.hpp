@@ -48,6 +48,7 @@ struct LinearPcgOptions {
   long max_linear_iterations = 2000;  // per PCG solve
   bool polish = true;
   long max_corrections = 10;           // modified-Newton steps per solve (polish)
+  int backtrack = 3;                   // polish: halvings of a correction that does not reduce |F|
   double ic_shift = 1e-3;              // Eigen IncompleteCholesky initial shift
   int amg_aggregate = 3;               // amg: a x a nodes per aggregate
   int amg_smoothing = 2;               // amg: Jacobi sweeps before and after the coarse correction
@@ -87,6 +88,7 @@ struct LinearPcgStats {
   long pcg_iterations = 0;
   long corrections = 0;         // modified-Newton steps (polish)
   long fallbacks = 0;           // solves finished by ncg
+  long backtracks = 0;          // halved corrections (backtrack), one force evaluation each
   double setup_seconds = 0;     // assembly + factorisation
   double assembly_seconds = 0;  // of which: building the CSR matrix K (operator assembled)
   double pcg_seconds = 0;       // PCG iterations

@@ -321,3 +321,31 @@ TEST_CASE("active_region.freeze_behind holds nodes far behind the front at their
     CHECK_THAT(e.items()[0].message, Catch::Contains("the frozen region covers the whole plate"));
   }
 }
+
+TEST_CASE("linear_pcg backtracking leaves a run whose corrections all reduce |F| bit for bit unchanged",
+          "[driver][linear_pcg]") {
+  // solver.backtrack halves a modified-Newton correction only where the full one does not
+  // reduce |F|; where none fails it must not touch a bit. The small quench with linear_pcg
+  // (amg): backtrack 3 (the default) against 0 (no backtracking, before session 9).
+  Log quiet(Log::Quiet);
+  Registry reg;
+  register_builtin_plugins(reg);
+  const fs::path a = fresh_dir("backtrack3"), b = fresh_dir("backtrack0");
+  const std::vector<std::string> pcg = {"solver={type: linear_pcg, preconditioner: amg}"};
+  std::vector<std::string> off = pcg;
+  off.push_back("solver.backtrack=0");
+  Simulation on(load_deck_string(kQuench, "q.yaml", ".", pcg, reg), reg, quiet);
+  Simulation none(load_deck_string(kQuench, "q.yaml", ".", off, reg), reg, quiet);
+  RunOptions oa, ob;
+  oa.output_dir = a.string();
+  ob.output_dir = b.string();
+  REQUIRE(on.run(oa) == 0);
+  REQUIRE(none.run(ob) == 0);
+  const std::string sa = read_text(a / "q.summary.yaml");
+  CHECK_THAT(sa, Catch::Contains("solver.linear_backtracks: 0"));
+  CHECK_THAT(sa, Catch::Contains("solver.linear_corrections:"));
+  CHECK(on.fields().u == none.fields().u);
+  CHECK(std::equal(on.bonds().words().begin(), on.bonds().words().end(), none.bonds().words().begin()));
+  REQUIRE(on.records().size() == none.records().size());
+  for (std::size_t i = 0; i < on.records().size(); ++i) CHECK(on.records()[i].iterations == none.records()[i].iterations);
+}
