@@ -1000,11 +1000,11 @@ SolveReport LinearPcgSolver::solve(MechanicsModel& model, std::span<double> u, c
     }
     deflate(rhs);
   };
-  auto update = [&]() {
+  auto update = [&](double a = 1.0) {  // u += a du on the unknowns (a = 1: exactly u += du)
     for (long r = 0; r < R; ++r) {
       const std::size_t n = static_cast<std::size_t>(row_node_[r]);
-      u[n] += du[2 * r];
-      u[n + N] += du[2 * r + 1];
+      u[n] += a * du[2 * r];
+      u[n + N] += a * du[2 * r + 1];
     }
   };
   bool lin_ok = true;
@@ -1055,12 +1055,8 @@ SolveReport LinearPcgSolver::solve(MechanicsModel& model, std::span<double> u, c
     // Backtracking: u_keep + a du with a = 1/2, 1/4, ... while |F| is not reduced
     // (the reference K overshoots where the tangent has moved away from it).
     for (int b = 0; b < o_.backtrack && !(std::isfinite(r2) && r2 < res2); ++b) {
-      const double a = std::ldexp(1.0, -(b + 1));
-      for (long r = 0; r < R; ++r) {
-        const std::size_t n = static_cast<std::size_t>(row_node_[r]);
-        u[n] = u_keep[n] + a * du[2 * r];
-        u[n + N] = u_keep[n + N] + a * du[2 * r + 1];
-      }
+      std::copy(u_keep.begin(), u_keep.end(), u.begin());
+      update(std::ldexp(1.0, -(b + 1)));
       ++st_.backtracks;
       model.force(u, F);
       r2 = ddot(F);

@@ -58,6 +58,17 @@ int quench_run(Registry& reg, Log& log, const fs::path& d, int stop_after, bool 
   return s.run(o);
 }
 
+// Replaces the first `from` in the resolved deck stored in checkpoint ck by `to`
+// (a checkpoint as another build, or another deck, would have written it).
+void replace_in_stored_deck(const std::string& ck, const std::string& from, const std::string& to) {
+  H5File f = H5File::open_rw(ck);
+  std::string deck = f.read_string("/deck");
+  const auto at = deck.find(from);
+  REQUIRE(at != std::string::npos);
+  deck.replace(at, from.size(), to);
+  f.write_string("/deck", deck);
+}
+
 }  // namespace
 
 TEST_CASE("kill and resume gives the same result as an uninterrupted run", "[driver][resume]") {
@@ -122,27 +133,12 @@ TEST_CASE("resume takes a checkpoint of an older build whose deck lacks a key ad
   // The checkpoint as an older build wrote it: its resolved deck without the
   // run section's warm_start line (a key with a default, as keys added later are).
   const std::string ck = (d / "q.checkpoint.h5").string();
-  {
-    H5File f = H5File::open_rw(ck);
-    std::string deck = f.read_string("/deck");
-    const std::string line = "  warm_start: previous\n";
-    const auto at = deck.find(line);
-    REQUIRE(at != std::string::npos);
-    deck.erase(at, line.size());
-    f.write_string("/deck", deck);
-  }
+  replace_in_stored_deck(ck, "  warm_start: previous\n", "");
   CHECK(quench_run(reg, quiet, d, 0, true) == 0);
   // A value that differs is still refused (the older deck said warm_start: previous_plus_thermal).
   fs::remove(d / "q.h5");
   REQUIRE(quench_run(reg, quiet, d, 2) == 3);
-  {
-    H5File f = H5File::open_rw(ck);
-    std::string deck = f.read_string("/deck");
-    const auto at = deck.find("warm_start: previous");
-    REQUIRE(at != std::string::npos);
-    deck.replace(at, std::string("warm_start: previous").size(), "warm_start: previous_plus_thermal");
-    f.write_string("/deck", deck);
-  }
+  replace_in_stored_deck(ck, "warm_start: previous", "warm_start: previous_plus_thermal");
   CHECK_THROWS_WITH(quench_run(reg, quiet, d, 0, true), Catch::Contains("written for a different deck"));
 }
 
@@ -155,14 +151,7 @@ TEST_CASE("resume says why when this build cannot read the checkpoint's deck", "
   // The stored deck names a failure plugin this build does not have (as a deck of
   // a shared-library plugin does when the library is not loaded): not "another deck".
   const std::string ck = (d / "q.checkpoint.h5").string();
-  {
-    H5File f = H5File::open_rw(ck);
-    std::string deck = f.read_string("/deck");
-    const auto at = deck.find("type: critical_stretch");
-    REQUIRE(at != std::string::npos);
-    deck.replace(at, std::string("type: critical_stretch").size(), "type: not_in_this_build");
-    f.write_string("/deck", deck);
-  }
+  replace_in_stored_deck(ck, "type: critical_stretch", "type: not_in_this_build");
   CHECK_THROWS_WITH(quench_run(reg, quiet, d, 0, true),
                     Catch::Contains("cannot read the deck stored in the checkpoint") &&
                         Catch::Contains("not_in_this_build"));
