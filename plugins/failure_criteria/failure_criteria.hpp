@@ -6,6 +6,9 @@
 //                     G0(T) of Eq. A2 (material.fracture_energy).
 //   bridging_bonds    Eq. 16: a bond ij breaks when D_i > d_min, D_j > d_min
 //                     and cos(v_i, v_j) < cos(theta_min).
+//   weak_nodes        not in the paper: a bond breaks when one of its nodes
+//                     has (neighbours held) a smallest stiffness below
+//                     min_stiffness_ratio of an intact node's (a near-mechanism).
 //
 // Both act on the force-carrying bonds (stencil offsets [0, force_count)) that
 // are intact, decide for every bond first and break afterwards, so the result
@@ -144,12 +147,32 @@ class BridgingBonds final : public FailureCriterion {
   double relative_min_velocity_ = 1e-9;
 };
 
+// weak_nodes: not in the paper. A node whose intact bonds leave it nearly no
+// stiffness in some direction (law::weak_node) loses its remaining bonds.
+class WeakNodes final : public FailureCriterion {
+ public:
+  WeakNodes(const Params& p, const Setup& s);
+  using FailureCriterion::apply;
+  std::size_t apply(const FailureView& view, BondBreaker& breaker) override;
+  std::string name() const override { return "weak_nodes"; }
+  static Schema schema();
+  std::unique_ptr<DeviceFailure> device_failure(const Setup& setup) const override;
+
+  bool enabled() const { return enabled_; }
+  double min_stiffness_ratio() const { return ratio_; }
+
+ private:
+  bool enabled_ = true;
+  double ratio_ = 0.01;
+};
+
 }  // namespace peritherm::failure
 
 namespace peritherm::failure::cuda {
 // The device implementations (cuda/criteria_cuda.cu; cuda builds only).
 std::unique_ptr<DeviceFailure> make_critical_stretch(const CriticalStretch& c, const Setup& s);
 std::unique_ptr<DeviceFailure> make_bridging_bonds(const BridgingBonds& c, const Setup& s);
+std::unique_ptr<DeviceFailure> make_weak_nodes(const WeakNodes& c, const Setup& s);
 }  // namespace peritherm::failure::cuda
 
 namespace peritherm::plugins {

@@ -11,6 +11,9 @@ void register_failure_criteria(Registry& reg) {
   reg.add_failure(BridgingBonds::schema(), [](const Params& p, const Setup& s) {
     return std::make_unique<BridgingBonds>(p, s);
   });
+  reg.add_failure(WeakNodes::schema(), [](const Params& p, const Setup& s) {
+    return std::make_unique<WeakNodes>(p, s);
+  });
 }
 
 }  // namespace peritherm::plugins

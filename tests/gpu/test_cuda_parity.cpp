@@ -674,6 +674,52 @@ TEST_CASE("cuda failure rounds on the device break exactly the CPU criteria's bo
   REQUIRE(total[1] > 0);
 }
 
+// weak_nodes (not in the paper): the device's per-node decision (law::weak_node
+// over the device bond bits, the host's coefficients) against the CPU's on the
+// same bits. Every 23rd node is stripped to a fan of bonds about +x whose
+// half-angle grows with the node index (0 to 45 degrees), so that some are
+// weak at 0.01 and some are not; exact: the same additions in the same order.
+TEST_CASE("cuda weak_nodes on the device breaks exactly the CPU's bonds", "[cuda][parity][failure]") {
+  if (!have_device()) return;
+  Quench q;
+  const std::size_t N = q.N();
+  for (std::size_t n = 0; n < N; n += 23) {
+    const double a = std::tan(0.25 * M_PI * static_cast<double>(n % 97) / 96.0);
+    for (int k = 0; k < q.st.size(); ++k) {
+      const StencilOffset& o = q.st.offsets[k];
+      if (!(o.di > 0 && std::abs(o.dj) <= a * o.di)) q.bonds.break_bond(n, k);
+    }
+  }
+  auto setup = q.setup("cuda");
+  auto gm = registry().find(PluginKind::Mechanics, "pmb")->mechanics(params(PluginKind::Mechanics, "pmb", "{}"), setup);
+  DeviceStep* ds = gm->device_step();
+  REQUIRE(ds != nullptr);
+  std::vector<std::unique_ptr<FailureCriterion>> host;
+  host.push_back(registry().find(PluginKind::Failure, "weak_nodes")
+                     ->failure(params(PluginKind::Failure, "weak_nodes", "{}"), setup));
+  auto dev = host.back()->device_failure(setup);
+  REQUIRE(dev != nullptr);
+  auto st = q.state(0);
+  gm->prepare(st);
+  std::size_t total = 0;
+  for (int round = 0; round < 3; ++round) {  // a second round: the neighbours that became weak
+    const HostRound h = host_round(q, host);
+    ds->begin_round(st);
+    const std::size_t b = dev->apply(ds->fields());
+    if (b) ds->update_damage();
+    ds->bonds_to_host(q.bonds);
+    INFO("round " << round);
+    CHECK(b == h.broken[0]);
+    CHECK(same_words(std::vector<std::uint32_t>(q.bonds.words().begin(), q.bonds.words().end()),
+                     std::vector<std::uint32_t>(h.bonds.words().begin(), h.bonds.words().end())));
+    total += b;
+    if (b == 0) break;
+    gm->prepare(st);
+  }
+  std::printf("device weak_nodes: %zu bonds broken, bit-identical to the CPU criterion\n", total);
+  REQUIRE(total > 0);
+}
+
 namespace {
 // The tests' small quench deck (support/small_quench.hpp) at delta 0.4 mm, m 6 (180 x 60
 // nodes), with G0(T), on the cuda backend, 40 steps: the front passes the notch (x = 0) at

@@ -1,5 +1,5 @@
 // The built-in failure criteria on the GPU (issue 15, item 2): the same
-// decisions as critical_stretch.cpp and bridging_bonds.cpp (the host-device
+// decisions as critical_stretch.cpp, bridging_bonds.cpp and weak_nodes.cpp (the host-device
 // functions of criteria_law.hpp) on the resident fields of a failure round
 // (DeviceFields: u, v, T, damage and the model's device bond bits), with the
 // same decide-then-break as failure_criteria.hpp: every intact owned
@@ -224,6 +224,61 @@ class DeviceBridgingBonds final : public DeviceFailure {
   Buffer<unsigned long long> vmax_bits_;
 };
 
+// ---------------------------------------------------------------------------
+// weak_nodes: law::weak_node per node (the host's coefficients and threshold)
+
+__global__ void k_weak(const std::uint32_t* words, int W, int K, int N, const double* c, double threshold,
+                       std::uint8_t* weak, unsigned int* count) {
+  const int n = blockIdx.x * blockDim.x + threadIdx.x;
+  if (n >= N) return;
+  const bool w = law::weak_node(words + static_cast<std::size_t>(n) * W, K, c, threshold);
+  weak[n] = w ? 1 : 0;
+  if (w) atomicAdd(count, 1u);
+}
+
+struct WeakDecide {
+  const std::uint8_t* weak;
+  __device__ bool operator()(int n, int nb, int) const { return weak[n] || weak[nb]; }
+};
+
+class DeviceWeakNodes final : public DeviceFailure {
+ public:
+  DeviceWeakNodes(const WeakNodes& c, const Setup& s)
+      : enabled_(c.enabled()), N_(static_cast<int>(s.grid.size())), K_(s.stencil.force_count),
+        decide_(s.stencil, N_) {
+    const std::vector<double> coef = law::weak_node_coefficients(s.stencil);  // the CPU's numbers
+    threshold_ = law::weak_node_threshold(coef, K_, c.min_stiffness_ratio());
+    coef_ = Buffer<double>::from_host(coef.data(), coef.size());
+    weak_.allocate(N_);
+    count_.allocate(1);
+    host_count_.allocate(1);
+  }
+  std::size_t apply(DeviceFields& f) override {
+    if (!enabled_) return 0;
+    DeviceMechanics& d = *f.dev;
+    PERITHERM_VERIFY(d.N == N_ && d.K == K_, "weak_nodes (cuda): the model's stencil differs");
+    const cudaStream_t sm = d.stream;
+    PT_CUDA(cudaMemsetAsync(count_.get(), 0, sizeof(unsigned int), sm));
+    k_weak<<<blocks_for(N_), kBlock, 0, sm>>>(d.words.get(), d.W, K_, N_, coef_.get(), threshold_, weak_.get(),
+                                              count_.get());
+    PT_CUDA(cudaGetLastError());
+    PT_CUDA(cudaMemcpyAsync(host_count_.get(), count_.get(), sizeof(unsigned int), cudaMemcpyDeviceToHost, sm));
+    PT_CUDA(cudaStreamSynchronize(sm));
+    if (host_count_[0] == 0) return 0;  // as the host: no weak node, no decide pass
+    return decide_.run(f, WeakDecide{weak_.get()});
+  }
+
+ private:
+  bool enabled_;
+  int N_, K_;
+  double threshold_ = 0;
+  DeviceDecide decide_;
+  Buffer<double> coef_;
+  Buffer<std::uint8_t> weak_;
+  Buffer<unsigned int> count_;
+  PinnedBuffer<unsigned int> host_count_;
+};
+
 }  // namespace
 
 std::unique_ptr<DeviceFailure> make_critical_stretch(const CriticalStretch& c, const Setup& s) {
@@ -231,6 +286,9 @@ std::unique_ptr<DeviceFailure> make_critical_stretch(const CriticalStretch& c, c
 }
 std::unique_ptr<DeviceFailure> make_bridging_bonds(const BridgingBonds& c, const Setup& s) {
   return std::make_unique<DeviceBridgingBonds>(c, s);
+}
+std::unique_ptr<DeviceFailure> make_weak_nodes(const WeakNodes& c, const Setup& s) {
+  return std::make_unique<DeviceWeakNodes>(c, s);
 }
 
 }  // namespace peritherm::failure::cuda

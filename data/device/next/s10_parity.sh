@@ -1,17 +1,18 @@
 #!/usr/bin/env bash
-# Session 9, call A (GPU machine, carry build-cuda-carry): the parity cases of
+# Session 10, call A (GPU machine, carry build-cuda-carry): the parity cases of
 # the GPU gmg rigid-mode projection ([gmg]) and the verlet device time loop
 # ([verlet]) only, short, so that a call taken back mid-way costs little.
-#   PARITY_TIMEOUT=150 bash data/device/next/s9_parity.sh
+#   PARITY_TIMEOUT=150 bash data/device/next/s10_parity.sh
+# (session 10: also the weak_nodes criterion on the device, test "cuda weak_nodes ...")
 set -uo pipefail
 export PERITHERM_DATA_DIR=$PWD/data
 export LD_LIBRARY_PATH=$PWD/build-cuda-carry/libs${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH}
 R=${OUT:-$PWD/device-out}; mkdir -p "$R"
 nvidia-smi --query-gpu=name,driver_version --format=csv,noheader | tee "$R/device.txt"
 strings build-cuda-carry/libs/libperitherm.so | grep -m1 -E '^[0-9a-f]{12}(-dirty)?$' | sed 's/^/build commit /' | tee -a "$R/device.txt"
-for tag in "[verlet]" "[gmg]"; do
+for tag in "[verlet]" "[gmg]" "cuda weak_nodes on the device breaks exactly the CPU's bonds"; do
   t=$SECONDS
-  name=$(echo "$tag" | tr -d '[]')
+  name=$(echo "$tag" | tr -d "[]'" | cut -d' ' -f1-2 | tr ' ' _)
   timeout -k 5 "${PARITY_TIMEOUT:-150}" build-cuda-carry/tests/test_cuda_parity "$tag" > "$R/parity_$name.log" 2>&1
   echo "parity $tag: rc=$? in $((SECONDS - t)) s" | tee -a "$R/device.txt"
   tail -n 4 "$R/parity_$name.log"

@@ -1,0 +1,56 @@
+// weak_nodes: breaks the remaining bonds of a node that hangs on a
+// near-mechanism (not in the paper; docs/failure.md, law::weak_node).
+#include <vector>
+
+#include "core/error.hpp"
+#include "failure_criteria.hpp"
+
+namespace peritherm::failure {
+
+Schema WeakNodes::schema() {
+  Schema s("weak_nodes",
+           "not in the paper: break every bond of a node whose intact bonds leave it, with its "
+           "neighbours held, a smallest stiffness below min_stiffness_ratio times an intact node's "
+           "(bonds nearly along one line: a near-mechanism on which the solvers crawl)");
+  s.add_bool("enabled", true, "apply this criterion");
+  s.add_real("min_stiffness_ratio", 0.01, Dimension::None,
+             "lambda_min of the node's bond stiffness K_i = sum g vf / |xi| e e^T over its intact "
+             "bonds, against an intact interior node's; a straight edge has 0.5, a corner 0.22 (m = 6) to 0.30 (m = 3)")
+      .range(0.0, 0.2, true, false);
+  return s;
+}
+
+WeakNodes::WeakNodes(const Params& p, const Setup&)
+    : enabled_(p.boolean("enabled")), ratio_(p.real("min_stiffness_ratio")) {}
+
+std::size_t WeakNodes::apply(const FailureView& st, BondBreaker& breaker) {
+  if (!enabled_) return 0;
+  const Stencil& S = st.stencil;
+  const int K = S.force_count;
+  const std::vector<double> c = law::weak_node_coefficients(S);
+  const double t = law::weak_node_threshold(c, K, ratio_);
+  const std::size_t N = st.grid.size();
+  const int W = breaker.bonds().words_per_node();
+  const std::uint32_t* bits = breaker.bonds().words().data();
+  std::vector<std::uint8_t> weak(N);
+  const long long NN = static_cast<long long>(N);
+  long long nweak = 0;
+#pragma omp parallel for schedule(static) reduction(+ : nweak)
+  for (long long n = 0; n < NN; ++n) {
+    weak[n] = law::weak_node(bits + n * W, K, c.data(), t) ? 1 : 0;
+    nweak += weak[n];
+  }
+  if (nweak == 0) return 0;
+  return decide_then_break(st.grid, S, breaker,
+                           [&](std::size_t n, std::size_t nb, int) { return weak[n] || weak[nb]; });
+}
+
+std::unique_ptr<DeviceFailure> WeakNodes::device_failure(const Setup& setup) const {
+#ifdef PERITHERM_HAVE_CUDA
+  if (setup.backend == "cuda") return cuda::make_weak_nodes(*this, setup);
+#endif
+  (void)setup;
+  return nullptr;
+}
+
+}  // namespace peritherm::failure
