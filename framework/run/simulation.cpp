@@ -2,6 +2,7 @@
 
 #include <omp.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <filesystem>
@@ -15,6 +16,7 @@
 #include "io/h5.hpp"
 #include "io/output.hpp"
 #include "io/atomic_file.hpp"
+#include "grid/weak_nodes.hpp"
 
 namespace peritherm {
 
@@ -388,6 +390,48 @@ void Simulation::do_step(int k, RunState& state) {
   lap(times_.analysis);
   rec.seconds = now_seconds() - t0;
   records_.push_back(rec);
+  warn_if_crawling(k);
+}
+
+// Nodes whose intact bonds leave them lambda_min below 0.01 of an intact
+// node's (the weak_nodes test at its default): a diagnostic, whatever the deck.
+long Simulation::count_weak_nodes() const {
+  const std::vector<double> c = weak_node_coefficients(stencil_);
+  const int K = stencil_.force_count;
+  const double t = weak_node_threshold(c, K, 0.01);
+  const int W = bonds_.words_per_node();
+  const std::uint32_t* bits = bonds_.words().data();
+  const long long N = static_cast<long long>(grid_.size());
+  long count = 0;
+#pragma omp parallel for schedule(static) reduction(+ : count)
+  for (long long n = 0; n < N; ++n) count += weak_node(bits + n * W, K, c.data(), t) ? 1 : 0;
+  return count;
+}
+
+// Once a run: a step whose solve took at least 500 iterations and 20 times the
+// median of the 50 steps before it, on a plate with weak nodes and a deck
+// without the weak_nodes criterion, says so (docs/failure.md, weak_nodes).
+void Simulation::warn_if_crawling(int k) {
+  if (crawl_warned_ || records_.size() < 21) return;
+  const long it = records_.back().iterations;
+  if (it < 500) return;
+  for (const auto& f : failure_)
+    if (f->name() == "weak_nodes") return;
+  std::vector<long> prev;
+  for (std::size_t i = records_.size() > 51 ? records_.size() - 51 : 0; i + 1 < records_.size(); ++i)
+    prev.push_back(records_[i].iterations);
+  std::nth_element(prev.begin(), prev.begin() + prev.size() / 2, prev.end());
+  const long median = prev[prev.size() / 2];
+  if (it < 20 * std::max(median, 1L)) return;
+  const long weak = count_weak_nodes();
+  if (weak == 0) return;
+  crawl_warned_ = true;
+  log_.clear_progress_line();
+  log_.warn("step " + std::to_string(k) + ": the solve took " + std::to_string(it) + " iterations (median of the " +
+            std::to_string(prev.size()) + " steps before: " + std::to_string(median) + "); " + std::to_string(weak) +
+            " nodes hang on nearly collinear bonds (lambda_min below 0.01 of an intact node's), a near-mechanism on "
+            "which the solvers crawl. The failure criterion weak_nodes detaches such nodes; it is not in the paper "
+            "and can change a crack near a branch (docs/failure.md). Said once.");
 }
 
 // The failure round on the device: the same steps as the host's (velocity,
@@ -538,6 +582,7 @@ void Simulation::write_summary(const std::string& status, double wall) {
   summary_.set("solver.force_evaluations", static_cast<long long>(fevals));
   summary_.set("solver.unconverged_steps", static_cast<long long>(failed));
   summary_.set("bonds.broken", static_cast<long long>(broken));
+  summary_.set("bonds.weak_nodes", static_cast<long long>(count_weak_nodes()));  // at the end (docs/failure.md)
   // Bonds broken by each failure criterion, under its name (over the whole
   // run: the checkpoint keeps the counts). Two entries of one type add up
   // under the same name.

@@ -88,6 +88,8 @@ class Simulation {
   void save_checkpoint(int k, double wall_so_far);
   int load_checkpoint();
   void write_summary(const std::string& status, double wall);
+  long count_weak_nodes() const;  // lambda_min below 0.01 of an intact node's (grid/weak_nodes.hpp)
+  void warn_if_crawling(int k);    // once: a crawling solve on a plate with weak nodes
   void describe_run();
   // One failure round on the device (device_step_ and device_failure_ set): returns the bonds broken.
   long device_round(RunState& state);
@@ -126,6 +128,7 @@ class Simulation {
   bool damage_current_ = false;  // fields_.damage matches the bonds (for the FailureHook)
   std::vector<std::unique_ptr<Analysis>> analysis_;
   std::vector<StepRecord> records_;
+  bool crawl_warned_ = false;
   // Wall seconds per phase of the step cycle since the process started (the
   // summary's time.* keys): where a run's time goes beside the solver.
   struct PhaseTimes {

@@ -18,6 +18,7 @@
 #include "bond_law.hpp"
 #include "core/hd.hpp"
 #include "grid/grid.hpp"
+#include "grid/weak_nodes.hpp"
 #include "run/material.hpp"
 
 namespace peritherm::failure::law {
@@ -79,52 +80,10 @@ PERITHERM_HD inline bool bridging_pair(double exi, double eyi, double exj, doubl
   return hd::add_rn(hd::mul_rn(exi, exj), hd::mul_rn(eyi, eyj)) < cos_min;
 }
 
-// weak_nodes (not in the paper; docs/failure.md). The linearised bond-based
-// force of node i with its neighbours held is K_i du_i with the 2 x 2 matrix
-// K_i = sum over intact force-carrying bonds of c g(xi) vf / |xi| e e^T (Eq. 7's
-// micromodulus g, the HHB volume factor vf, e = xi / |xi|; c and V cancel in the
-// ratio). A node is weak when the smallest eigenvalue of K_i is below
-// `threshold` = min_stiffness_ratio times that of an intact interior node: its
-// bonds nearly all lie along one line, so it hangs on a near-mechanism that
-// makes the solvers crawl (issue 21, session 10).
-//
-// Per offset k of [0, force_count): (xx, xy, yy) of g vf / |xi| e e^T, in three
-// blocks of K (the host computes them once; the device gets the same numbers).
-inline std::vector<double> weak_node_coefficients(const Stencil& s) {
-  const int K = s.force_count;
-  std::vector<double> c(3 * static_cast<std::size_t>(K));
-  for (int k = 0; k < K; ++k) {
-    const StencilOffset& o = s.offsets[k];
-    const double w = o.micromodulus * o.volume_factor / o.length;
-    const double ex = o.xi_x / o.length, ey = o.xi_y / o.length;
-    c[k] = w * ex * ex, c[K + k] = w * ex * ey, c[2 * K + k] = w * ey * ey;
-  }
-  return c;
-}
-// min_stiffness_ratio times the smallest eigenvalue of the full stencil's K.
-inline double weak_node_threshold(const std::vector<double>& c, int K, double min_stiffness_ratio) {
-  double a = 0, b = 0, d = 0;
-  for (int k = 0; k < K; ++k) a += c[k], b += c[K + k], d += c[2 * K + k];
-  const double lmin = 0.5 * (a + d) - std::sqrt(0.25 * (a - d) * (a - d) + b * b);
-  return min_stiffness_ratio * lmin;
-}
-// One node: `w` its bond words, the force-carrying offsets [0, K) visited in
-// increasing k. True when it has an intact bond and lambda_min(K_i) < threshold,
-// decided without a square root: lambda_min < t iff 2t > tr K_i, or
-// (a - t)(d - t) - b^2 < 0 (t strictly between the two eigenvalues).
-PERITHERM_HD inline bool weak_node(const std::uint32_t* w, int K, const double* c, double threshold) {
-  double a = 0, b = 0, d = 0;
-  bool any = false;
-  for (int k = 0; k < K; ++k) {
-    if (!((w[k >> 5] >> (k & 31)) & 1u)) continue;
-    any = true;
-    a = hd::add_rn(a, c[k]);
-    b = hd::add_rn(b, c[K + k]);
-    d = hd::add_rn(d, c[2 * K + k]);
-  }
-  if (!any) return false;  // nothing left to break
-  if (hd::mul_rn(2.0, threshold) > hd::add_rn(a, d)) return true;
-  return hd::sub_rn(hd::mul_rn(hd::sub_rn(a, threshold), hd::sub_rn(d, threshold)), hd::mul_rn(b, b)) < 0.0;
-}
+// weak_nodes: the per-node test lives with Eq. 11's node_damage in the grid
+// (framework/grid/weak_nodes.hpp), so that the kernel's diagnostics use it too.
+using peritherm::weak_node;
+using peritherm::weak_node_coefficients;
+using peritherm::weak_node_threshold;
 
 }  // namespace peritherm::failure::law

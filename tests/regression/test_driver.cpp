@@ -200,6 +200,10 @@ TEST_CASE("the summary has the documented keys", "[driver]") {
     CHECK(s.summary().has(key));
   CHECK(s.summary().number("run.steps") == 4);
   CHECK(s.summary().number("solver.force_evaluations") > 0);
+  // nodes on nearly collinear bonds at the end (weak_nodes' test at 0.01): a count of nodes
+  REQUIRE(s.summary().has("bonds.weak_nodes"));
+  CHECK(s.summary().number("bonds.weak_nodes") >= 0);
+  CHECK(s.summary().number("bonds.weak_nodes") <= s.summary().number("grid.nodes"));
   // the phase times: each >= 0, the solve's > 0, and together no more than the
   // run's wall time (they are disjoint laps of the same clock inside it)
   double sum = 0;
