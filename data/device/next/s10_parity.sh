@@ -9,7 +9,7 @@ export PERITHERM_DATA_DIR=$PWD/data
 export LD_LIBRARY_PATH=$PWD/build-cuda-carry/libs${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH}
 R=${OUT:-$PWD/device-out}; mkdir -p "$R"
 nvidia-smi --query-gpu=name,driver_version --format=csv,noheader | tee "$R/device.txt"
-strings build-cuda-carry/libs/libperitherm.so | grep -m1 -E '^[0-9a-f]{12}(-dirty)?$' | sed 's/^/build commit /' | tee -a "$R/device.txt"
+strings build-cuda-carry/libs/libperitherm.so | grep -m1 -E '^@?[0-9a-f]{12}(-dirty)?$' | tr -d @ | sed 's/^/build commit /' | tee -a "$R/device.txt"
 for tag in "[verlet]" "[gmg]" "cuda weak_nodes on the device breaks exactly the CPU's bonds"; do
   t=$SECONDS
   name=$(echo "$tag" | tr -d "[]'" | cut -d' ' -f1-2 | tr ' ' _)
