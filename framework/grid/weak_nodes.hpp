@@ -2,7 +2,8 @@
 // The test of the weak_nodes criterion, once (host-device, core/hd.hpp): the
 // CPU criterion (plugins/failure_criteria/weak_nodes.cpp), its device
 // implementation (cuda/criteria_cuda.cu) and the kernel's diagnostic (a run
-// whose solve crawls says how many such nodes it has: framework/run) call it.
+// whose solve crawls says how many such nodes it has: framework/run) call it;
+// weak_node_flags below is the host's pass over all nodes.
 #include <cmath>
 #include <cstdint>
 #include <vector>
@@ -58,6 +59,30 @@ PERITHERM_HD inline bool weak_node(const std::uint32_t* w, int K, const double* 
   if (!any) return false;  // nothing left to break
   if (hd::mul_rn(2.0, threshold) > hd::add_rn(a, d)) return true;
   return hd::sub_rn(hd::mul_rn(hd::sub_rn(a, threshold), hd::sub_rn(d, threshold)), hd::mul_rn(b, b)) < 0.0;
+}
+
+// The weak nodes of a bond state at `min_stiffness_ratio`: their number, and
+// (flags not null) 1 per weak node, 0 otherwise, in flags[0, N). Host only,
+// OpenMP-parallel; the criterion (weak_nodes.cpp) and the kernel's diagnostic
+// (framework/run/simulation.cpp) both call it.
+inline long weak_node_flags(const Stencil& s, const BondState& bonds, std::size_t N, double min_stiffness_ratio,
+                            std::vector<std::uint8_t>* flags = nullptr) {
+  const int K = s.force_count;
+  const std::vector<double> c = weak_node_coefficients(s);
+  const double t = weak_node_threshold(c, K, min_stiffness_ratio);
+  const int W = bonds.words_per_node();
+  const std::uint32_t* bits = bonds.words().data();
+  if (flags) flags->assign(N, 0);
+  std::uint8_t* f = flags ? flags->data() : nullptr;
+  const long long NN = static_cast<long long>(N);
+  long count = 0;
+#pragma omp parallel for schedule(static) reduction(+ : count)
+  for (long long n = 0; n < NN; ++n) {
+    const bool w = weak_node(bits + n * W, K, c.data(), t);
+    if (f) f[n] = w ? 1 : 0;
+    count += w ? 1 : 0;
+  }
+  return count;
 }
 
 }  // namespace peritherm

@@ -395,18 +395,7 @@ void Simulation::do_step(int k, RunState& state) {
 
 // Nodes whose intact bonds leave them lambda_min below 0.01 of an intact
 // node's (the weak_nodes test at its default): a diagnostic, whatever the deck.
-long Simulation::count_weak_nodes() const {
-  const std::vector<double> c = weak_node_coefficients(stencil_);
-  const int K = stencil_.force_count;
-  const double t = weak_node_threshold(c, K, 0.01);
-  const int W = bonds_.words_per_node();
-  const std::uint32_t* bits = bonds_.words().data();
-  const long long N = static_cast<long long>(grid_.size());
-  long count = 0;
-#pragma omp parallel for schedule(static) reduction(+ : count)
-  for (long long n = 0; n < N; ++n) count += weak_node(bits + n * W, K, c.data(), t) ? 1 : 0;
-  return count;
-}
+long Simulation::count_weak_nodes() const { return weak_node_flags(stencil_, bonds_, grid_.size(), 0.01); }
 
 // Once a run: a step whose solve took at least 500 iterations and 20 times the
 // median of the 50 steps before it, on a plate with weak nodes and a deck

@@ -11,13 +11,10 @@
 //   Eq. 16b (per pair)     cos(v_i, v_j) < cos(theta_min), strict
 //   weak_nodes (per node)  the node's intact bonds leave it (neighbours held) a
 //                          stiffness below min_stiffness_ratio of an intact node's
-#include <cstdint>
 #include <optional>
-#include <vector>
 
 #include "bond_law.hpp"
 #include "core/hd.hpp"
-#include "grid/grid.hpp"
 #include "grid/weak_nodes.hpp"
 #include "run/material.hpp"
 

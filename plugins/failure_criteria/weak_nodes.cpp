@@ -25,23 +25,9 @@ WeakNodes::WeakNodes(const Params& p, const Setup&)
 
 std::size_t WeakNodes::apply(const FailureView& st, BondBreaker& breaker) {
   if (!enabled_) return 0;
-  const Stencil& S = st.stencil;
-  const int K = S.force_count;
-  const std::vector<double> c = law::weak_node_coefficients(S);
-  const double t = law::weak_node_threshold(c, K, ratio_);
-  const std::size_t N = st.grid.size();
-  const int W = breaker.bonds().words_per_node();
-  const std::uint32_t* bits = breaker.bonds().words().data();
-  std::vector<std::uint8_t> weak(N);
-  const long long NN = static_cast<long long>(N);
-  long long nweak = 0;
-#pragma omp parallel for schedule(static) reduction(+ : nweak)
-  for (long long n = 0; n < NN; ++n) {
-    weak[n] = law::weak_node(bits + n * W, K, c.data(), t) ? 1 : 0;
-    nweak += weak[n];
-  }
-  if (nweak == 0) return 0;
-  return decide_then_break(st.grid, S, breaker,
+  std::vector<std::uint8_t> weak;
+  if (weak_node_flags(st.stencil, breaker.bonds(), st.grid.size(), ratio_, &weak) == 0) return 0;
+  return decide_then_break(st.grid, st.stencil, breaker,
                            [&](std::size_t n, std::size_t nb, int) { return weak[n] || weak[nb]; });
 }
 
