@@ -52,11 +52,13 @@ find_program(PERITHERM_TEST_PYTHON NAMES python3 PATHS /usr/bin NO_DEFAULT_PATH)
 if(NOT PERITHERM_TEST_PYTHON)
   find_program(PERITHERM_TEST_PYTHON NAMES python3)
 endif()
-foreach(g jobs csv fit ingest plot)
+# cpu_batch: docs/scripts/cpu_batch.sh (paper cases on the CPU, resumable) with the built peritherm.
+foreach(g jobs csv fit ingest plot cpu_batch)
   if(PERITHERM_TEST_PYTHON)
     add_test(NAME paper_ensemble:${g}
       COMMAND ${PERITHERM_TEST_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/scripts/test_paper_ensemble.py ${g})
-    set_tests_properties(paper_ensemble:${g} PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300)
+    set_tests_properties(paper_ensemble:${g} PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300
+      ENVIRONMENT "PERITHERM_APP=$<TARGET_FILE:peritherm_app>")
   else()
     add_test(NAME paper_ensemble:${g} COMMAND ${CMAKE_COMMAND} -E echo "SKIP: no python3")
     set_tests_properties(paper_ensemble:${g} PROPERTIES SKIP_REGULAR_EXPRESSION "SKIP: ")

@@ -1,7 +1,8 @@
 #!/usr/bin/env python3
 """Tests of docs/scripts/paper_ensemble.py on synthetic summaries in a temporary folder.
 
-usage: test_paper_ensemble.py jobs|csv|fit|ingest|plot
+usage: test_paper_ensemble.py jobs|csv|fit|ingest|plot|cpu_batch
+cpu_batch runs docs/scripts/cpu_batch.sh with the peritherm of $PERITHERM_APP (SKIP without it).
 Each group exits 0 (passed), 1 (failed) or 77 (SKIP: a module it needs is missing; CTest's
 SKIP_RETURN_CODE, so it never shows as Passed).
 """
@@ -336,8 +337,73 @@ def test_plot(tmp):
             check("| 10 | no_growth | nan |" in out, out)
 
 
+def test_cpu_batch(tmp):
+    """docs/scripts/cpu_batch.sh: a list of two short runs of the quick deck; SIGTERM to the
+    batch during the first case stops that case with a checkpoint (exit 3) and ends the list
+    before the second; a second call resumes the first (--resume) and runs the second; a third
+    skips both. The resumed case ends with the uninterrupted run's crack and bonds (the restart
+    contract of docs/output.md), and the collect folder is what `ingest` reads."""
+    import signal
+    import time
+    app = os.environ.get("PERITHERM_APP", "")
+    if not (app and os.access(app, os.X_OK)):
+        print("SKIP: PERITHERM_APP not set to a peritherm executable")
+        sys.exit(SKIP)
+    batch = os.path.join(REPO, "docs", "scripts", "cpu_batch.sh")
+    opts = ("--set run.steps=150 --set run.output_every=0 --set run.checkpoint_every=5 "
+            "--set run.checkpoint_minutes=0 --set output.fields=[damage]")
+    jobs = os.path.join(tmp, "jobs.txt")
+    with open(jobs, "w") as fh:
+        fh.write("# two cases\nqa inputs/quick/quench_quick.yaml %s\n\nqb inputs/quick/quench_quick.yaml %s "
+                 "--set run.steps=20  # a comment\n" % (opts, opts))
+    d = os.path.join(tmp, "batch")
+    env = dict(os.environ, APP=app, THREADS="1")
+
+    def call(kill_after_checkpoint=False):
+        p = subprocess.Popen(["bash", batch, jobs, d], env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                             universal_newlines=True)
+        if kill_after_checkpoint:
+            ck = os.path.join(d, "runs", "qa", "quench_quick.checkpoint.h5")
+            t0 = time.time()
+            while not os.path.isfile(ck) and time.time() - t0 < 120 and p.poll() is None:
+                time.sleep(0.05)
+            check(p.poll() is None, "the first case ended before its first checkpoint")
+            p.send_signal(signal.SIGTERM)
+        out, _ = p.communicate(timeout=600)
+        return p.returncode, out
+
+    def summary(label):
+        return pe.read_summary(os.path.join(d, "collect", label + ".summary.yaml"))
+
+    rc, out = call(kill_after_checkpoint=True)
+    check(rc == 0, out)
+    check(open(os.path.join(d, "collect", "qa.rc")).read().strip() == "3", "interrupted case: exit 3\n" + out)
+    check(summary("qa").get("run.status") == "interrupted", str(summary("qa")))
+    check(not os.path.exists(os.path.join(d, "collect", "qb.log")), "the list ended after the interrupt\n" + out)
+    rc, out = call()
+    check(rc == 0 and "qa: start --resume" in out and "qb: start" in out, out)
+    for label in ("qa", "qb"):
+        check(open(os.path.join(d, "collect", label + ".rc")).read().strip() == "0", out)
+        check(summary(label).get("run.status") == "completed", str(summary(label)))
+        check(os.path.isfile(os.path.join(d, "collect", label + ".resolved.yaml")), label)
+    rc, out = call()
+    check(rc == 0 and "qa: completed before, skipped" in out and "qb: completed before, skipped" in out, out)
+    # the uninterrupted run of case qa
+    ref = os.path.join(tmp, "ref")
+    r = subprocess.run([app, "run", "inputs/quick/quench_quick.yaml"] + opts.split() +
+                       ["--set", "execution.threads=1", "-o", ref], cwd=REPO, stdout=subprocess.PIPE,
+                       stderr=subprocess.STDOUT, universal_newlines=True)
+    check(r.returncode == 0, r.stdout)
+    want = pe.read_summary(os.path.join(ref, "quench_quick.summary.yaml"))
+    got = summary("qa")
+    check(int(want.get("bonds.broken", "0")) > 0, "the reference breaks bonds (a crack to compare)")
+    for k in ("bonds.broken", "crack.tip_x", "crack.class", "run.steps"):
+        check(got.get(k) == want.get(k), "%s: resumed %r, uninterrupted %r" % (k, got.get(k), want.get(k)))
+
+
 GROUPS = {"jobs": ((), test_jobs), "csv": ((), test_csv), "fit": ((), test_fit),
-          "ingest": (("yaml",), test_ingest), "plot": (("yaml", "numpy", "matplotlib"), test_plot)}
+          "ingest": (("yaml",), test_ingest), "plot": (("yaml", "numpy", "matplotlib"), test_plot),
+          "cpu_batch": ((), test_cpu_batch)}
 
 
 def main():
