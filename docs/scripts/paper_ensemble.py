@@ -3,7 +3,7 @@
 
 usage:
   paper_ensemble.py jobs --figure 6|7|8 [--max N] [--budget-seconds S] [--pending JOBFILE] [-o JOBFILE]
-  paper_ensemble.py ingest [--as LABEL=FIG ...] [--replace] [--force-deck] TARBALL|DIR ...
+  paper_ensemble.py ingest [--as LABEL=FIG ...] [--replace] [--allow-preconditioner] [--force-deck] TARBALL|DIR ...
   paper_ensemble.py csv                      (rebuild data/fig6|7|8/sweep.csv)
   paper_ensemble.py check                    (every stored case's deck against the reference)
   paper_ensemble.py plot --figure 6|7|8 [--figures DIR]
@@ -97,6 +97,10 @@ IGNORED = ("output.", "run.output_every", "run.checkpoint_every", "run.checkpoin
            "run.progress_seconds", "execution.backend", "execution.threads",
            "execution.failure_rounds", "domain.max_nodes", "mechanics.cuda_threads_per_node")
 COORDINATES = ("domain.width", "cold_front.speed")
+# How linear_pcg's linear systems are preconditioned: the same solver, the same stopping rule
+# (Eq. 13b), other iterates. Accepted only with `ingest --allow-preconditioner` (CPU runs use amg,
+# the device jobs block_jacobi); what differed is written to origin.txt and the CSV column.
+PRECONDITIONER_KEYS = ("solver.preconditioner", "solver.amg_", "solver.gmg_", "solver.ic_shift")
 
 # crack.class -> the family of the paper's four markers (irregular: none of them)
 FAMILY = {"no_growth": "none", "straight": "straight", "dying_oscillation": "oscillating",
@@ -106,7 +110,8 @@ OSCILLATING_CLASSES = ("dying_oscillation", "stable_oscillation", "hybrid")
 
 CSV_COLUMNS = ["cold_front.speed", "domain.width", "crack.type", "crack.wavelength",
                "crack.amplitude", "crack.tip_x", "crack.branches", "run.wall_seconds",
-               "run.status", "run.error", "case", "crack.class", "crack.edge_cracks"]
+               "run.status", "run.error", "case", "crack.class", "crack.edge_cracks",
+               "solver.preconditioner", "execution.device"]
 
 
 class Failure(Exception):
@@ -439,6 +444,11 @@ def ingest_case(root, ref, folder, src_name, src, label, fig, args, pool):
     if not os.path.isfile(resolved):
         return "%s: REFUSED: no resolved deck to check against the reference" % label
     diffs, notes = deck_check(ref, resolved)
+    precond = [d for d in diffs if d.startswith(PRECONDITIONER_KEYS)]
+    if args.allow_preconditioner:
+        diffs = [d for d in diffs if not d.startswith(PRECONDITIONER_KEYS)]
+    else:
+        precond = []
     if diffs and not args.force_deck:
         return "%s: REFUSED: its deck differs from the Fig. 6 reference in %s" % (label, "; ".join(diffs))
     status, error = status_of(summ)
@@ -475,12 +485,17 @@ def ingest_case(root, ref, folder, src_name, src, label, fig, args, pool):
         fh.write("source: %s\nbatch: %s\nlabel: %s\nexit: %s\nbatch_wall_seconds: %s\ningested: %s\n"
                  % (where, src_name, label, rc, read_text(os.path.join(folder, label + ".wall"), "?"), now))
         fh.write("deck_check: %s\n" % ("same as data/fig6/reference.resolved.yaml in every key that matters"
+                                       + (" but the preconditioner" if precond else "")
                                        if not diffs else "FORCED despite: " + "; ".join(diffs)))
+        if precond:
+            fh.write("deck_preconditioner: %s (allowed: --allow-preconditioner)\n" % "; ".join(precond))
         for n in notes:
             fh.write("deck_note: %s\n" % n)
     pool[key_of(v, w)] = dict(dir=dest, rel="fig%d/%s" % (fig, name), fig=fig, summary=summ,
                               status=(status, error))
     msg = "%s -> fig%d/%s: %s, class %s (%s)" % (label, fig, name, status, summ.get("crack.class", "?"), action)
+    if precond:
+        msg += "; preconditioner differs from the reference (allowed): " + "; ".join(precond)
     if status != "completed":
         msg += "; WARNING: not completed (%s): recorded as %s, stays on the job list" % (error, status)
     if notes:
@@ -536,9 +551,12 @@ def cmd_check(args):
     bad = 0
     for key, c in sorted(load_pool(root).items()):
         diffs, notes = deck_check(ref, os.path.join(c["dir"], "resolved.yaml"))
+        precond = [d for d in diffs if d.startswith(PRECONDITIONER_KEYS)]
+        diffs = [d for d in diffs if not d.startswith(PRECONDITIONER_KEYS)]
         bad += bool(diffs)
-        print("%s: %s%s" % (c["rel"], "DIFFERS: " + "; ".join(diffs) if diffs else "same deck",
-                            "" if not notes else " (%d notes)" % len(notes)))
+        print("%s: %s%s%s" % (c["rel"], "DIFFERS: " + "; ".join(diffs) if diffs else "same deck",
+                              "" if not precond else " (preconditioner: %s)" % "; ".join(precond),
+                              "" if not notes else " (%d notes)" % len(notes)))
     return 1 if bad else 0
 
 
@@ -568,6 +586,8 @@ def table_rows(pool, fig):
             for col in CSV_COLUMNS:
                 if col.startswith("crack.") or col == "run.wall_seconds":
                     row[col] = s.get(col, "") if have else ""
+                elif col.startswith(("solver.", "execution.")):
+                    row[col] = s.get(col, "")  # older summaries lack them: empty
             row.update({"run.status": st, "run.error": err, "case": c["rel"]})
         rows.append(row)
     return rows
@@ -851,6 +871,9 @@ def main(argv=None):
                    help="take a case of another label (e.g. fig13_d0.2_devfail=6)")
     i.add_argument("--replace", action="store_true", help="replace a stored completed case that differs")
     i.add_argument("--force-deck", action="store_true", help="store a case whose deck differs (recorded)")
+    i.add_argument("--allow-preconditioner", action="store_true",
+                   help="accept a case whose deck differs from the reference only in linear_pcg's preconditioner "
+                        "keys (recorded in origin.txt and the CSV)")
     sub.add_parser("csv", help="rebuild data/fig6|7|8/sweep.csv")
     sub.add_parser("check", help="every stored case's resolved deck against the reference")
     q = sub.add_parser("plot", help="draw Fig. 6, 7 or 8 and print its table")

@@ -148,14 +148,16 @@ def test_csv(tmp):
     store(root, 6, 0.3, 15.5)                     # off the grid: appended
     rc, out = run("--data", root, "csv")
     check(rc == 0, out)
-    # the columns of `peritherm sweep`'s table, read from its source
+    # the columns of `peritherm sweep`'s table, read from its source, then two of provenance
+    # (the cases come from CPU and GPU runs with different preconditioners)
     src = open(os.path.join(REPO, "framework", "app", "sweep.cpp")).read()
     m = re.search(r'f << "(crack\.type,[^"]*)"\s*"([^"]*)\\n"', src)
     check(m, "sweep.cpp's header literal not found")
-    sweep_cols = ["cold_front.speed", "domain.width"] + (m.group(1) + m.group(2)).split(",")
+    sweep_cols = ["cold_front.speed", "domain.width"] + (m.group(1) + m.group(2)).split(",") + [
+        "solver.preconditioner", "execution.device"]
     import csv
     rows = list(csv.reader(open(os.path.join(root, "fig6", "sweep.csv"))))
-    check(rows[0] == sweep_cols, "columns %s != sweep's %s" % (rows[0], sweep_cols))
+    check(rows[0] == sweep_cols, "columns %s != sweep's + provenance %s" % (rows[0], sweep_cols))
     check(len(rows) == 1 + 85 + 1, "85 grid rows + 1 off the grid, got %d" % (len(rows) - 1))
     byk = {(r[0], r[1]): dict(zip(rows[0], r)) for r in rows[1:]}
     r = byk[("0.05 mm/s", "15 mm")]
@@ -228,8 +230,10 @@ def batch(tmp, name, cases):
     return tgz
 
 
-def deck(v, w, alpha=None):
+def deck(v, w, alpha=None, amg=False):
     text = open(REFERENCE).read()
+    if amg:  # the CPU jobs' preconditioner (cpu_batch.sh), a preconditioner-only difference
+        text = text.replace("preconditioner: block_jacobi", "preconditioner: amg").replace("amg_lag: 0", "amg_lag: 20")
     text = re.sub(r"(?m)^  width: .*$", "  width: %r" % (w * 1e-3), text, count=1)
     text = re.sub(r"(?m)^  speed: .*$", "  speed: %r" % (v * 1e-3), text, count=1)
     text = text.replace("backend: cpu", "backend: cuda").replace("  output_every: 0", "  output_every: 50")
@@ -296,6 +300,23 @@ def test_ingest(tmp):
     check("fig6_v0.1_w11 -> fig6/v0.1_w11: completed, class irregular (replaces fig8/v0.1_w11 (completed))" in out, out)
     check(not os.path.exists(os.path.join(root, "fig8", "v0.1_w11")), "replaced case moved")
     check(rc == 0, "no refusal: exit 0\n" + out)
+    # a preconditioner-only difference: refused without --allow-preconditioner, stored and
+    # recorded with it; a physics difference stays refused with it
+    t4 = batch(tmp, "b4", [("fig6_v0.5_w6", summary_text(0.5, 6, cls="no_growth",
+                                                         extra='solver.preconditioner: "amg"\n'), deck(0.5, 6, amg=True), 0),
+                           ("fig6_v0.5_w7", summary_text(0.5, 7), deck(0.5, 7, alpha=8e-6, amg=True), 0)])
+    rc, out = run("--data", root, "ingest", t4)
+    check(rc == 1 and re.search(r"fig6_v0.5_w6: REFUSED: .*solver.preconditioner: 'amg' \(reference 'block_jacobi'\)", out), out)
+    rc, out = run("--data", root, "ingest", "--allow-preconditioner", t4)
+    check(re.search(r"fig6_v0.5_w6 -> fig6/v0.5_w6: completed, class no_growth \(new\); preconditioner differs "
+                    r"from the reference \(allowed\): .*solver.amg_lag: 20 \(reference 0\)", out), out)
+    check(rc == 1 and re.search(r"fig6_v0.5_w7: REFUSED: .*material.thermal_expansion", out)
+          and "preconditioner" not in out.split("fig6_v0.5_w7: REFUSED:")[1].split("\n")[0], out)
+    origin = open(os.path.join(root, "fig6", "v0.5_w6", "origin.txt")).read()
+    check("but the preconditioner" in origin and "deck_preconditioner: solver.amg_lag: 20" in origin, origin)
+    rows = {(r["cold_front.speed"], r["domain.width"]): r
+            for r in csv.DictReader(open(os.path.join(root, "fig6", "sweep.csv")))}
+    check(rows[("0.5 mm/s", "6 mm")]["solver.preconditioner"] == "amg", str(rows[("0.5 mm/s", "6 mm")]))
     # check: every stored deck against the reference; a changed reference flags them
     rc, out = run("--data", root, "check")
     check(rc == 0 and "fig6/v0.05_w10: same deck" in out, out)
