@@ -334,6 +334,7 @@ bool LinearPcgSolver::setup(const LinearProblem& pb, const LinearBondStiffness& 
   if (o_.incremental && o_.op == Operator::Assembled && have_setup_ && key_stencil_ == &pb.stencil &&
       pb.grid.size() == N_ && ks.xx == mf_xx_ && ks.xy == mf_xy_ && ks.yy == mf_yy_ && update_incrementally(pb)) {
     ++st_.incremental_updates;
+    Kb_.refresh(K_, touched_rows_);  // the same pattern: the changed rows' blocks again
   } else {
     remember_key(pb);
     set_operator_stencil(pb, ks);
@@ -342,11 +343,13 @@ bool LinearPcgSolver::setup(const LinearProblem& pb, const LinearBondStiffness& 
     pin_rows(dg_);
     if (o_.op == Operator::Assembled) {
       assemble(pb, dg_);
+      Kb_.assign(K_);
     } else {
       K_.resize(0, 0);
       K_.data().squeeze();
     }
   }
+  if (o_.op != Operator::Assembled) Kb_.clear();
   build_preconditioner(pb, dg_);
   have_setup_ = true;
   st_.setup_seconds += seconds_since(t0);
@@ -425,6 +428,9 @@ bool LinearPcgSolver::update_incrementally(const LinearProblem& pb) {
   }
   dg_ = std::move(dg);
   key_bonds_.assign(pb.bonds.words().begin(), pb.bonds.words().end());
+  touched_rows_.clear();  // only the changed nodes' own rows were written above
+  for (long n : changed)
+    if (node_unknown_[static_cast<std::size_t>(n)] >= 0) touched_rows_.push_back(node_unknown_[static_cast<std::size_t>(n)]);
   return true;
 }
 
@@ -760,8 +766,8 @@ void LinearPcgSolver::apply_rows(const Eigen::VectorXd& x, Eigen::VectorXd& y) c
   const long R = static_cast<long>(row_node_.size());
   y.resize(2 * R);
   if (o_.op == Operator::Assembled) {
-    // Row-major sparse times dense: Eigen runs it with OpenMP threads.
-    y.noalias() = K_ * x;
+    // K_ in 2x2 blocks, OpenMP over the rows: the same sums as Eigen's K_ * x (block_csr.hpp).
+    Kb_.multiply(x, y);
     return;
   }
   const std::uint32_t* words = mf_bonds_->words().data();

@@ -27,6 +27,7 @@
 #include <string>
 #include <vector>
 
+#include "block_csr.hpp"
 #include "run/plugin.hpp"
 
 namespace peritherm {
@@ -188,6 +189,8 @@ class LinearPcgSolver final : public Solver {
   std::vector<long> node_unknown_; // grid node -> unknown node r (or -1 when not an unknown)
   std::vector<std::uint8_t> row_active_;  // per row: 1 if it has stiffness (else pinned)
   Eigen::SparseMatrix<double, Eigen::RowMajor> K_;
+  BlockCsr2 Kb_;                         // K_ in 2x2 blocks: PCG's products (bit-identical, faster)
+  std::vector<long> touched_rows_;       // unknown nodes whose rows the last incremental update changed
   std::vector<double> dg_;               // diagonal 2x2 blocks of the last setup (xx, xy, yy per unknown)
   std::vector<std::uint8_t> dead_;       // per entry of K_: 1 if zeroed by an incremental update
   long long dead_count_ = 0;

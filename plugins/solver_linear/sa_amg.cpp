@@ -165,6 +165,7 @@ void SaAmg::setup(const SpMat& A, const std::vector<SaAmgNode>& nodes) {
                    "sa_amg: the matrix must have 2 rows per node");
   PERITHERM_VERIFY(o_.aggregate >= 2 && o_.smoothing >= 1 && o_.max_coarse >= 1, "sa_amg: bad options");
   A0_ = &A;
+  A0b_.assign(A);
   lv_.clear();
   coarse_.reset();
   const long R0 = static_cast<long>(nodes.size());
@@ -317,19 +318,24 @@ void SaAmg::cycle(int l, const Eigen::VectorXd& b, Eigen::VectorXd& x) const {
   }
   const SpMat& A = fine(l);
   const Level& L = lv_[l];
+  // r = A x; on the finest level in 2x2 blocks (the same sums, block_csr.hpp)
+  auto product = [&](const Eigen::VectorXd& v, Eigen::VectorXd& out) {
+    if (l == 0) A0b_.multiply(v, out);
+    else out.noalias() = A * v;
+  };
   x = L.omega * b.cwiseProduct(L.inv_diag);  // first sweep from x = 0
   Eigen::VectorXd r(b.size());
   for (int s = 1; s < o_.smoothing; ++s) {
-    r.noalias() = A * x;
+    product(x, r);
     x += L.omega * (b - r).cwiseProduct(L.inv_diag);
   }
-  r.noalias() = A * x;
+  product(x, r);
   r = b - r;
   Eigen::VectorXd rc = L.R * r, xc;
   cycle(l + 1, rc, xc);
   x.noalias() += L.P * xc;
   for (int s = 0; s < o_.smoothing; ++s) {
-    r.noalias() = A * x;
+    product(x, r);
     x += L.omega * (b - r).cwiseProduct(L.inv_diag);
   }
 }

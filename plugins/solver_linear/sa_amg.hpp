@@ -30,6 +30,8 @@
 #include <memory>
 #include <vector>
 
+#include "block_csr.hpp"
+
 namespace peritherm::linear {
 
 struct SaAmgOptions {
@@ -81,6 +83,7 @@ class SaAmg {
 
   SaAmgOptions o_;
   const SpMat* A0_ = nullptr;  // not owned: the solver's K (kept alive while the setup is reused)
+  BlockCsr2 A0b_;              // A0_ in 2x2 blocks: the finest level's products in the cycle (bit-identical)
   std::vector<Level> lv_;
   std::unique_ptr<Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>>> coarse_;
   double complexity_ = 1;

@@ -9,6 +9,7 @@
 #include <cstring>
 #include <random>
 
+#include "block_csr.hpp"
 #include "linear_pcg.hpp"
 #include "ncg_solver.hpp"
 #include "linear_fixture.hpp"
@@ -370,6 +371,71 @@ TEST_CASE("linear_pcg amg_remap: a hierarchy of other unknowns preconditions to 
   CHECK(s1.amg_builds == 1);
   CHECK(s1.amg_remapped == 1);
   CHECK(maxdiff(u0, u1) <= 1e-6 * maxabs(u0));
+}
+
+TEST_CASE("block_csr: the 2x2-block product is Eigen's row-major product, bit for bit", "[linear_pcg][block_csr]") {
+  // 3000 nodes, random couplings in random order; rows 2r and 2r+1 of a node
+  // with different patterns (an entry only in one of them, a pinned identity
+  // row, an empty row, explicit zeros as incremental updates leave them). The
+  // block form adds the same products in the same order, a stored 0 for a
+  // missing entry: the results must be equal exactly (operator==), on 1 and 2
+  // threads.
+  using peritherm::linear::BlockCsr2;
+  const long R = 3000;
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<double> U(-1, 1);
+  std::uniform_int_distribution<long> node(0, R - 1);
+  std::vector<Eigen::Triplet<double>> t;
+  for (long r = 0; r < R; ++r) {
+    if (r % 97 == 5) {  // pinned: identity rows
+      t.emplace_back(2 * r, 2 * r, 1.0), t.emplace_back(2 * r + 1, 2 * r + 1, 1.0);
+      continue;
+    }
+    if (r % 101 == 7) continue;  // empty rows
+    for (int k = 0; k < 40; ++k) {
+      const long s = node(rng);
+      const int mask = 1 + static_cast<int>(rng() % 15);  // which of the block's four entries exist
+      for (int e = 0; e < 4; ++e)
+        if (mask >> e & 1) t.emplace_back(2 * r + e / 2, 2 * s + e % 2, k % 9 == 0 ? 0.0 : U(rng) * 1e3);
+    }
+  }
+  BlockCsr2::SpMat A(2 * R, 2 * R);
+  A.setFromTriplets(t.begin(), t.end());
+  A.makeCompressed();
+  BlockCsr2 B;
+  B.assign(A);
+  REQUIRE(B.rows() == R);
+  Eigen::VectorXd x(2 * R);
+  for (Eigen::Index k = 0; k < x.size(); ++k) x[k] = U(rng);
+  const int before = omp_get_max_threads();
+  for (int threads : {1, 2}) {
+    omp_set_num_threads(threads);
+    Eigen::VectorXd ye = A * x, yb;
+    B.multiply(x, yb);
+    long differ = 0;
+    for (Eigen::Index k = 0; k < ye.size(); ++k) differ += ye[k] != yb[k];
+    std::printf("block_csr, %d thread(s): %ld of %ld entries differ\n", threads, differ, static_cast<long>(ye.size()));
+    CHECK(differ == 0);
+  }
+  omp_set_num_threads(before);
+  // refresh: entries of 200 block rows set to zero in place (linear_pcg's incremental update),
+  // those rows refreshed: the product is again Eigen's, bit for bit
+  std::vector<long> rows;
+  for (long r = 3; r < R; r += 15) rows.push_back(r);
+  for (long r : rows)
+    for (Eigen::Index row = 2 * r; row < 2 * r + 2; ++row)
+      for (auto q = A.outerIndexPtr()[row]; q < A.outerIndexPtr()[row + 1]; ++q)
+        if (q % 3 == 0) A.valuePtr()[q] = 0.0;
+  B.refresh(A, rows);
+  {
+    Eigen::VectorXd ye = A * x, yb;
+    B.multiply(x, yb);
+    CHECK(ye == yb);
+  }
+  // a matrix that is not 2 rows per node is refused with a message
+  BlockCsr2::SpMat odd(3, 3);
+  odd.makeCompressed();
+  CHECK_THROWS(B.assign(odd));
 }
 
 TEST_CASE("linear_pcg: K is the PMB linearisation", "[linear_pcg][verification]") {

@@ -1,0 +1,141 @@
+#pragma once
+// The product y = A x of a sparse matrix with two rows per node (x, y
+// interleaved, as K of linear_pcg and the finest level of sa_amg), stored in
+// 2x2 blocks: one column index per block instead of one per entry, and x read
+// in pairs. The PD stencil couples each node to about 108 others with a full
+// 2x2 block, so this is the same product with a quarter of the index loads.
+//
+// Bit-identical to Eigen's row-major sparse x dense product of the matrix it
+// was built from: row 2r of the block form sums the same products in the same
+// order (the blocks in increasing column, then the block's two columns), each
+// added on its own (no pairwise sums that would change the rounding); an entry
+// missing from the source matrix is a stored 0, and x + 0 * y == x for finite
+// y. So iterates, stopping and crack paths are unchanged (test "block_csr").
+//
+// Measured (docs/performance.md, session 11): 67.5k nodes, m = 6 (36 M
+// entries), the 2-core VM: 25.1 -> 17.5 ms at one thread, 13.7 -> 8.9 ms at two.
+#include <Eigen/Sparse>
+#include <omp.h>
+
+#include <algorithm>
+#include <vector>
+
+#include "core/error.hpp"
+
+namespace peritherm::linear {
+
+class BlockCsr2 {
+ public:
+  using SpMat = Eigen::SparseMatrix<double, Eigen::RowMajor>;
+
+  // From A (2R x 2R, row-major, compressed): block row r holds rows 2r and
+  // 2r + 1, block column s columns 2s and 2s + 1.
+  void assign(const SpMat& A) {
+    PERITHERM_VERIFY(A.rows() == A.cols() && A.rows() % 2 == 0 && A.isCompressed(),
+                     "block_csr: the matrix must be square, compressed, with two rows per node");
+    using SI = SpMat::StorageIndex;
+    const long R = static_cast<long>(A.rows() / 2);
+    const SI* op = A.outerIndexPtr();
+    const SI* ip = A.innerIndexPtr();
+    rows_ = R;
+    outer_.resize(static_cast<std::size_t>(R) + 1);
+    outer_[0] = 0;
+    // count the distinct block columns of each block row (both rows' columns are sorted)
+#pragma omp parallel for schedule(static)
+    for (long r = 0; r < R; ++r) {
+      SI a = op[2 * r], ae = op[2 * r + 1], b = op[2 * r + 1], be = op[2 * r + 2];
+      long n = 0;
+      SI last = -1;
+      while (a < ae || b < be) {
+        const SI c = (b >= be || (a < ae && ip[a] / 2 <= ip[b] / 2)) ? ip[a++] / 2 : ip[b++] / 2;
+        if (c != last) ++n, last = c;
+      }
+      outer_[static_cast<std::size_t>(r) + 1] = n;
+    }
+    for (long r = 0; r < R; ++r) outer_[r + 1] += outer_[r];
+    // resize, not assign: a matrix of the same size reuses the memory (no page faults) and
+    // every block is written below
+    col_.resize(static_cast<std::size_t>(outer_[R]));
+    val_.resize(4 * static_cast<std::size_t>(outer_[R]));
+#pragma omp parallel for schedule(static)
+    for (long r = 0; r < R; ++r) fill_row(A, r, false);
+  }
+
+  // After A's values changed in block rows `rows` only, its pattern kept (linear_pcg's
+  // incremental update: entries set to zero in place): those block rows again.
+  void refresh(const SpMat& A, const std::vector<long>& rows) {
+    PERITHERM_VERIFY(A.rows() == 2 * rows_ && A.cols() == 2 * rows_, "block_csr: refresh with another matrix size");
+    bool ok = true;
+#pragma omp parallel for schedule(static) reduction(&& : ok) if (rows.size() > 64)
+    for (std::size_t k = 0; k < rows.size(); ++k) ok = ok && fill_row(A, rows[k], true);
+    PERITHERM_VERIFY(ok, "block_csr: refresh of a row whose pattern changed");
+  }
+
+  long rows() const { return rows_; }  // block rows (nodes)
+  bool empty() const { return outer_.empty(); }
+  void clear() {
+    outer_.clear(), col_.clear(), val_.clear();
+    outer_.shrink_to_fit(), col_.shrink_to_fit(), val_.shrink_to_fit();
+    rows_ = 0;
+  }
+
+  // y = A x
+  void multiply(const Eigen::VectorXd& x, Eigen::VectorXd& y) const {
+    PERITHERM_VERIFY(x.size() == 2 * rows_, "block_csr: vector of the wrong size");
+    y.resize(2 * rows_);
+    const long* op = outer_.data();
+    const int* cp = col_.data();
+    const double* vp = val_.data();
+    const double* xv = x.data();
+    double* yv = y.data();
+    const long R = rows_;
+#pragma omp parallel for schedule(static) if (R > 2000)
+    for (long r = 0; r < R; ++r) {
+      double s0 = 0, s1 = 0;
+      for (long q = op[r]; q < op[r + 1]; ++q) {
+        const double* v = vp + 4 * q;
+        const double* xx = xv + 2 * static_cast<long>(cp[q]);
+        s0 += v[0] * xx[0];
+        s0 += v[1] * xx[1];
+        s1 += v[2] * xx[0];
+        s1 += v[3] * xx[1];
+      }
+      yv[2 * r] = s0;
+      yv[2 * r + 1] = s1;
+    }
+  }
+
+ private:
+  // Block row r from rows 2r, 2r + 1 of A (columns merged by block); `check`: the block
+  // columns must be the stored ones (refresh), else they are written (assign).
+  bool fill_row(const SpMat& A, long r, bool check) {
+    using SI = SpMat::StorageIndex;
+    const SI* op = A.outerIndexPtr();
+    const SI* ip = A.innerIndexPtr();
+    const double* av = A.valuePtr();
+    long q = outer_[r] - 1;
+    SI last = -1;
+    SI a = op[2 * r], ae = op[2 * r + 1], b = op[2 * r + 1], be = op[2 * r + 2];
+    while (a < ae || b < be) {
+      const bool from_a = b >= be || (a < ae && ip[a] / 2 <= ip[b] / 2);
+      const SI p = from_a ? a++ : b++;
+      const SI c = ip[p] / 2;
+      if (c != last) {
+        ++q, last = c;
+        if (q >= outer_[r + 1]) return false;
+        if (check && col_[q] != c) return false;
+        col_[q] = static_cast<int>(c);
+        for (int e = 0; e < 4; ++e) val_[4 * q + e] = 0.0;
+      }
+      val_[4 * q + (from_a ? 0 : 2) + ip[p] % 2] = av[p];
+    }
+    return q == outer_[r + 1] - 1;
+  }
+
+  long rows_ = 0;
+  std::vector<long> outer_;   // block row r: blocks outer_[r] .. outer_[r + 1] - 1
+  std::vector<int> col_;      // block column (node) of each block
+  std::vector<double> val_;   // per block a00, a01, a10, a11
+};
+
+}  // namespace peritherm::linear
