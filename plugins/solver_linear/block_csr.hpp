@@ -33,23 +33,17 @@ class BlockCsr2 {
   void assign(const SpMat& A) {
     PERITHERM_VERIFY(A.rows() == A.cols() && A.rows() % 2 == 0 && A.isCompressed(),
                      "block_csr: the matrix must be square, compressed, with two rows per node");
-    using SI = SpMat::StorageIndex;
     const long R = static_cast<long>(A.rows() / 2);
-    const SI* op = A.outerIndexPtr();
-    const SI* ip = A.innerIndexPtr();
     rows_ = R;
     outer_.resize(static_cast<std::size_t>(R) + 1);
     outer_[0] = 0;
-    // count the distinct block columns of each block row (both rows' columns are sorted)
+    // count the distinct block columns of each block row
 #pragma omp parallel for schedule(static)
     for (long r = 0; r < R; ++r) {
-      SI a = op[2 * r], ae = op[2 * r + 1], b = op[2 * r + 1], be = op[2 * r + 2];
-      long n = 0;
-      SI last = -1;
-      while (a < ae || b < be) {
-        const SI c = (b >= be || (a < ae && ip[a] / 2 <= ip[b] / 2)) ? ip[a++] / 2 : ip[b++] / 2;
+      long n = 0, last = -1;
+      for_each_entry(A, r, [&](long c, int, double) {
         if (c != last) ++n, last = c;
-      }
+      });
       outer_[static_cast<std::size_t>(r) + 1] = n;
     }
     for (long r = 0; r < R; ++r) outer_[r + 1] += outer_[r];
@@ -106,30 +100,41 @@ class BlockCsr2 {
   }
 
  private:
-  // Block row r from rows 2r, 2r + 1 of A (columns merged by block); `check`: the block
-  // columns must be the stored ones (refresh), else they are written (assign).
-  bool fill_row(const SpMat& A, long r, bool check) {
+  // The entries of rows 2r and 2r + 1 of A in block-column order (both rows' columns are
+  // sorted: a merge), as f(block column, slot 0..3 = a00 a01 a10 a11, value).
+  template <class F>
+  static void for_each_entry(const SpMat& A, long r, F&& f) {
     using SI = SpMat::StorageIndex;
     const SI* op = A.outerIndexPtr();
     const SI* ip = A.innerIndexPtr();
     const double* av = A.valuePtr();
-    long q = outer_[r] - 1;
-    SI last = -1;
     SI a = op[2 * r], ae = op[2 * r + 1], b = op[2 * r + 1], be = op[2 * r + 2];
     while (a < ae || b < be) {
       const bool from_a = b >= be || (a < ae && ip[a] / 2 <= ip[b] / 2);
       const SI p = from_a ? a++ : b++;
-      const SI c = ip[p] / 2;
+      f(static_cast<long>(ip[p] / 2), (from_a ? 0 : 2) + static_cast<int>(ip[p] % 2), av[p]);
+    }
+  }
+
+  // Block row r from A; `check`: the block columns must be the stored ones (refresh), else
+  // they are written (assign). False if the row does not fit the stored layout.
+  bool fill_row(const SpMat& A, long r, bool check) {
+    long q = outer_[r] - 1, last = -1;
+    bool ok = true;
+    for_each_entry(A, r, [&](long c, int slot, double v) {
+      if (!ok) return;
       if (c != last) {
         ++q, last = c;
-        if (q >= outer_[r + 1]) return false;
-        if (check && col_[q] != c) return false;
+        if (q >= outer_[r + 1] || (check && col_[q] != c)) {
+          ok = false;
+          return;
+        }
         col_[q] = static_cast<int>(c);
         for (int e = 0; e < 4; ++e) val_[4 * q + e] = 0.0;
       }
-      val_[4 * q + (from_a ? 0 : 2) + ip[p] % 2] = av[p];
-    }
-    return q == outer_[r + 1] - 1;
+      val_[4 * q + slot] = v;
+    });
+    return ok && q == outer_[r + 1] - 1;
   }
 
   long rows_ = 0;

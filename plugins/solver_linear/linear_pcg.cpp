@@ -703,7 +703,7 @@ void LinearPcgSolver::build_amg(const LinearProblem& pb) {
     I.amg->setup(I.amg_K, nodes);
   } else {
     I.amg_K.resize(0, 0);
-    I.amg->setup(K_, nodes);
+    I.amg->setup(K_, nodes, &Kb_);  // K_'s blocks, current: a K change rebuilds the hierarchy here
   }
   I.amg_rows = row_node_;
   I.amg_node_unknown = node_unknown_;

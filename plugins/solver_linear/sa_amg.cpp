@@ -160,12 +160,19 @@ Eigen::MatrixXd rigid_body_modes(const std::vector<SaAmgNode>& nodes) {
   return B;
 }
 
-void SaAmg::setup(const SpMat& A, const std::vector<SaAmgNode>& nodes) {
+void SaAmg::setup(const SpMat& A, const std::vector<SaAmgNode>& nodes, const BlockCsr2* blocks) {
   PERITHERM_VERIFY(A.rows() == A.cols() && A.rows() == 2 * static_cast<Eigen::Index>(nodes.size()),
                    "sa_amg: the matrix must have 2 rows per node");
   PERITHERM_VERIFY(o_.aggregate >= 2 && o_.smoothing >= 1 && o_.max_coarse >= 1, "sa_amg: bad options");
   A0_ = &A;
-  A0b_.assign(A);
+  PERITHERM_VERIFY(!blocks || blocks->rows() * 2 == A.rows(), "sa_amg: the 2x2 blocks are not of this matrix");
+  if (blocks) {
+    own_blocks_.clear();
+    A0b_ = blocks;
+  } else {
+    own_blocks_.assign(A);
+    A0b_ = &own_blocks_;
+  }
   lv_.clear();
   coarse_.reset();
   const long R0 = static_cast<long>(nodes.size());
@@ -320,7 +327,7 @@ void SaAmg::cycle(int l, const Eigen::VectorXd& b, Eigen::VectorXd& x) const {
   const Level& L = lv_[l];
   // r = A x; on the finest level in 2x2 blocks (the same sums, block_csr.hpp)
   auto product = [&](const Eigen::VectorXd& v, Eigen::VectorXd& out) {
-    if (l == 0) A0b_.multiply(v, out);
+    if (l == 0) A0b_->multiply(v, out);
     else out.noalias() = A * v;
   };
   x = L.omega * b.cwiseProduct(L.inv_diag);  // first sweep from x = 0

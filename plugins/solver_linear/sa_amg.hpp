@@ -63,7 +63,9 @@ class SaAmg {
   using SpMat = Eigen::SparseMatrix<double, Eigen::RowMajor>;
   explicit SaAmg(SaAmgOptions o = {}) : o_(o) {}
   // A: 2R x 2R, rows interleaved (x, y) per unknown node as nodes[r].
-  void setup(const SpMat& A, const std::vector<SaAmgNode>& nodes);
+  // blocks: A in 2x2 blocks if the caller has it (kept alive and unchanged while the setup is
+  // used); else the setup builds its own.
+  void setup(const SpMat& A, const std::vector<SaAmgNode>& nodes, const BlockCsr2* blocks = nullptr);
   // z = M^-1 r (one V-cycle from z = 0).
   void apply(const Eigen::VectorXd& r, Eigen::VectorXd& z) const;
   int levels() const { return static_cast<int>(lv_.size()); }
@@ -83,7 +85,8 @@ class SaAmg {
 
   SaAmgOptions o_;
   const SpMat* A0_ = nullptr;  // not owned: the solver's K (kept alive while the setup is reused)
-  BlockCsr2 A0b_;              // A0_ in 2x2 blocks: the finest level's products in the cycle (bit-identical)
+  BlockCsr2 own_blocks_;       // A0_ in 2x2 blocks when the caller passed none
+  const BlockCsr2* A0b_ = nullptr;  // A0_ in 2x2 blocks: the finest level's products in the cycle (bit-identical)
   std::vector<Level> lv_;
   std::unique_ptr<Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>>> coarse_;
   double complexity_ = 1;
