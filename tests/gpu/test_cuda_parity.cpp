@@ -545,7 +545,9 @@ TEST_CASE("cuda linear_pcg gmg on a plate with no fixed node matches the CPU twi
     const auto stc = cs->statistics(), stg = gs->statistics();
     std::printf("linear_pcg %s, no fixed node: bonds broken over 4 steps: cpu %zu, gpu %zu, bond halves differing "
                 "%zu; PCG iterations cpu %.0f gpu %.0f in %zu solves; fallbacks cpu %.0f gpu %.0f\n",
-                d, b.cpu, b.gpu, b.differ, stc.at("linear_pcg_iterations"), stg.at("linear_pcg_iterations"),
+                d, b.cpu, b.gpu, b.differ,
+                double(dynamic_cast<linear::LinearPcgSolver&>(*cs).stats().pcg_iterations),  // the CPU's map has no
+                stg.at("linear_pcg_iterations"),  // linear_pcg_iterations (session 12: map::at on the H100)
                 b.it_cpu.size(), stc.at("linear_fallbacks"), stg.at("linear_fallbacks"));
     CHECK(stc.at("linear_fallbacks") == 0);
     CHECK(stg.at("linear_fallbacks") == 0);
