@@ -774,7 +774,8 @@ def plot_fig7(pool, out, plt):
 
 def plot_fig8(pool, out, plt):
     fig, ax = plt.subplots(figsize=(6.5, 4.8), dpi=150, layout="constrained")
-    pts = fig8_points(pool)
+    widths = sorted(w for _, w in GRIDS[8])
+    pts = [p for p in fig8_points(pool) if widths[0] <= p[0] <= widths[-1]]   # Fig. 8's widths only
     grown = [p for p in pts if p[4] != "no_growth" and math.isfinite(p[1])]
     ax.plot([p[0] for p in grown], [p[1] for p in grown], "D", color="#1f4e9c",
             label="z_tip (crack.tip_z_equilibrium)")
@@ -788,9 +789,16 @@ def plot_fig8(pool, out, plt):
     ax.set_xlabel("plate width w (mm)")
     ax.set_ylabel("z_tip = x_tip - x_front (mm)")
     ax.set_xlim(9.5, 13.5)
-    ax.set_ylim(-1, 7)
+    # a crack that stopped behind the front (z < 0) stays in the picture
+    z_low = min([p[v] for p in grown for v in (1, 2) if math.isfinite(p[v])] + [-1.0])
+    ax.set_ylim(min(-1.0, math.floor(z_low) - 1.0), 7)
+    for p in grown:
+        if math.isfinite(p[2]) and p[2] < 0:
+            ax.annotate("tip behind the front", (p[0], p[2]), xytext=(6, -3), textcoords="offset points",
+                        fontsize=7, color="#404040")
     ax.grid(alpha=0.3)
-    ax.set_title("Fig. 8: tip relative to the cold front, v = 0.1 mm/s (%d of 4 widths run)" % len(pts), fontsize=9)
+    ax.set_title("Fig. 8: tip relative to the cold front, v = 0.1 mm/s (%d of %d widths run)"
+                 % (len(pts), len(widths)), fontsize=9)
     ax.legend(fontsize=7, loc="lower right")
     fig.savefig(out)
     plt.close(fig)
