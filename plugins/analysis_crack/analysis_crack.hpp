@@ -74,6 +74,7 @@ class CrackAnalysis : public Analysis {
   // resumed run starts with an empty cache and searches at its first step).
   std::vector<double> last_damage_;
   Tip last_tip_;
+  TipFinder tip_finder_;  // find_tip with buffers kept between steps
   long tip_searches_ = 0, tip_reuses_ = 0;
 };
 

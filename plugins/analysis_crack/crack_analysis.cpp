@@ -67,30 +67,36 @@ void column_runs(const Grid& g, std::span<const double> D, int i, double thr, st
   }
 }
 
+// Path halving over a parent array: the one find of both union-finds below.
+int find_root(std::vector<int>& p, int a) {
+  while (p[a] != a) a = p[a] = p[p[a]];
+  return a;
+}
+
 struct UnionFind {
   std::vector<int> p;
   explicit UnionFind(std::size_t n) : p(n) { std::iota(p.begin(), p.end(), 0); }
-  int find(int a) {
-    while (p[a] != a) a = p[a] = p[p[a]];
-    return a;
-  }
+  int find(int a) { return find_root(p, a); }
   void unite(int a, int b) { p[find(a)] = find(b); }
 };
 
-// Joins the 8-connected nodes with D >= thr in `uf` (each node with the
-// neighbours already visited: (i-1, j), (i-1, j-1), (i, j-1), (i+1, j-1));
-// returns how many nodes are damaged.
-std::size_t connect_damaged(const Grid& g, std::span<const double> D, double thr, UnionFind& uf) {
+// Walks the nodes with D >= thr in index order (j, then i): visit(n) first,
+// then link(n, q) for each damaged 8-neighbour q already visited ((i-1, j),
+// (i-1, j-1), (i, j-1), (i+1, j-1), in that order); returns how many nodes are
+// damaged.
+template <class Visit, class Link>
+std::size_t connect_damaged(const Grid& g, std::span<const double> D, double thr, Visit&& visit, Link&& link) {
   std::size_t damaged = 0;
   for (int j = 0; j < g.ny; ++j)
     for (int i = 0; i < g.nx; ++i) {
       const int n = static_cast<int>(g.index(i, j));
       if (D[n] < thr) continue;
       ++damaged;
+      visit(n);
       const int nb[4][2] = {{i - 1, j}, {i - 1, j - 1}, {i, j - 1}, {i + 1, j - 1}};
       for (const auto& q : nb)
         if (q[0] >= 0 && q[0] < g.nx && q[1] >= 0 && D[g.index(q[0], q[1])] >= thr)
-          uf.unite(n, static_cast<int>(g.index(q[0], q[1])));
+          link(n, static_cast<int>(g.index(q[0], q[1])));
     }
   return damaged;
 }
@@ -104,37 +110,54 @@ double median(std::vector<double> v) {
 
 }  // namespace
 
-Tip find_tip(const Grid& g, std::span<const double> D, double thr) {
+Tip find_tip(const Grid& g, std::span<const double> D, double thr) { return TipFinder{}(g, D, thr); }
+
+Tip TipFinder::operator()(const Grid& g, std::span<const double> D, double thr) {
   // The tip is the rightmost column of the largest 8-connected set of damaged
   // nodes (the crack grown from the notch, branches included): an isolated
   // damaged node or a separate spurious crack ahead of it does not move it.
+  // The union-find runs over the damaged nodes only, numbered in index order
+  // (c = 0, 1, ...), with the same unions in the same order as over the node
+  // indices: the same sets, and the same representatives mapped by the
+  // numbering, so the tie rule (the first largest set in index order) and the
+  // result are those of a union-find over the whole plate. Work: one pass over
+  // the plate, the rest over the damaged nodes; the buffers stay between calls.
   check(g, D, thr);
   Tip t;
   const std::size_t N = g.size();
-  UnionFind uf(N);
-  t.damaged_nodes += connect_damaged(g, D, thr, uf);
-  if (t.damaged_nodes == 0) return t;
-  std::vector<int> count(N, 0);
-  int root = -1;  // the largest set; the first found on a tie (deterministic)
-  for (std::size_t n = 0; n < N; ++n)
-    if (D[n] >= thr) ++count[uf.find(static_cast<int>(n))];
-  for (std::size_t n = 0; n < N; ++n)
-    if (count[n] > (root < 0 ? 0 : count[root])) root = static_cast<int>(n);
-  int imax = -1;
-  for (int j = 0; j < g.ny; ++j)
-    for (int i = 0; i < g.nx; ++i) {
-      const int n = static_cast<int>(g.index(i, j));
-      if (D[n] >= thr && uf.find(n) == root) imax = std::max(imax, i);
-    }
-  std::vector<Cluster> runs;
-  column_runs(g, D, imax, thr, runs);
-  const Cluster* best = nullptr;  // the run of column imax that belongs to the crack
-  for (const Cluster& c : runs)
-    for (int j = c.j_lo; j <= c.j_hi && !best; ++j)
-      if (uf.find(static_cast<int>(g.index(imax, j))) == root) best = &c;
-  t.found = true;
-  t.x = g.x(imax);
-  t.y = best->y;
+  // id_ is read only at damaged nodes, each numbered by this call's walk before it is read: the
+  // entries left from an earlier call are never read, so id_ is not reset
+  if (id_.size() != N) id_.assign(N, -1);
+  node_.clear();
+  parent_.clear();
+  t.damaged_nodes += connect_damaged(
+      g, D, thr,
+      [&](int n) {
+        id_[n] = static_cast<int>(node_.size());
+        parent_.push_back(id_[n]);
+        node_.push_back(n);
+      },
+      [&](int n, int q) { parent_[find_root(parent_, id_[n])] = find_root(parent_, id_[q]); });
+  const int nd = static_cast<int>(node_.size());
+  if (nd > 0) {
+    count_.assign(nd, 0);
+    for (int c = 0; c < nd; ++c) ++count_[find_root(parent_, c)];
+    int root = -1;  // the largest set; the first found on a tie (deterministic)
+    for (int c = 0; c < nd; ++c)
+      if (count_[c] > (root < 0 ? 0 : count_[root])) root = c;
+    int imax = -1;
+    for (int c = 0; c < nd; ++c)
+      if (find_root(parent_, c) == root) imax = std::max(imax, static_cast<int>(static_cast<std::size_t>(node_[c]) % g.nx));
+    std::vector<Cluster> runs;
+    column_runs(g, D, imax, thr, runs);
+    const Cluster* best = nullptr;  // the run of column imax that belongs to the crack
+    for (const Cluster& c : runs)
+      for (int j = c.j_lo; j <= c.j_hi && !best; ++j)
+        if (find_root(parent_, id_[g.index(imax, j)]) == root) best = &c;
+    t.found = true;
+    t.x = g.x(imax);
+    t.y = best->y;
+  }
   return t;
 }
 
@@ -312,7 +335,7 @@ CrackPath analyse_damage(const Grid& g, std::span<const double> D, const CrackOp
   // 7 (first half). Nodes: 8-connected sets of damaged nodes over the whole plate.
   const std::size_t N = g.size();
   UnionFind nodes(N);
-  out.damaged_nodes += connect_damaged(g, D, thr, nodes);
+  out.damaged_nodes += connect_damaged(g, D, thr, [](int) {}, [&](int n, int q) { nodes.unite(n, q); });
   auto node_of = [&](const Cluster& c) { return static_cast<int>(g.index(c.column, c.j_lo)); };
 
   // 2. links (c -> later column), 3. pieces; a link also joins the crack systems

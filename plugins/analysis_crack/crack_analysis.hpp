@@ -155,15 +155,28 @@ std::string to_yaml(const CrackPath& c);
 // Validates the options (throws RunError with a message) and analyses.
 CrackPath analyse_damage(const Grid& grid, std::span<const double> damage, const CrackOptions& opt);
 
-// The per-step tip: the rightmost node with D >= threshold (over the whole
-// plate, the notch included); y is the damage-weighted centre of the run it
-// belongs to in that column. found = false when no node qualifies.
+// The per-step tip: the rightmost column of the largest 8-connected set of
+// nodes with D >= threshold (over the whole plate, the notch included); y is
+// the damage-weighted centre of that set's run in that column. found = false
+// when no node qualifies; damaged_nodes counts every node with D >= threshold.
 struct Tip {
   bool found = false;
   double x = nan, y = nan;
   std::size_t damaged_nodes = 0;
 };
 Tip find_tip(const Grid& grid, std::span<const double> damage, double threshold);
+
+// find_tip with its work buffers kept between calls (CrackAnalysis's per-step
+// search): the same result, bit for bit; one pass over the plate, the rest over
+// the damaged nodes only (docs/performance.md, session 12).
+class TipFinder {
+ public:
+  Tip operator()(const Grid& grid, std::span<const double> damage, double threshold);
+
+ private:
+  std::vector<int> id_;  // number of each damaged node in index order (stale elsewhere, never read there)
+  std::vector<int> node_, parent_, count_;  // per damaged node: its index, union-find parent, set size
+};
 
 Oscillation measure_oscillation(std::span<const double> x, std::span<const double> y, double a_thr);
 

@@ -107,6 +107,64 @@ TEST_CASE("find_tip: an isolated damaged node or a separate crack ahead does not
   CHECK(t.damaged_nodes > t0.damaged_nodes);  // they are still counted as damaged
 }
 
+// TipFinder keeps its buffers between calls (CrackAnalysis's per-step search):
+// one finder fed a sequence of fields (growing cracks, a field without damage,
+// another grid, a tie) must give what a fresh find_tip gives on each, bit for
+// bit; a buffer not reset between calls would join sets of an earlier field.
+// The tie: two separate cracks of the same node count, side by side; the set
+// found first in index order (j, then i: the lower crack) is the crack, as the
+// comment in find_tip states, so its right end is the tip.
+TEST_CASE("TipFinder: buffers kept between calls give find_tip's result; ties go to the first set in index order",
+          "[crack]") {
+  Plate p;
+  p.init(24 * mm, 8 * mm, delta);
+  notch(p, 0.3 * p.g.dx);
+  std::vector<std::vector<double>> fields;
+  for (double x_tip : {3 * mm, 7 * mm, 12 * mm}) {
+    crack_test::cut_segment(p, 1 * mm, 0.3 * p.g.dx, x_tip, 0.3 * p.g.dx + 0.05 * (x_tip - 1 * mm));
+    p.update_damage();
+    fields.push_back(p.damage);
+  }
+  fields.push_back(std::vector<double>(p.g.size(), 0.0));  // no damage at all
+  fields.push_back(fields[1]);
+  TipFinder finder;
+  for (std::size_t k = 0; k < fields.size(); ++k) {
+    INFO("field " << k);
+    const Tip a = finder(p.g, fields[k], 0.35), b = find_tip(p.g, fields[k], 0.35);
+    CHECK(a.found == b.found);
+    CHECK(a.damaged_nodes == b.damaged_nodes);
+    if (b.found) {
+      CHECK(a.x == b.x);
+      CHECK(a.y == b.y);
+    }
+  }
+  CHECK_FALSE(finder(p.g, fields[3], 0.35).found);
+  CHECK(finder(p.g, fields[2], 0.35).x > finder(p.g, fields[0], 0.35).x);
+  // another grid through the same finder, with a tie: two bands of damaged
+  // nodes of the same size (3 rows x 60 columns, D = 0.5), 40 rows apart (not
+  // 8-connected); the lower band ends at column 89, the upper one at column 149
+  Plate q;
+  q.init(16 * mm, 6 * mm, delta);
+  std::vector<double> D(q.g.size(), 0.0);
+  for (int j = 0; j < 3; ++j)
+    for (int i = 0; i < 60; ++i) {
+      D[q.g.index(30 + i, 10 + j)] = 0.5;   // lower band: columns 30..89, rows 10..12
+      D[q.g.index(90 + i, 50 + j)] = 0.5;   // upper band: columns 90..149, rows 50..52
+    }
+  const Tip fresh = find_tip(q.g, D, 0.35), reused = finder(q.g, D, 0.35);
+  REQUIRE(fresh.found);
+  CHECK(reused.x == fresh.x);
+  CHECK(reused.y == fresh.y);
+  CHECK(reused.damaged_nodes == fresh.damaged_nodes);
+  CHECK(fresh.damaged_nodes == 360);
+  CHECK(fresh.x == q.g.x(89));  // the lower band's end: its set comes first in index order
+  CHECK(fresh.y == Approx(q.g.y(11)).margin(1e-15));
+  // and back to the first grid: the finder's buffers follow the grid
+  const Tip again = finder(p.g, fields[2], 0.35), ref = find_tip(p.g, fields[2], 0.35);
+  CHECK(again.x == ref.x);
+  CHECK(again.y == ref.y);
+}
+
 TEST_CASE("crack analysis: a straight crack tilted by 5 degrees is not oscillating", "[crack]") {
   Plate p;
   p.init(24 * mm, 8 * mm, delta);
