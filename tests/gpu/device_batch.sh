@@ -12,11 +12,18 @@
 # (ask for small ones: --set run.output_every=0 --set 'output.fields=[damage]').
 # The batch ends within BATCH_BUDGET seconds (default 540): a case that would
 # start with less than 30 s left is skipped, and each case's limit is what is
-# left (less 15 s for packing), JOB_TIMEOUT at most (default 420).
+# left (less 15 s for packing), JOB_TIMEOUT at most (default 420). A case whose
+# comment line above it gives an estimate ("est 146 s", as paper_ensemble.py jobs
+# writes) is skipped when est x JOBS x EST_MARGIN (default 1.15) exceeds what is
+# left, so that the budget goes to cases that can finish (session 12 lost 410 of
+# 1,600 s to cases cut by the budget); a later, shorter case may still run.
+# BASELINE=1 runs build-cuda-carry/baseline/peritherm instead (another commit's
+# binary, tests/gpu/prepare_baseline.sh) for a baseline rerun in the same call;
+# BATCH_NAME names the result files (default: JOBFILE's base name).
 set -uo pipefail
 [ $# -eq 1 ] && [ -f "$1" ] || { echo "usage: JOBS=N bash tests/gpu/device_batch.sh JOBFILE" >&2; exit 2; }
 JOBFILE=$1
-NAME=$(basename "$JOBFILE" .txt)
+NAME=${BATCH_NAME:-$(basename "$JOBFILE" .txt)}
 ROOT=$(pwd)
 BUILD=${BUILD:-}
 if [ -z "$BUILD" ]; then
@@ -24,7 +31,13 @@ if [ -z "$BUILD" ]; then
 fi
 export LD_LIBRARY_PATH="$ROOT/$BUILD/libs${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH}"
 APP="$ROOT/$BUILD/bin/peritherm"
+if [ -n "${BASELINE:-}" ]; then
+  [ -x "$ROOT/$BUILD/baseline/peritherm" ] || { echo "BASELINE=1: no $BUILD/baseline/peritherm (tests/gpu/prepare_baseline.sh)" >&2; exit 2; }
+  export LD_LIBRARY_PATH="$ROOT/$BUILD/baseline:$LD_LIBRARY_PATH"
+  APP="$ROOT/$BUILD/baseline/peritherm"
+fi
 JOBS=${JOBS:-1}
+EST_MARGIN=${EST_MARGIN:-1.15}
 BACKEND=${BACKEND:-cuda}   # BACKEND=cpu: the same batch on a CPU build (for testing this script)
 BATCH_BUDGET=${BATCH_BUDGET:-540}
 JOB_TIMEOUT=${JOB_TIMEOUT:-420}
@@ -43,6 +56,10 @@ run_case() {  # label deck args...
   local label=$1 deck=$2; shift 2
   local left=$((BATCH_BUDGET - (SECONDS - T0) - 15))
   if [ "$left" -lt 30 ]; then echo "$label skipped (${left}s left)" > "$WORK/$label.log"; echo "skip" > "$WORK/$label.rc"; return; fi
+  if [ -n "${CASE_EST:-}" ] && awk -v e="$CASE_EST" -v j="$JOBS" -v m="$EST_MARGIN" -v l="$left" 'BEGIN{exit !(e*j*m > l)}'; then
+    echo "$label skipped (estimate ${CASE_EST} s x ${JOBS} x ${EST_MARGIN} > ${left} s left)" | tee "$WORK/$label.log"
+    echo "skip" > "$WORK/$label.rc"; return
+  fi
   local tmo=$JOB_TIMEOUT; [ "$left" -lt "$tmo" ] && tmo=$left
   local t=$(date +%s.%N)
   echo "--- start $label ($(date +%T), limit ${tmo}s)"
@@ -57,14 +74,21 @@ run_case() {  # label deck args...
 
 declare -a LABELS PIDS
 running=0
+est=""
 while read -r line; do
+  # a comment's "est N s" is the estimate of the case on the next job line
+  if [[ "$line" =~ ^[[:space:]]*# ]]; then
+    [[ "$line" =~ est\ ([0-9]+)\ s ]] && est=${BASH_REMATCH[1]}
+    continue
+  fi
   line=${line%%#*}
   [ -z "${line// /}" ] && continue
   # shellcheck disable=SC2206
   words=($line)
   LABELS+=("${words[0]}")
-  run_case "${words[@]}" &
+  CASE_EST=$est run_case "${words[@]}" &
   PIDS+=($!)
+  est=""
   running=$((running + 1))
   if [ "$running" -ge "$JOBS" ]; then wait -n; running=$((running - 1)); fi
 done < "$JOBFILE"
