@@ -2,29 +2,38 @@
 # Session 13, call 1 (GPU machine, carry build-cuda-carry with baseline/, made by
 #   JOBS=2 bash tests/gpu/prepare_device_build.sh && JOBS=2 bash tests/gpu/prepare_baseline.sh ebd5f5f):
 # 1. the parity cases of s10_parity.sh ([verlet], [gmg] with session 12's test fix, weak_nodes);
-# 2. A/B in the same call: s13_ab.txt with the baseline (ebd5f5f) and with this build;
-# 3. the Fig. 6 batch s13_batch.txt with what is left of CALL_BUDGET.
-# Everything is packed into one s13_call1.tgz at the end (at most 8 files come back).
+# 2. A/B in the same call: s13_ab.txt with the baseline (ebd5f5f) and with this build (about 300 s);
+# 3. diagnosis D1 (s13_d1.txt: Eq. A1 in place of the computed profiles, v 0.05, w 10 and 15 mm;
+#    docs/validation.md, pre-registered in session 12; about 230 s);
+# 4. the Fig. 6 batch s13_batch.txt with what is left of CALL_BUDGET.
+# ONLY_BATCH=1 (the next calls): step 4 alone, with the whole CALL_BUDGET.
+# Everything is packed into one s13_call.tgz at the end (at most 8 files come back).
 #   PARITY_TIMEOUT=120 CALL_BUDGET=560 timeout 590 bash data/device/next/s13_call1.sh
+#   ONLY_BATCH=1 CALL_BUDGET=560 timeout 590 bash data/device/next/s13_call1.sh
 set -uo pipefail
 R=${OUT:-$PWD/device-out}; mkdir -p "$R"
 export PERITHERM_DATA_DIR=$PWD/data
 T0=$SECONDS
-bash data/device/next/s10_parity.sh
-if [ -x build-cuda-carry/baseline/peritherm ]; then
-  echo "baseline $(cat build-cuda-carry/baseline/COMMIT 2>/dev/null)" | tee -a "$R/device.txt"
-  BASELINE=1 BATCH_NAME=s13_ab_base JOBS=1 BATCH_BUDGET=185 JOB_TIMEOUT=170 \
-    bash tests/gpu/device_batch.sh data/device/next/s13_ab.txt 2>&1 | tail -6
-  BATCH_NAME=s13_ab_new JOBS=1 BATCH_BUDGET=185 JOB_TIMEOUT=170 \
-    bash tests/gpu/device_batch.sh data/device/next/s13_ab.txt 2>&1 | tail -6
-else
-  echo "no build-cuda-carry/baseline: A/B left out" | tee -a "$R/device.txt"
+if [ -z "${ONLY_BATCH:-}" ]; then
+  bash data/device/next/s10_parity.sh
+  if [ -x build-cuda-carry/baseline/peritherm ]; then
+    echo "baseline $(cat build-cuda-carry/baseline/COMMIT 2>/dev/null)" | tee -a "$R/device.txt"
+    BASELINE=1 BATCH_NAME=s13_ab_base JOBS=1 BATCH_BUDGET=185 JOB_TIMEOUT=170 \
+      bash tests/gpu/device_batch.sh data/device/next/s13_ab.txt 2>&1 | tail -6
+    BATCH_NAME=s13_ab_new JOBS=1 BATCH_BUDGET=185 JOB_TIMEOUT=170 \
+      bash tests/gpu/device_batch.sh data/device/next/s13_ab.txt 2>&1 | tail -6
+  else
+    echo "no build-cuda-carry/baseline: A/B left out" | tee -a "$R/device.txt"
+  fi
+  left=$(( ${CALL_BUDGET:-560} - (SECONDS - T0) ))
+  BATCH_NAME=s13_d1 JOBS=1 BATCH_BUDGET=$(( left < 260 ? left : 260 )) JOB_TIMEOUT=200 \
+    bash tests/gpu/device_batch.sh data/device/next/s13_d1.txt 2>&1 | tail -5
 fi
 left=$(( ${CALL_BUDGET:-560} - (SECONDS - T0) ))
-echo "parity and A/B took $((SECONDS - T0)) s; batch budget ${left} s" | tee -a "$R/device.txt"
+echo "steps 1-3 took $((SECONDS - T0)) s; batch budget ${left} s" | tee -a "$R/device.txt"
 if [ "$left" -gt 60 ]; then
-  JOBS=${JOBS:-1} BATCH_BUDGET=$left JOB_TIMEOUT=${JOB_TIMEOUT:-300} \
+  BATCH_NAME=s13_batch_$(date +%H%M) JOBS=${JOBS:-1} BATCH_BUDGET=$left JOB_TIMEOUT=${JOB_TIMEOUT:-300} \
     bash tests/gpu/device_batch.sh data/device/next/s13_batch.txt 2>&1 | tail -16
 fi
-( cd "$R" && tar czf /tmp/s13_call1.tgz . && rm -f ./* && mv /tmp/s13_call1.tgz . )
+( cd "$R" && tar czf /tmp/s13_call.tgz . && rm -f ./* && mv /tmp/s13_call.tgz . )
 ls -la "$R"
