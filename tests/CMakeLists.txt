@@ -53,7 +53,8 @@ if(NOT PERITHERM_TEST_PYTHON)
   find_program(PERITHERM_TEST_PYTHON NAMES python3)
 endif()
 # cpu_batch: docs/scripts/cpu_batch.sh (paper cases on the CPU, resumable) with the built peritherm.
-foreach(g jobs csv fit ingest plot cpu_batch)
+# device_batch: tests/gpu/device_batch.sh with BACKEND=cpu (the estimate skip, cases one after the other).
+foreach(g jobs csv fit ingest plot cpu_batch device_batch)
   if(PERITHERM_TEST_PYTHON)
     add_test(NAME paper_ensemble:${g}
       COMMAND ${PERITHERM_TEST_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/scripts/test_paper_ensemble.py ${g})

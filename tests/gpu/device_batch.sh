@@ -30,7 +30,7 @@ if [ -z "$BUILD" ]; then
   if [ -d build-cuda-carry ]; then BUILD=build-cuda-carry; else BUILD=build-cuda; fi
 fi
 export LD_LIBRARY_PATH="$ROOT/$BUILD/libs${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH}"
-APP="$ROOT/$BUILD/bin/peritherm"
+APP=${APP:-$ROOT/$BUILD/bin/peritherm}   # APP=...: another executable (the test of this script)
 if [ -n "${BASELINE:-}" ]; then
   [ -x "$ROOT/$BUILD/baseline/peritherm" ] || { echo "BASELINE=1: no $BUILD/baseline/peritherm (tests/gpu/prepare_baseline.sh)" >&2; exit 2; }
   export LD_LIBRARY_PATH="$ROOT/$BUILD/baseline:$LD_LIBRARY_PATH"
@@ -47,10 +47,15 @@ RUNS=${RUN_DIR:-/tmp/peritherm-batch-runs}/$NAME
 rm -rf "$WORK" "$RUNS"; mkdir -p "$WORK" "$RUNS" "$RESULT_OUT"
 T0=$SECONDS
 echo "=== batch $NAME: JOBS=$JOBS BATCH_BUDGET=${BATCH_BUDGET}s on $(nvidia-smi --query-gpu=name --format=csv,noheader 2>/dev/null | head -1)"
-nvidia-smi --query-gpu=timestamp,utilization.gpu,memory.used --format=csv -l 2 > "$WORK/gpu_samples.csv" 2>/dev/null &
-SMI=$!
-nvidia-smi --query-compute-apps=timestamp,pid,used_memory --format=csv -l 5 > "$WORK/gpu_apps.csv" 2>/dev/null &
-SMI2=$!
+# the samplers only where nvidia-smi exists: one that exits at once would end the `wait -n` below
+# early and start the next case beside the running one
+SMI="" SMI2=""
+if command -v nvidia-smi >/dev/null 2>&1; then
+  nvidia-smi --query-gpu=timestamp,utilization.gpu,memory.used --format=csv -l 2 > "$WORK/gpu_samples.csv" 2>/dev/null &
+  SMI=$!
+  nvidia-smi --query-compute-apps=timestamp,pid,used_memory --format=csv -l 5 > "$WORK/gpu_apps.csv" 2>/dev/null &
+  SMI2=$!
+fi
 
 run_case() {  # label deck args...
   local label=$1 deck=$2; shift 2
@@ -94,7 +99,7 @@ while read -r line; do
 done < "$JOBFILE"
 # wait for the cases only (a bare `wait` would also wait for the samplers, which never end)
 for p in "${PIDS[@]}"; do wait "$p" 2>/dev/null; done
-kill "$SMI" "$SMI2" 2>/dev/null; wait "$SMI" "$SMI2" 2>/dev/null
+if [ -n "$SMI" ]; then kill "$SMI" "$SMI2" 2>/dev/null; wait "$SMI" "$SMI2" 2>/dev/null; fi
 BATCH_WALL=$((SECONDS - T0))
 
 {

@@ -422,7 +422,46 @@ def test_cpu_batch(tmp):
         check(got.get(k) == want.get(k), "%s: resumed %r, uninterrupted %r" % (k, got.get(k), want.get(k)))
 
 
-GROUPS = {"jobs": ((), test_jobs), "csv": ((), test_csv), "fit": ((), test_fit),
+def test_device_batch(tmp):
+    """tests/gpu/device_batch.sh on the CPU (BACKEND=cpu, APP = the built peritherm), JOBS=1: a
+    case whose comment line gives an estimate that does not fit what is left of BATCH_BUDGET
+    (est 500 s x 1 x 1.15 > 95 s) is skipped and named so; the cases after it run one after the
+    other (the first ends before the second starts) and their summaries are in the tarball that
+    `ingest` reads."""
+    import tarfile
+    app = os.environ.get("PERITHERM_APP", "")
+    if not (app and os.access(app, os.X_OK)):
+        print("SKIP: PERITHERM_APP not set to a peritherm executable")
+        sys.exit(SKIP)
+    batch = os.path.join(REPO, "tests", "gpu", "device_batch.sh")
+    opts = "--set run.steps=3 --set run.output_every=0 --set output.fields=[damage]"
+    jobs = os.path.join(tmp, "dbatch.txt")
+    with open(jobs, "w") as fh:
+        fh.write("# too long for the budget: est 500 s\nbig inputs/quick/quench_quick.yaml %s\n"
+                 "# stated, est 5 s\nsmall inputs/quick/quench_quick.yaml %s\n"
+                 "plain inputs/quick/quench_quick.yaml %s --set run.steps=2\n" % (opts, opts, opts))
+    out_dir = os.path.join(tmp, "out")
+    env = dict(os.environ, APP=app, BACKEND="cpu", JOBS="1", BATCH_BUDGET="110", OUT=out_dir,
+               WORK_OUT=os.path.join(tmp, "work"), RUN_DIR=os.path.join(tmp, "runs"))
+    r = subprocess.run(["bash", batch, jobs], cwd=REPO, env=env, stdout=subprocess.PIPE,
+                       stderr=subprocess.STDOUT, universal_newlines=True, timeout=240)
+    check(r.returncode == 0, r.stdout)
+    check("big skipped (estimate 500 s x 1 x 1.15 >" in r.stdout, r.stdout)
+    check("--- start big" not in r.stdout, r.stdout)
+    # sequential: small ends before plain starts
+    lines = r.stdout.splitlines()
+    end_small = [k for k, l in enumerate(lines) if l.startswith("--- end small rc=0")]
+    start_plain = [k for k, l in enumerate(lines) if l.startswith("--- start plain")]
+    check(end_small and start_plain and end_small[0] < start_plain[0], r.stdout)
+    with tarfile.open(os.path.join(out_dir, "dbatch.tgz")) as t:
+        names = set(os.path.normpath(n) for n in t.getnames())
+        rc_big = t.extractfile("./big.rc").read().decode().strip()
+    check(rc_big == "skip", rc_big)
+    for label in ("small", "plain"):
+        check(label + ".summary.yaml" in names, sorted(names))
+
+
+GROUPS = {"device_batch": ((), test_device_batch), "jobs": ((), test_jobs), "csv": ((), test_csv), "fit": ((), test_fit),
           "ingest": (("yaml",), test_ingest), "plot": (("yaml", "numpy", "matplotlib"), test_plot),
           "cpu_batch": ((), test_cpu_batch)}
 
