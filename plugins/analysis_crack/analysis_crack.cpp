@@ -98,8 +98,9 @@ void CrackAnalysis::on_step(const RunState& state) {
   // A step done again (after a resume) replaces what was recorded for it.
   while (!history_.empty() && history_.back().step >= k) history_.pop_back();
   // A step in which no bond broke has the damage of the last one, bit for bit,
-  // and so its tip: a memcmp of N doubles instead of the union-find over the
-  // plate (0.5 ms a step at 405k nodes since session 12, 7-9 ms before).
+  // and so its tip: a memcmp of N doubles instead of the tip search (TipFinder:
+  // 0.45 ms at 405k nodes since session 12; the plate-wide union-find before it
+  // took 7-9 ms).
   const std::span<const double> D = state.fields.damage;
   const bool same = !last_damage_.empty() && last_damage_.size() == D.size() &&
                     std::memcmp(last_damage_.data(), D.data(), sizeof(double) * D.size()) == 0;

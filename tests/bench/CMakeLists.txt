@@ -6,7 +6,7 @@ set_target_properties(bench_mechanics PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAK
 add_executable(compare_results compare_results.cpp)
 target_link_libraries(compare_results PRIVATE peritherm)
 set_target_properties(compare_results PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
-# Per-step crack-tip search (crack::find_tip) on a paper-scale plate (docs/performance.md).
+# Per-step crack-tip search (crack::TipFinder) on a paper-scale plate (docs/performance.md).
 add_executable(bench_crack_tip bench_crack_tip.cpp)
 target_link_libraries(bench_crack_tip PRIVATE peritherm peritherm_builtin)
 set_target_properties(bench_crack_tip PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
