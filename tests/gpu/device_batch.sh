@@ -120,4 +120,15 @@ if [ -f "$WORK/h5.tgz" ] && [ "$(stat -c %s "$WORK/h5.tgz")" -le 15700000 ]; the
 else
   echo "result files not brought back: $(du -h "$WORK/h5.tgz" 2>/dev/null | cut -f1) > 15 MiB"
 fi
+# KEEP_CHECKPOINTS=1: the checkpoints of the cases that did not complete come back too (one
+# NAME-ckpt.tgz, at most 15.7 MB), so that a case cut by its limit can be finished elsewhere
+# (`peritherm run DECK --set ... -o DIR --resume` with the checkpoint in DIR, on the CPU when no device is left).
+if [ -n "${KEEP_CHECKPOINTS:-}" ]; then
+  ( cd "$RUNS" && find . -name '*.checkpoint.h5' | tar czf "$WORK/ckpt.tgz" -T - ) 2>/dev/null
+  if [ -f "$WORK/ckpt.tgz" ] && [ "$(stat -c %s "$WORK/ckpt.tgz")" -le 15700000 ]; then
+    mv "$WORK/ckpt.tgz" "$RESULT_OUT/$NAME-ckpt.tgz" && echo "packed $NAME-ckpt.tgz ($(du -h "$RESULT_OUT/$NAME-ckpt.tgz" | cut -f1))"
+  else
+    echo "checkpoints not brought back: $(du -h "$WORK/ckpt.tgz" 2>/dev/null | cut -f1) > 15 MiB"
+  fi
+fi
 exit 0
