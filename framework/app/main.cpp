@@ -22,6 +22,7 @@
 #include <vector>
 
 #include "app/commands.hpp"
+#include "app/stop_signals.hpp"
 #include "core/error.hpp"
 #include "core/log.hpp"
 #include "core/registry.hpp"
@@ -100,11 +101,16 @@ Args parse(int argc, char** argv, int first) {
   return a;
 }
 
-// The first SIGINT/SIGTERM asks the run to stop after the current step (with a
-// checkpoint and the summary); a second one kills at once (default action).
-void on_signal(int sig) {
-  Simulation::interrupt_requested = true;
-  std::signal(sig, SIG_DFL);  // async-signal-safe
+// The first stop request (SIGINT/SIGTERM; app/stop_signals.hpp) asks the run to
+// stop after the current step, with a checkpoint and the summary; a second
+// request, at least kStopRepeatSeconds later, kills at once (default action).
+void on_stop_request(int sig, int requests) {
+  if (requests == 1) {
+    Simulation::interrupt_requested = true;
+    return;
+  }
+  std::signal(sig, SIG_DFL);  // both async-signal-safe; the signal, blocked in
+  std::raise(sig);            // this handler, is delivered when it returns
 }
 
 void print_input_error(const InputError& e) {
@@ -280,8 +286,7 @@ int main(int argc, char** argv) {
       if (a.deck.empty()) throw UsageError("run needs a DECK");
       Deck d = load_deck(a.deck, a.sets, reg);
       Simulation sim(std::move(d), reg, log);
-      std::signal(SIGINT, on_signal);
-      std::signal(SIGTERM, on_signal);
+      install_stop_handlers(on_stop_request, /*restart_syscalls=*/true);
       RunOptions opt;
       opt.output_dir = a.out;
       opt.resume = a.resume;

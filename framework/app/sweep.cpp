@@ -48,6 +48,7 @@
 #include "app/commands.hpp"
 #include "core/error.hpp"
 #include "app/sweep_plot.hpp"
+#include "app/stop_signals.hpp"
 #include "core/registry.hpp"
 #include "input/deck.hpp"
 #include "io/dir_lock.hpp"
@@ -62,9 +63,11 @@ volatile std::sig_atomic_t g_signal = 0;
 volatile std::sig_atomic_t g_signal_count = 0;
 
 namespace {
-void on_signal(int s) {
+// Stop requests (app/stop_signals.hpp: timeout(1)'s two copies of one SIGTERM
+// are one request): the first stops the cases, a second kills them.
+void on_stop_request(int s, int requests) {
   g_signal = s;
-  g_signal_count = g_signal_count + 1;
+  g_signal_count = requests;
 }
 
 std::string sanitize(const std::string& s) {
@@ -121,12 +124,7 @@ bool run_folder_locked(const fs::path& dir) {
 }  // namespace
 
 void install_signal_handlers() {
-  struct sigaction sa {};
-  sa.sa_handler = on_signal;
-  sigemptyset(&sa.sa_mask);
-  sa.sa_flags = 0;  // no SA_RESTART: a blocking call returns EINTR
-  sigaction(SIGINT, &sa, nullptr);
-  sigaction(SIGTERM, &sa, nullptr);
+  install_stop_handlers(on_stop_request, /*restart_syscalls=*/false);  // a blocking call returns EINTR
 }
 
 void sleep_ms(int ms) {

@@ -69,6 +69,59 @@ TEST_CASE("sweep: Ctrl-C (SIGINT to its process group) starts no further case", 
   CHECK(rows[2].status == "not_run");
 }
 
+// timeout(1) sends its SIGTERM to the child and then to its own process group,
+// which holds the child: one stop request arrives twice, microseconds apart.
+// Before app/stop_signals.hpp the second copy killed the run at once (no
+// summary): 1 in 8 quick runs under `timeout 3`. The 20 ms gap makes sure the
+// first copy's handler has run when the second arrives (the case that lost
+// results); both within kStopRepeatSeconds (1 s), so one request.
+TEST_CASE("run: one SIGTERM delivered twice (as timeout(1) does) stops with checkpoint and summary, then resumes",
+          "[run][signals]") {
+  const fs::path d = tmp("run_twice");
+  // m = 10 (about 3,000 nodes of 300 bonds): steps of a few tenths of a second,
+  // so that the run is still in its step when the second copy comes.
+  std::string text = deck(40);
+  text.replace(text.find("m: 3}"), 5, "m: 10}");
+  std::ofstream(d / "slow.yaml") << text;
+  const std::vector<std::string> args = {"run", (d / "slow.yaml").string(), "-o", (d / "r").string()};
+  const pid_t pid = spawn(args, d / "run1.log");
+  REQUIRE(wait_until([&] { return fs::exists(d / "r" / "slow.checkpoint.h5"); }, 60));
+  REQUIRE(kill(pid, SIGTERM) == 0);
+  std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  REQUIRE(kill(pid, SIGTERM) == 0);
+  const int rc = wait_for(pid, 60);
+  INFO(read(d / "run1.log"));
+  CHECK(rc == 3);  // interrupted with a checkpoint, not 128 + SIGTERM
+  CHECK_THAT(read(d / "r" / "slow.summary.yaml"), Catch::Contains("run.status: \"interrupted\""));
+  CHECK_THAT(read(d / "run1.log"), Catch::Contains("checkpoint written; continue with --resume"));
+  auto resume = args;
+  resume.push_back("--resume");
+  const int rc2 = run_sync(resume, d / "run2.log");
+  INFO(read(d / "run2.log"));
+  CHECK(rc2 == 0);
+  CHECK_THAT(read(d / "r" / "slow.summary.yaml"), Catch::Contains("run.status: \"completed\""));
+}
+
+TEST_CASE("sweep: one SIGTERM delivered twice stops its cases (interrupted), it does not kill them", "[sweep][signals]") {
+  const fs::path d = tmp("term_twice");
+  std::ofstream(d / "slow.yaml") << deck(80);
+  const auto args = sweep_args(d, "thermal.T_gap=150,200", 2);
+  const pid_t pid = spawn(args, d / "sweep.log");
+  REQUIRE(wait_until([&] { return count_checkpoints(d / "s" / "cases") >= 2; }, 60));
+  REQUIRE(kill(pid, SIGTERM) == 0);
+  std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  REQUIRE(kill(pid, SIGTERM) == 0);
+  const int rc = wait_for(pid, 60);
+  INFO(read(d / "sweep.log"));
+  CHECK(rc == 3);
+  CHECK_THAT(read(d / "sweep.log"), !Catch::Contains("killing"));
+  CHECK(processes_mentioning((d / "s").string()) == 0);
+  auto rows = table(d / "s" / "sweep.csv");
+  REQUIRE(rows.size() == 2);
+  CHECK(rows[0].status == "interrupted");
+  CHECK(rows[1].status == "interrupted");
+}
+
 TEST_CASE("sweep: its cases die with it on SIGKILL and a restart completes the sweep", "[sweep][signals]") {
   const fs::path d = tmp("kill");
   std::ofstream(d / "slow.yaml") << deck(80);
