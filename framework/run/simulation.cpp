@@ -474,6 +474,10 @@ void Simulation::save_checkpoint(int k, double wall_so_far) {
     // bonds broken by each failure criterion (deck order), for the summary
     const std::vector<double> by_criterion(broken_by_criterion_.begin(), broken_by_criterion_.end());
     w.write("failure_broken", std::span<const double>(by_criterion));
+    // the phase times so far, so that a resumed run's time.* cover the whole run (as run.wall_seconds)
+    const std::vector<double> phase = {times_.thermal, times_.prepare, times_.solve,     times_.failure,
+                                       times_.analysis, times_.output, times_.checkpoint};
+    w.write("phase_seconds", std::span<const double>(phase));
     CheckpointWriter tw = w.sub("thermal");
     thermal_->save(tw);
     CheckpointWriter sw = w.sub("solver");
@@ -524,6 +528,11 @@ int Simulation::load_checkpoint() {
   std::copy(words.begin(), words.end(), bonds_.words_mut().begin());
   guess_prev_ = r.doubles("guess_prev");
   wall_before_ = r.doubles("wall").at(0);
+  if (r.has("phase_seconds")) {  // older checkpoints: the phases count from the resume
+    const auto ph = r.doubles("phase_seconds");
+    PERITHERM_VERIFY(ph.size() == 7, "checkpoint phase_seconds");
+    times_ = {ph[0], ph[1], ph[2], ph[3], ph[4], ph[5], ph[6]};
+  }
   auto rec = r.doubles("records");
   records_.clear();
   for (std::size_t i = 0; i + 9 <= rec.size(); i += 9) {

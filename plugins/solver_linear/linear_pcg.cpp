@@ -11,6 +11,7 @@
 #include <sstream>
 
 #include "core/clock.hpp"
+#include "io/h5.hpp"
 #include "core/error.hpp"
 #include "core/schema.hpp"
 #include "ncg_solver.hpp"
@@ -286,6 +287,32 @@ std::map<std::string, double> LinearPcgSolver::statistics() const {
     m["gmg_coarse_inverses"] = double(st_.gmg_coarse_inverses);
   }
   return m;
+}
+
+namespace {
+// The counters of LinearPcgStats that add up over a run, in checkpoint order.
+template <class Stats, class F>
+void each_counter(Stats& st, F&& f) {
+  f(st.setups), f(st.reuses), f(st.pcg_solves), f(st.pcg_iterations), f(st.corrections), f(st.fallbacks);
+  f(st.backtracks), f(st.setup_seconds), f(st.assembly_seconds), f(st.pcg_seconds), f(st.amg_builds);
+  f(st.amg_lagged), f(st.amg_remapped), f(st.incremental_updates), f(st.precond_seconds), f(st.gmg_builds);
+  f(st.gmg_lagged), f(st.gmg_coarse_inverses);
+}
+}  // namespace
+
+void LinearPcgSolver::save(CheckpointWriter& w) const {
+  std::vector<double> c;
+  each_counter(st_, [&](const auto& x) { c.push_back(static_cast<double>(x)); });
+  w.write("counters", std::span<const double>(c));
+}
+
+void LinearPcgSolver::load(CheckpointReader& r) {
+  if (!r.has("counters")) return;  // a checkpoint of an older build: counters from 0, as before
+  const auto c = r.doubles("counters");
+  std::size_t i = 0, n = 0;
+  each_counter(st_, [&](auto&) { ++n; });
+  if (c.size() != n) throw RunError("--resume: linear_pcg's counters in the checkpoint have another layout");
+  each_counter(st_, [&](auto& x) { x = static_cast<std::decay_t<decltype(x)>>(c[i++]); });
 }
 
 void LinearPcgSolver::thermal_load(const LinearProblem& pb, double c, std::span<double> b) {

@@ -119,6 +119,10 @@ class LinearPcgSolver final : public Solver {
                     Log* log = nullptr);
   bool stop_on_failure() const override { return o_.stop_on_failure; }
   std::map<std::string, double> statistics() const override;
+  // The counters of statistics() go into a checkpoint and on from there, so that a
+  // resumed run's summary counts the whole run (the preconditioner is rebuilt).
+  void save(CheckpointWriter& w) const override;
+  void load(CheckpointReader& r) override;
   const LinearPcgOptions& options() const { return o_; }
   const LinearPcgStats& stats() const { return st_; }
 

@@ -3,6 +3,8 @@
 // files; solver statistics and the summary keys are written.
 #include <catch2/catch.hpp>
 
+#include <map>
+
 #include <filesystem>
 #include <fstream>
 #include <sstream>
@@ -36,6 +38,17 @@ std::string read_text(const fs::path& p) {
   std::stringstream ss;
   ss << in.rdbuf();
   return ss.str();
+}
+
+// A summary's "key: value" lines as a map (values as written, quotes kept).
+std::map<std::string, std::string> read_summary_map(const fs::path& p) {
+  std::map<std::string, std::string> m;
+  std::stringstream in(read_text(p));
+  for (std::string l; std::getline(in, l);) {
+    const auto c = l.find(": ");
+    if (c != std::string::npos && !l.empty() && l[0] != '#' && l[0] != ' ') m[l.substr(0, c)] = l.substr(c + 2);
+  }
+  return m;
 }
 
 // The summary less its wall times (run.wall_seconds and the time.* phases).
@@ -111,6 +124,41 @@ TEST_CASE("kill and resume gives the same result as an uninterrupted run", "[dri
   H5File fa = H5File::open_read((a / "q.h5").string()), fb = H5File::open_read((b / "q.h5").string());
   CHECK(fb.children("/steps") == fa.children("/steps"));
   CHECK(fb.read_doubles("/steps/000016/displacement") == fa.read_doubles("/steps/000016/displacement"));
+}
+
+// The summary of a resumed run counts the whole run: the solver's counters
+// (linear_pcg's PCG iterations, solves, corrections ...) and the phase times go
+// into the checkpoint and go on from there. Before session 13 they counted the
+// resumed process only (a GPU run resumed at step 1500 of 1600 reported a
+// fifth of its PCG iterations beside the whole run's wall time).
+TEST_CASE("a resumed linear_pcg run's summary counts the whole run (solver counters, phase times)",
+          "[driver][resume][linear_pcg]") {
+  Log quiet(Log::Quiet);
+  Registry reg;
+  register_builtin_plugins(reg);
+  const std::vector<std::string> pcg = {"solver={type: linear_pcg, preconditioner: block_jacobi}"};
+  const fs::path a = fresh_dir("pcg_full"), b = fresh_dir("pcg_resumed");
+  REQUIRE(quench_run(reg, quiet, a, 0, false, pcg) == 0);
+  REQUIRE(quench_run(reg, quiet, b, 7, false, pcg) == 3);
+  const auto before = read_summary_map(b / "q.summary.yaml");
+  REQUIRE(quench_run(reg, quiet, b, 0, true, pcg) == 0);
+  const auto full = read_summary_map(a / "q.summary.yaml");
+  const auto resumed = read_summary_map(b / "q.summary.yaml");
+  // block_jacobi holds no state between steps, so the resumed run is the same run: every
+  // counter is equal, not only the ones the kernel keeps itself.
+  for (const char* key : {"solver.linear_pcg_solves", "solver.linear_corrections", "solver.linear_setups",
+                          "solver.linear_fallbacks", "solver.ncg_iterations", "solver.force_evaluations"}) {
+    INFO(key);
+    REQUIRE(full.count(key));
+    REQUIRE(resumed.count(key));
+    CHECK(resumed.at(key) == full.at(key));
+  }
+  CHECK(std::stod(full.at("solver.linear_pcg_solves")) > std::stod(before.at("solver.linear_pcg_solves")));
+  // The phase times: the resumed total is at least the first segment's.
+  for (const char* key : {"time.solve_seconds", "time.prepare_seconds", "time.failure_seconds"}) {
+    INFO(key);
+    CHECK(std::stod(resumed.at(key)) >= std::stod(before.at(key)));
+  }
 }
 
 TEST_CASE("resume refuses a checkpoint written for another deck", "[driver][resume][errors]") {

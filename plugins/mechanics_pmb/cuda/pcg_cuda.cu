@@ -35,6 +35,7 @@
 
 #include "core/error.hpp"
 #include "core/log.hpp"
+#include "io/h5.hpp"
 #include "gmg_cuda.cuh"
 #include "pmb_cuda_impl.cuh"
 
@@ -438,6 +439,22 @@ std::map<std::string, double> CudaLinearPcgSolver::statistics() const {
     m["gmg_coarse_inverses"] = b_ && b_->gmg ? double(b_->gmg->coarse_inverses()) : 0.0;
   }
   return m;
+}
+
+void CudaLinearPcgSolver::save(CheckpointWriter& w) const {
+  const std::vector<double> c = {double(solves_),     double(pcg_solves_), double(pcg_iterations_),
+                                 double(corrections_), double(fallbacks_),  seconds_,
+                                 double(gmg_builds_), double(gmg_lagged_), precond_seconds_};
+  w.write("counters", std::span<const double>(c));
+}
+
+void CudaLinearPcgSolver::load(CheckpointReader& r) {
+  if (!r.has("counters")) return;  // a checkpoint of an older build: counters from 0, as before
+  const auto c = r.doubles("counters");
+  if (c.size() != 9) throw RunError("--resume: linear_pcg (cuda)'s counters in the checkpoint have another layout");
+  solves_ = long(c[0]), pcg_solves_ = long(c[1]), pcg_iterations_ = long(c[2]), corrections_ = long(c[3]);
+  fallbacks_ = long(c[4]), seconds_ = c[5], gmg_builds_ = long(c[6]), gmg_lagged_ = long(c[7]);
+  precond_seconds_ = c[8];
 }
 
 SolveReport CudaLinearPcgSolver::solve(MechanicsModel& model, std::span<double> u, const RunState& state) {

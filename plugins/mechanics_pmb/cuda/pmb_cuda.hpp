@@ -140,6 +140,9 @@ class CudaLinearPcgSolver final : public Solver {
   SolveReport solve(MechanicsModel& model, std::span<double> u, int step = 0, Log* log = nullptr);
   bool stop_on_failure() const override { return o_.stop_on_failure; }
   std::map<std::string, double> statistics() const override;
+  // The counters of statistics() in a checkpoint (as the CPU linear_pcg's).
+  void save(CheckpointWriter& w) const override;
+  void load(CheckpointReader& r) override;
   const CudaPcgOptions& options() const { return o_; }
   long host_syncs() const { return syncs_; }        // of the last solve
 
