@@ -20,6 +20,11 @@
 # BASELINE=1 runs build-cuda-carry/baseline/peritherm instead (another commit's
 # binary, tests/gpu/prepare_baseline.sh) for a baseline rerun in the same call;
 # BATCH_NAME names the result files (default: JOBFILE's base name).
+# Cases cut by their limit go on in the next call: each case runs in its own folder,
+# RUN_DIR/cases/LABEL.KEY (KEY: a hash of the executable, the backend, the deck and the
+# arguments), which stays on the machine while it is warm; a later batch with the same case
+# continues it from its checkpoint (`--resume`), and one that completed there is not run again:
+# its results are packed as they are (session 13: a case cut twice, 620 s of device time).
 set -uo pipefail
 [ $# -eq 1 ] && [ -f "$1" ] || { echo "usage: JOBS=N bash tests/gpu/device_batch.sh JOBFILE" >&2; exit 2; }
 JOBFILE=$1
@@ -43,8 +48,9 @@ BATCH_BUDGET=${BATCH_BUDGET:-540}
 JOB_TIMEOUT=${JOB_TIMEOUT:-420}
 RESULT_OUT=${OUT:-$ROOT/device-out}
 WORK=${WORK_OUT:-/tmp/peritherm-batch}/$NAME
-RUNS=${RUN_DIR:-/tmp/peritherm-batch-runs}/$NAME
-rm -rf "$WORK" "$RUNS"; mkdir -p "$WORK" "$RUNS" "$RESULT_OUT"
+RUN_ROOT=${RUN_DIR:-/tmp/peritherm-batch-runs}
+RUNS=$RUN_ROOT/$NAME   # this batch's cases: links to their folders under $RUN_ROOT/cases
+rm -rf "$WORK" "$RUNS"; mkdir -p "$WORK" "$RUNS" "$RUN_ROOT/cases" "$RESULT_OUT"
 T0=$SECONDS
 echo "=== batch $NAME: JOBS=$JOBS BATCH_BUDGET=${BATCH_BUDGET}s on $(nvidia-smi --query-gpu=name --format=csv,noheader 2>/dev/null | head -1)"
 # the samplers only where nvidia-smi exists: one that exits at once would end the `wait -n` below
@@ -66,10 +72,26 @@ run_case() {  # label deck args...
     echo "skip" > "$WORK/$label.rc"; return
   fi
   local tmo=$JOB_TIMEOUT; [ "$left" -lt "$tmo" ] && tmo=$left
+  local key dir
+  key=$(printf '%s\n' "$APP" "$BACKEND" "$deck" "$@" | md5sum | cut -c1-10)
+  dir="$RUN_ROOT/cases/$label.$key"
+  mkdir -p "$dir" && ln -sfn "$dir" "$RUNS/$label"
   local t=$(date +%s.%N)
-  echo "--- start $label ($(date +%T), limit ${tmo}s)"
-  timeout -k 10 "$tmo" "$APP" run "$deck" --set execution.backend="$BACKEND" "$@" -o "$RUNS/$label" > "$WORK/$label.log" 2>&1
-  local rc=$?
+  local rc
+  if grep -qs '^run.status: "completed"' "$dir"/*.summary.yaml; then
+    echo "--- $label: completed in an earlier call on this machine ($dir): not run again"
+    echo "(completed in an earlier call on this machine: $dir; not run again)" > "$WORK/$label.log"
+    rc=0
+  else
+    local resume=()
+    if compgen -G "$dir/*.checkpoint.h5" > /dev/null; then
+      resume=(--resume)
+      echo "--- $label: resuming from its checkpoint in $dir (cut in an earlier call on this machine)"
+    fi
+    echo "--- start $label ($(date +%T), limit ${tmo}s)"
+    timeout -k 10 "$tmo" "$APP" run "$deck" --set execution.backend="$BACKEND" "$@" -o "$dir" "${resume[@]}" > "$WORK/$label.log" 2>&1
+    rc=$?
+  fi
   echo "$rc" > "$WORK/$label.rc"
   awk -v a="$t" -v b="$(date +%s.%N)" 'BEGIN{printf "%.1f\n", b-a}' > "$WORK/$label.wall"
   cp "$RUNS/$label"/*.summary.yaml "$WORK/$label.summary.yaml" 2>/dev/null
@@ -114,7 +136,7 @@ BATCH_WALL=$((SECONDS - T0))
   awk -F', ' 'NR>1 {gsub(/ %/,"",$2); u+=$2; n++} END {if (n) printf "GPU utilisation: mean %.0f %% over %d samples\n", u/n, n}' "$WORK/gpu_samples.csv" 2>/dev/null
 } | tee "$WORK/table.txt"
 tar czf "$RESULT_OUT/$NAME.tgz" -C "$WORK" . && echo "packed $NAME.tgz ($(du -h "$RESULT_OUT/$NAME.tgz" | cut -f1))"
-( cd "$RUNS" && find . \( -name '*.h5' -o -name '*.h5.partial' \) ! -name '*.checkpoint.h5*' | tar czf "$WORK/h5.tgz" -T - ) 2>/dev/null
+( cd "$RUNS" && find -L . \( -name '*.h5' -o -name '*.h5.partial' \) ! -name '*.checkpoint.h5*' | tar czhf "$WORK/h5.tgz" -T - ) 2>/dev/null
 if [ -f "$WORK/h5.tgz" ] && [ "$(stat -c %s "$WORK/h5.tgz")" -le 15700000 ]; then
   mv "$WORK/h5.tgz" "$RESULT_OUT/$NAME-h5.tgz" && echo "packed $NAME-h5.tgz ($(du -h "$RESULT_OUT/$NAME-h5.tgz" | cut -f1))"
 else
@@ -124,7 +146,9 @@ fi
 # NAME-ckpt.tgz, at most 15.7 MB), so that a case cut by its limit can be finished elsewhere
 # (`peritherm run DECK --set ... -o DIR --resume` with the checkpoint in DIR, on the CPU when no device is left).
 if [ -n "${KEEP_CHECKPOINTS:-}" ]; then
-  ( cd "$RUNS" && find . -name '*.checkpoint.h5' | tar czf "$WORK/ckpt.tgz" -T - ) 2>/dev/null
+  ( cd "$RUNS" && for l in "${LABELS[@]}"; do
+      grep -qs '^run.status: "completed"' "$l"/*.summary.yaml || compgen -G "$l/*.checkpoint.h5"
+    done | tar czhf "$WORK/ckpt.tgz" -T - ) 2>/dev/null
   if [ -f "$WORK/ckpt.tgz" ] && [ "$(stat -c %s "$WORK/ckpt.tgz")" -le 15700000 ]; then
     mv "$WORK/ckpt.tgz" "$RESULT_OUT/$NAME-ckpt.tgz" && echo "packed $NAME-ckpt.tgz ($(du -h "$RESULT_OUT/$NAME-ckpt.tgz" | cut -f1))"
   else

@@ -461,7 +461,59 @@ def test_device_batch(tmp):
         check(label + ".summary.yaml" in names, sorted(names))
 
 
-GROUPS = {"device_batch": ((), test_device_batch), "jobs": ((), test_jobs), "csv": ((), test_csv), "fit": ((), test_fit),
+def test_device_batch_resume(tmp):
+    """A case cut by its limit goes on in the next batch on the same machine: device_batch.sh
+    runs each case in RUN_DIR/cases/LABEL.KEY, the next call with the same job line passes
+    --resume and completes it (the summary says completed, run.steps 400); a third call does not
+    run it again and still packs its summary; a changed job line (another KEY) starts afresh."""
+    import tarfile
+    app = os.environ.get("PERITHERM_APP", "")
+    if not (app and os.access(app, os.X_OK)):
+        print("SKIP: PERITHERM_APP not set to a peritherm executable")
+        sys.exit(SKIP)
+    batch = os.path.join(REPO, "tests", "gpu", "device_batch.sh")
+    jobs = os.path.join(tmp, "rbatch.txt")
+    with open(jobs, "w") as fh:
+        # m = 4: about 19 s on one core of the 2-core VM, so that a 3 s limit cuts it with a wide margin
+        fh.write("quick inputs/quick/quench_quick.yaml --set domain.m=4 --set run.output_every=0"
+                 " --set output.fields=[damage]\n")
+
+    def call(n, timeout_s):
+        out_dir = os.path.join(tmp, "out%d" % n)
+        env = dict(os.environ, APP=app, BACKEND="cpu", JOBS="1", BATCH_BUDGET="200", JOB_TIMEOUT=str(timeout_s),
+                   OUT=out_dir, WORK_OUT=os.path.join(tmp, "work"), RUN_DIR=os.path.join(tmp, "runs"))
+        r = subprocess.run(["bash", batch, jobs], cwd=REPO, env=env, stdout=subprocess.PIPE,
+                           stderr=subprocess.STDOUT, universal_newlines=True, timeout=240)
+        check(r.returncode == 0, r.stdout)
+        with tarfile.open(os.path.join(out_dir, "rbatch.tgz")) as t:
+            summ = t.extractfile("./quick.summary.yaml").read().decode()
+            rc = t.extractfile("./quick.rc").read().decode().strip()
+        return r.stdout, summ, rc
+
+    # 1: cut after 3 s: interrupted, with a checkpoint
+    out, summ, rc = call(1, 3)
+    check(rc == "124", "cut by its limit: rc %s\n%s" % (rc, out))
+    check('run.status: "interrupted"' in summ, summ)
+    # 2: the same job line resumes it and completes it
+    out, summ, rc = call(2, 150)
+    check("quick: resuming from its checkpoint" in out, out)
+    check(rc == "0", "resumed: rc %s\n%s" % (rc, out))
+    check('run.status: "completed"' in summ and "run.steps: 400" in summ, summ)
+    # 3: completed: not run again, its summary still packed
+    out, summ, rc = call(3, 150)
+    check("quick: completed in an earlier call on this machine" in out, out)
+    check("--- start quick" not in out, out)
+    check('run.status: "completed"' in summ, summ)
+    # another job line (another KEY): a fresh folder, no resume
+    with open(jobs, "w") as fh:
+        fh.write("quick inputs/quick/quench_quick.yaml --set domain.m=4 --set run.output_every=0"
+                 " --set output.fields=[damage] --set run.steps=3\n")
+    out, summ, rc = call(4, 150)
+    check("resuming" not in out and "--- start quick" in out, out)
+    check('run.status: "completed"' in summ and "run.steps: 3" in summ, summ)
+
+
+GROUPS = {"device_batch": ((), test_device_batch), "device_batch_resume": ((), test_device_batch_resume), "jobs": ((), test_jobs), "csv": ((), test_csv), "fit": ((), test_fit),
           "ingest": (("yaml",), test_ingest), "plot": (("yaml", "numpy", "matplotlib"), test_plot),
           "cpu_batch": ((), test_cpu_batch)}
 
