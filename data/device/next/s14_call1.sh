@@ -1,8 +1,10 @@
 #!/usr/bin/env bash
 # Session 14, call 1 (carry build-cuda-carry from tests/gpu/prepare_device_build.sh):
 # 1. gmg at 67.5k and 405k nodes (s14_gmg.txt; issue 15 item 3: iterations a solve, wall);
-# 2. four Fig. 6 cases at once on the GPU (JOBS=4, issue 15 item 8: aggregate throughput against
-#    N = 1 and 2 of session 12), from the top of s14_batch.txt, with what is left of CALL_BUDGET.
+# 2. the Fig. 6 batch s14_batch.txt with what is left of CALL_BUDGET (JOBS=1).
+# Call 2: four cases at once for the whole call (issue 15 item 8: aggregate throughput against N = 1
+#   and 2 of session 12; the estimate rule skips a case when est x JOBS x 1.15 exceeds what is left,
+#   so N = 4 needs a whole call): ONLY_BATCH=1 JOBS=4 CALL_BUDGET=560 timeout 590 bash data/device/next/s14_call1.sh
 # Later calls: ONLY_BATCH=1 JOBS=1 (or 2) CALL_BUDGET=560 timeout 590 bash data/device/next/s14_call1.sh;
 # a case cut in one call goes on in the next (device_batch.sh resumes it on the warm machine).
 #   CALL_BUDGET=560 timeout 590 bash data/device/next/s14_call1.sh
@@ -16,10 +18,8 @@ nvidia-smi --query-gpu=name,driver_version --format=csv,noheader | tee "$R/devic
 if [ -z "${ONLY_BATCH:-}" ]; then
   BATCH_NAME=s14_gmg JOBS=1 BATCH_BUDGET=230 JOB_TIMEOUT=200 \
     bash tests/gpu/device_batch.sh data/device/next/s14_gmg.txt 2>&1 | tail -5
-  J=4
-else
-  J=${JOBS:-1}
 fi
+J=${JOBS:-1}
 left=$(( ${CALL_BUDGET:-560} - (SECONDS - T0) ))
 echo "step 1 took $((SECONDS - T0)) s; batch budget ${left} s, JOBS=$J" | tee -a "$R/device.txt"
 if [ "$left" -gt 60 ]; then
