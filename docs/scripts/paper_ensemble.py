@@ -293,6 +293,17 @@ def cmd_jobs(args):
                 continue
             retry = "retry: stored %s as %s (%s)" % (c["rel"], c["status"][0], c["status"][1])
         est = estimate_seconds(w)
+        if c is not None:
+            # a retry costs at least what the stored run took, scaled to the whole run (a branched
+            # case takes 2-4x the node-based estimate: session 13's v 0.5 w 18 needed 299 s for 1577
+            # of 1600 steps against 146 s estimated)
+            try:
+                done = float(c["summary"].get("run.steps", "nan"))
+                wall = float(c["summary"].get("run.wall_seconds", "nan"))
+                if done > 0 and wall > 0:
+                    est = max(est, wall * STEPS / done)
+            except ValueError:
+                pass
         if args.max is not None and len(chosen) >= args.max:
             left_out += 1
             continue

@@ -37,13 +37,14 @@ def need(*modules):
             sys.exit(SKIP)
 
 
-def summary_text(v, w, cls="straight", status="completed", wavelength=".nan", tip_z=0.004, extra=""):
+def summary_text(v, w, cls="straight", status="completed", wavelength=".nan", tip_z=0.004, extra="", steps=1600,
+                 wall=50.5):
     return ("# Peritherm run summary (SI units)\ncrack.type: \"%s\"\ncrack.wavelength: %s\ncrack.amplitude: .nan\n"
             "crack.tip_x: 0.02\ncrack.branches: 1\ncrack.tip_z: %r\ncrack.tip_z_equilibrium: %r\n"
-            "crack.class: \"%s\"\ncrack.edge_cracks: 0\nrun.status: \"%s\"\nrun.steps: 1600\n"
-            "run.wall_seconds: 50.5\ncold_front.speed: %r\ncold_front.increment: 1.5e-05\n"
-            "domain.width: %r\n%s" % (pe.FAMILY.get(cls, cls), wavelength, tip_z, tip_z, cls, status,
-                                      v * 1e-3, w * 1e-3, extra))
+            "crack.class: \"%s\"\ncrack.edge_cracks: 0\nrun.status: \"%s\"\nrun.steps: %d\n"
+            "run.wall_seconds: %r\ncold_front.speed: %r\ncold_front.increment: 1.5e-05\n"
+            "domain.width: %r\n%s" % (pe.FAMILY.get(cls, cls), wavelength, tip_z, tip_z, cls, status, steps,
+                                      wall, v * 1e-3, w * 1e-3, extra))
 
 
 def store(root, fig, v, w, **kw):
@@ -102,7 +103,7 @@ def test_jobs(tmp):
     # done cases are skipped, wherever they are stored (one deck family); not completed ones are retried
     store(root, 6, 0.05, 6, cls="no_growth")
     store(root, 8, 0.1, 11)                               # a Fig. 8 run is the Fig. 6 point (0.1, 11)
-    store(root, 6, 0.05, 10, status="interrupted")
+    store(root, 6, 0.05, 10, status="interrupted", steps=800, wall=300.0)  # slower than its estimate
     store(root, 6, 0.05, 18, status="failed: solver diverged")
     rc, out = run("--data", root, "jobs", "--figure", "6")
     labels = job_labels(out)
@@ -110,13 +111,16 @@ def test_jobs(tmp):
     check("fig6_v0.05_w6" not in labels and "fig6_v0.1_w11" not in labels, "done cases skipped")
     check(labels[:3] == ["fig6_v0.05_w10", "fig6_v0.05_w15", "fig6_v0.05_w18"], "retries keep their place")
     check("retry: stored fig6/v0.05_w10 as interrupted" in out, "retry noted")
+    # a retry's estimate: at least its stored run's wall scaled to 1600 steps (300 s x 1600 / 800)
+    check(re.search(r"est 600 s;.*retry: stored fig6/v0\.05_w10", out), "retry estimate from the stored run: " +
+          [l for l in out.splitlines() if "fig6/v0.05_w10" in l][0])
     # --max and --budget-seconds
     rc, out = run("--data", root, "jobs", "--figure", "6", "--max", "3")
     check(job_labels(out) == ["fig6_v0.05_w10", "fig6_v0.05_w15", "fig6_v0.05_w18"], "--max 3")
-    rc, out = run("--data", root, "jobs", "--figure", "6", "--budget-seconds", "300")
+    rc, out = run("--data", root, "jobs", "--figure", "6", "--budget-seconds", "800")
     labels = job_labels(out)
-    total = sum(pe.estimate_seconds(float(re.search(r"_w([\d.]+)", l).group(1))) for l in labels)
-    check(total <= 300 - 15 and labels, "budget 300 s: %.1f s of estimates" % total)
+    total = sum(float(x) for x in re.findall(r"(?m)^#.*\best (\d+) s", out))  # the printed estimates
+    check(total <= 800 - 15 and labels, "budget 800 s: %.1f s of estimates" % total)
     check(labels[:2] == ["fig6_v0.05_w10", "fig6_v0.05_w15"], "budget keeps the order: %s" % labels)
     # Fig. 8 jobs: the lead's label form, the Fig. 8 deck
     rc, out = run("--data", root, "jobs", "--figure", "8")
