@@ -19,12 +19,14 @@
 # 1,600 s to cases cut by the budget); a later, shorter case may still run.
 # BASELINE=1 runs build-cuda-carry/baseline/peritherm instead (another commit's
 # binary, tests/gpu/prepare_baseline.sh) for a baseline rerun in the same call;
+# BASELINE=NAME the one in build-cuda-carry/NAME (prepare_baseline.sh COMMIT NAME);
 # BATCH_NAME names the result files (default: JOBFILE's base name).
 # Cases cut by their limit go on in the next call: each case runs in its own folder,
 # RUN_DIR/cases/LABEL.KEY (KEY: a hash of the executable, the backend, the deck and the
 # arguments), which stays on the machine while it is warm; a later batch with the same case
 # continues it from its checkpoint (`--resume`), and one that completed there is not run again:
 # its results are packed as they are (session 13: a case cut twice, 620 s of device time).
+# FRESH=1 (benchmarks, A/B): every case from step 0, whatever ran before.
 set -uo pipefail
 [ $# -eq 1 ] && [ -f "$1" ] || { echo "usage: JOBS=N bash tests/gpu/device_batch.sh JOBFILE" >&2; exit 2; }
 JOBFILE=$1
@@ -37,9 +39,10 @@ fi
 export LD_LIBRARY_PATH="$ROOT/$BUILD/libs${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH}"
 APP=${APP:-$ROOT/$BUILD/bin/peritherm}   # APP=...: another executable (the test of this script)
 if [ -n "${BASELINE:-}" ]; then
-  [ -x "$ROOT/$BUILD/baseline/peritherm" ] || { echo "BASELINE=1: no $BUILD/baseline/peritherm (tests/gpu/prepare_baseline.sh)" >&2; exit 2; }
-  export LD_LIBRARY_PATH="$ROOT/$BUILD/baseline:$LD_LIBRARY_PATH"
-  APP="$ROOT/$BUILD/baseline/peritherm"
+  BDIR=baseline; [ "$BASELINE" != 1 ] && BDIR=$BASELINE   # BASELINE=NAME: prepare_baseline.sh COMMIT NAME
+  [ -x "$ROOT/$BUILD/$BDIR/peritherm" ] || { echo "BASELINE=$BASELINE: no $BUILD/$BDIR/peritherm (tests/gpu/prepare_baseline.sh)" >&2; exit 2; }
+  export LD_LIBRARY_PATH="$ROOT/$BUILD/$BDIR:$LD_LIBRARY_PATH"
+  APP="$ROOT/$BUILD/$BDIR/peritherm"
 fi
 JOBS=${JOBS:-1}
 EST_MARGIN=${EST_MARGIN:-1.15}
@@ -75,6 +78,7 @@ run_case() {  # label deck args...
   local key dir
   key=$(printf '%s\n' "$APP" "$BACKEND" "$deck" "$@" | md5sum | cut -c1-10)
   dir="$RUN_ROOT/cases/$label.$key"
+  [ -n "${FRESH:-}" ] && rm -rf "$dir"   # FRESH=1: a benchmark, run from step 0 whatever ran before
   mkdir -p "$dir" && ln -sfn "$dir" "$RUNS/$label"
   local t=$(date +%s.%N)
   local rc

@@ -6,12 +6,18 @@
 # machine, so that a speed-up is measured against a baseline rerun in the same
 # call (docs/performance.md). Run after tests/gpu/prepare_device_build.sh, which
 # empties the carry.
-#   tests/gpu/prepare_baseline.sh COMMIT        # JOBS=2 by default
+#   tests/gpu/prepare_baseline.sh COMMIT [NAME]   # JOBS=2 by default; NAME: the folder under
+#                                                 # build-cuda-carry (default baseline), so that
+#                                                 # two baselines can travel together
 # On the GPU machine:
 #   LD_LIBRARY_PATH=$PWD/build-cuda-carry/baseline:$PWD/build-cuda-carry/libs \
 #     build-cuda-carry/baseline/peritherm run DECK ...
+# or BASELINE=NAME bash tests/gpu/device_batch.sh JOBFILE (BASELINE=1: NAME baseline).
 set -euo pipefail
-[ $# -eq 1 ] || { echo "usage: tests/gpu/prepare_baseline.sh COMMIT" >&2; exit 2; }
+[ $# -ge 1 ] && [ $# -le 2 ] || { echo "usage: tests/gpu/prepare_baseline.sh COMMIT [NAME]" >&2; exit 2; }
+NAME=${2:-baseline}
+[[ "$NAME" =~ ^[A-Za-z0-9._-]+$ ]] && [ "$NAME" != bin ] && [ "$NAME" != libs ] && [ "$NAME" != tests ] ||
+  { echo "prepare_baseline.sh: NAME must be a plain folder name other than bin, libs, tests" >&2; exit 2; }
 ROOT=$(cd "$(dirname "$0")/../.." && pwd)
 C="$ROOT/build-cuda-carry"
 [ -x "$C/bin/peritherm" ] || { echo "no $C/bin/peritherm: run tests/gpu/prepare_device_build.sh first" >&2; exit 1; }
@@ -22,16 +28,17 @@ NVCC=${NVCC:-/usr/local/cuda/bin/nvcc}
 cmake -S "$WT" -B "$WT/build-cuda" -DCMAKE_BUILD_TYPE=Release -DPERITHERM_ENABLE_CUDA=ON \
   -DCMAKE_CUDA_ARCHITECTURES=90 -DCMAKE_CUDA_COMPILER="$NVCC" >/dev/null
 cmake --build "$WT/build-cuda" -j"${JOBS:-2}" --target peritherm_app
-rm -rf "$C/baseline"
-mkdir -p "$C/baseline"
-cp "$WT/build-cuda/bin/peritherm" "$C/baseline/"
-for so in $(find "$WT/build-cuda" -maxdepth 3 -name 'libperitherm.so*'); do cp -P "$so" "$C/baseline/"; done
-strip --strip-unneeded "$C/baseline/peritherm" 2>/dev/null || true
-echo "$COMMIT" > "$C/baseline/COMMIT"
+B="$C/$NAME"
+rm -rf "$B"
+mkdir -p "$B"
+cp "$WT/build-cuda/bin/peritherm" "$B/"
+for so in $(find "$WT/build-cuda" -maxdepth 3 -name 'libperitherm.so*'); do cp -P "$so" "$B/"; done
+strip --strip-unneeded "$B/peritherm" 2>/dev/null || true
+echo "$COMMIT" > "$B/COMMIT"
 # the baseline must not need a library that the carry lacks
-missing=$(LD_LIBRARY_PATH="$C/baseline:$C/libs" ldd "$C/baseline/peritherm" | awk '/not found/ {print $1}' | grep -v '^libcuda' || true)
+missing=$(LD_LIBRARY_PATH="$B:$C/libs" ldd "$B/peritherm" | awk '/not found/ {print $1}' | grep -v '^libcuda' || true)
 [ -z "$missing" ] || { echo "baseline needs libraries the carry lacks: $missing" >&2; exit 1; }
 du -sh "$C"
 size=$(du -sm "$C" | cut -f1)
 if [ "$size" -ge 64 ]; then echo "build-cuda-carry is ${size} MiB: over the 64 MiB carry limit" >&2; exit 1; fi
-echo "baseline $COMMIT in $C/baseline"
+echo "baseline $COMMIT in $B"

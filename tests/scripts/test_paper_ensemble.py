@@ -508,6 +508,14 @@ def test_device_batch_resume(tmp):
     check("quick: completed in an earlier call on this machine" in out, out)
     check("--- start quick" not in out, out)
     check('run.status: "completed"' in summ, summ)
+    # FRESH=1 (benchmarks): run again from step 0
+    os.environ["FRESH"] = "1"
+    try:
+        out, summ, rc = call(5, 150)
+    finally:
+        del os.environ["FRESH"]
+    check("--- start quick" in out and "resuming" not in out and "earlier call" not in out, out)
+    check('run.status: "completed"' in summ and "run.steps: 400" in summ, summ)
     # another job line (another KEY): a fresh folder, no resume
     with open(jobs, "w") as fh:
         fh.write("quick inputs/quick/quench_quick.yaml --set domain.m=4 --set run.output_every=0"

@@ -1,5 +1,7 @@
 #!/usr/bin/env bash
-# Session 14, call 1 (carry build-cuda-carry from tests/gpu/prepare_device_build.sh):
+# Session 14, call 1 (carry build-cuda-carry from tests/gpu/prepare_device_build.sh, then
+#   JOBS=2 bash tests/gpu/prepare_baseline.sh ebd5f5f && JOBS=2 bash tests/gpu/prepare_baseline.sh d6299f3 baseline-d6299f3):
+# 0. A/B of Fig. 5c (s14_ab.txt) with d6299f3, ebd5f5f and this build (about 90 s);
 # 1. gmg at 67.5k and 405k nodes (s14_gmg.txt; issue 15 item 3: iterations a solve, wall);
 # 2. the Fig. 6 batch s14_batch.txt with what is left of CALL_BUDGET (JOBS=1).
 # Call 2: four cases at once for the whole call (issue 15 item 8: aggregate throughput against N = 1
@@ -16,7 +18,12 @@ export PERITHERM_DATA_DIR=$PWD/data
 T0=$SECONDS
 nvidia-smi --query-gpu=name,driver_version --format=csv,noheader | tee "$R/device.txt"
 if [ -z "${ONLY_BATCH:-}" ]; then
-  BATCH_NAME=s14_gmg JOBS=1 BATCH_BUDGET=230 JOB_TIMEOUT=200 \
+  for b in baseline-d6299f3 baseline ""; do
+    [ -n "$b" ] && [ ! -x "build-cuda-carry/$b/peritherm" ] && { echo "no build-cuda-carry/$b: left out" | tee -a "$R/device.txt"; continue; }
+    FRESH=1 BASELINE=$b BATCH_NAME=s14_ab_${b:-new} JOBS=1 BATCH_BUDGET=45 JOB_TIMEOUT=40 \
+      bash tests/gpu/device_batch.sh data/device/next/s14_ab.txt 2>&1 | tail -3
+  done
+  FRESH=1 BATCH_NAME=s14_gmg JOBS=1 BATCH_BUDGET=230 JOB_TIMEOUT=200 \
     bash tests/gpu/device_batch.sh data/device/next/s14_gmg.txt 2>&1 | tail -5
 fi
 J=${JOBS:-1}
