@@ -23,7 +23,7 @@ if [ -z "${ONLY_BATCH:-}" ]; then
     FRESH=1 BASELINE=$b BATCH_NAME=s14_ab_${b:-new} JOBS=1 BATCH_BUDGET=45 JOB_TIMEOUT=40 \
       bash tests/gpu/device_batch.sh data/device/next/s14_ab.txt 2>&1 | tail -3
   done
-  FRESH=1 BATCH_NAME=s14_gmg JOBS=1 BATCH_BUDGET=230 JOB_TIMEOUT=200 \
+  FRESH=1 BATCH_NAME=s14_gmg JOBS=1 BATCH_BUDGET=${GMG_BUDGET:-230} JOB_TIMEOUT=200 \
     bash tests/gpu/device_batch.sh data/device/next/s14_gmg.txt 2>&1 | tail -5
 fi
 J=${JOBS:-1}
