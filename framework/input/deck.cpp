@@ -7,6 +7,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <sstream>
 
 #include "core/error.hpp"
@@ -856,6 +857,43 @@ std::string Deck::resolved_yaml() const {
   sec("execution", execution);
   out << YAML::EndMap;
   return std::string(out.c_str()) + "\n";
+}
+
+namespace {
+void flatten_yaml(const YAML::Node& n, const std::string& prefix, std::map<std::string, std::string>& out) {
+  if (n.IsMap()) {
+    for (const auto& kv : n) flatten_yaml(kv.second, prefix.empty() ? kv.first.as<std::string>() : prefix + "." + kv.first.as<std::string>(), out);
+  } else if (n.IsSequence()) {
+    if (n.size() == 0) out[prefix] = "[]";
+    for (std::size_t i = 0; i < n.size(); ++i) flatten_yaml(n[i], prefix + "." + std::to_string(i), out);
+  } else if (n.IsNull()) {
+    out[prefix] = "null";
+  } else {
+    out[prefix] = n.as<std::string>();
+  }
+}
+}  // namespace
+
+std::vector<std::string> resolved_deck_differences(const std::string& a, const std::string& b) {
+  std::map<std::string, std::string> fa, fb;
+  flatten_yaml(YAML::Load(a), "", fa);
+  flatten_yaml(YAML::Load(b), "", fb);
+  std::vector<std::string> d;
+  auto ia = fa.begin();
+  auto ib = fb.begin();
+  while (ia != fa.end() || ib != fb.end()) {
+    if (ib == fb.end() || (ia != fa.end() && ia->first < ib->first)) {
+      d.push_back(ia->first + ": " + ia->second + " -> (absent)");
+      ++ia;
+    } else if (ia == fa.end() || ib->first < ia->first) {
+      d.push_back(ib->first + ": (absent) -> " + ib->second);
+      ++ib;
+    } else {
+      if (ia->second != ib->second) d.push_back(ia->first + ": " + ia->second + " -> " + ib->second);
+      ++ia, ++ib;
+    }
+  }
+  return d;
 }
 
 }  // namespace peritherm

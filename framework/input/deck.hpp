@@ -59,6 +59,11 @@ Deck load_deck_string(const std::string& text, const std::string& name, const st
 // `describe --deck`); returns their paths. The rest of the deck is not checked.
 std::vector<std::string> load_deck_plugins(const std::string& path, Registry& reg);
 
+// The leaves in which two resolved decks differ, as "key.path: a -> b" in key order
+// (sequence items by index, "failure.1.type"; "(absent)" for a key only one has).
+// For --resume: which settings a checkpoint's deck and this run's deck disagree on.
+std::vector<std::string> resolved_deck_differences(const std::string& a, const std::string& b);
+
 // A sweep's `--grid key.path=v1,v2,...` argument: the key path and its values.
 // Throws InputError (at "--grid SPEC") when it is not of that form.
 std::pair<std::string, std::vector<std::string>> parse_grid_spec(const std::string& spec);

@@ -770,4 +770,34 @@ bool H5File::abandon() noexcept {
   return ok;
 }
 
+void write_counters(CheckpointWriter& w, const std::vector<std::pair<std::string, double>>& counters) {
+  std::string names;
+  std::vector<double> values;
+  for (const auto& [name, value] : counters) {
+    names += name + "\n";
+    values.push_back(value);
+  }
+  w.write_string("counter_names", names);
+  w.write("counters", std::span<const double>(values));
+}
+
+std::map<std::string, double> read_counters(const CheckpointReader& r) {
+  std::map<std::string, double> out;
+  if (!r.has("counter_names") || !r.has("counters")) return out;
+  const std::string names = r.string("counter_names");
+  const std::vector<double> values = r.doubles("counters");
+  std::size_t i = 0, at = 0;
+  while (at < names.size()) {
+    const std::size_t nl = names.find('\n', at);
+    const std::string name = names.substr(at, nl == std::string::npos ? std::string::npos : nl - at);
+    if (i >= values.size()) throw RunError("checkpoint: more counter names than counters");
+    if (!name.empty()) out[name] = values[i];
+    ++i;
+    if (nl == std::string::npos) break;
+    at = nl + 1;
+  }
+  if (i != values.size()) throw RunError("checkpoint: more counters than counter names");
+  return out;
+}
+
 }  // namespace peritherm

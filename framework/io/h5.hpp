@@ -3,8 +3,10 @@
 // attributes, groups created on demand. Every HDF5 call is checked; a failure
 // throws RunError naming the file and the object.
 #include <cstdint>
+#include <map>
 #include <span>
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace peritherm {
@@ -138,5 +140,12 @@ class CheckpointReader {
   const H5File& f_;
   std::string prefix_;
 };
+
+// A plugin's counters in its checkpoint group, by name ("counter_names", one a line, and
+// "counters"): a reader takes the names it knows, so that the layout can grow and a run can
+// be resumed by a plugin that keeps other counters (the CPU and CUDA linear_pcg).
+void write_counters(CheckpointWriter& w, const std::vector<std::pair<std::string, double>>& counters);
+// {} when the group holds none (a checkpoint of an older build).
+std::map<std::string, double> read_counters(const CheckpointReader& r);
 
 }  // namespace peritherm

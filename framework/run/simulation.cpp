@@ -509,12 +509,29 @@ int Simulation::load_checkpoint() {
                        std::string("--resume: this build cannot read the deck stored in the checkpoint (") + e.what() +
                            "); resume with the build that wrote it, or start again");
     }
-    if (again != deck_.resolved_yaml())
-      throw InputError(SourceMark{path, -1, -1}, "",
-                       "--resume: the checkpoint was written for a different deck (resolved decks differ); "
-                       "resume with the same deck and --set options");
-    log_.warn("--resume: the checkpoint's deck was written by an older build; it lacks keys added since, which "
-              "take their defaults (the deck resolved by this build is this run's)");
+    if (again != deck_.resolved_yaml()) {
+      // Only the execution block may differ (backend, threads, precision, failure rounds: where
+      // and how the same model runs, e.g. a GPU run cut by its limit finished on a CPU): the run
+      // goes on, said once and recorded in the summary; it is then not bit-identical to an
+      // uninterrupted run. Any other difference is another deck.
+      const auto diffs = resolved_deck_differences(again, deck_.resolved_yaml());
+      const bool execution_only =
+          !diffs.empty() && std::all_of(diffs.begin(), diffs.end(),
+                                        [](const std::string& d) { return d.rfind("execution.", 0) == 0; });
+      std::string listed;
+      for (std::size_t i = 0; i < diffs.size() && i < 5; ++i) listed += (i ? "; " : "") + diffs[i];
+      if (diffs.size() > 5) listed += "; and " + std::to_string(diffs.size() - 5) + " more";
+      if (!execution_only)
+        throw InputError(SourceMark{path, -1, -1}, "",
+                         "--resume: the checkpoint was written for a different deck (checkpoint -> this run: " +
+                             listed + "); resume with the same deck and --set options (only execution.* may differ)");
+      log_.warn("--resume with other execution settings (checkpoint -> this run: " + listed +
+                "): the same model goes on; the run is not bit-identical to an uninterrupted one");
+      summary_.set("run.resumed_execution_changes", listed);
+    }
+    if (stored != again)
+      log_.warn("--resume: the checkpoint's deck was written by an older build; it lacks keys added since, which "
+                "take their defaults (the deck resolved by this build is this run's)");
   }
   auto meta = r.i64("meta");
   if (meta.size() != 3 || meta[1] != static_cast<std::int64_t>(grid_.size()))

@@ -267,6 +267,7 @@ std::map<std::string, double> LinearPcgSolver::statistics() const {
   std::map<std::string, double> m{{"linear_setups", double(st_.setups)},
                                   {"linear_reuses", double(st_.reuses)},
                                   {"linear_pcg_solves", double(st_.pcg_solves)},
+                                  {"linear_pcg_iterations", double(st_.pcg_iterations)},
                                   {"linear_corrections", double(st_.corrections)},
                                   {"linear_fallbacks", double(st_.fallbacks)},
                                   {"linear_backtracks", double(st_.backtracks)},
@@ -290,29 +291,34 @@ std::map<std::string, double> LinearPcgSolver::statistics() const {
 }
 
 namespace {
-// The counters of LinearPcgStats that add up over a run, in checkpoint order.
+// The counters of LinearPcgStats that add up over a run, under their statistics() names
+// (the CUDA solver's checkpoint uses the same names for the counters it has, so that a run
+// can be resumed on the other backend).
 template <class Stats, class F>
 void each_counter(Stats& st, F&& f) {
-  f(st.setups), f(st.reuses), f(st.pcg_solves), f(st.pcg_iterations), f(st.corrections), f(st.fallbacks);
-  f(st.backtracks), f(st.setup_seconds), f(st.assembly_seconds), f(st.pcg_seconds), f(st.amg_builds);
-  f(st.amg_lagged), f(st.amg_remapped), f(st.incremental_updates), f(st.precond_seconds), f(st.gmg_builds);
-  f(st.gmg_lagged), f(st.gmg_coarse_inverses);
+  f("linear_setups", st.setups), f("linear_reuses", st.reuses), f("linear_pcg_solves", st.pcg_solves);
+  f("linear_pcg_iterations", st.pcg_iterations), f("linear_corrections", st.corrections);
+  f("linear_fallbacks", st.fallbacks), f("linear_backtracks", st.backtracks);
+  f("linear_setup_seconds", st.setup_seconds), f("linear_assembly_seconds", st.assembly_seconds);
+  f("linear_pcg_seconds", st.pcg_seconds), f("amg_builds", st.amg_builds), f("amg_lagged", st.amg_lagged);
+  f("amg_remapped", st.amg_remapped), f("linear_incremental_updates", st.incremental_updates);
+  f("linear_precond_seconds", st.precond_seconds), f("gmg_builds", st.gmg_builds), f("gmg_lagged", st.gmg_lagged);
+  f("gmg_coarse_inverses", st.gmg_coarse_inverses);
 }
 }  // namespace
 
 void LinearPcgSolver::save(CheckpointWriter& w) const {
-  std::vector<double> c;
-  each_counter(st_, [&](const auto& x) { c.push_back(static_cast<double>(x)); });
-  w.write("counters", std::span<const double>(c));
+  std::vector<std::pair<std::string, double>> c;
+  each_counter(st_, [&](const char* name, const auto& x) { c.emplace_back(name, static_cast<double>(x)); });
+  write_counters(w, c);
 }
 
 void LinearPcgSolver::load(CheckpointReader& r) {
-  if (!r.has("counters")) return;  // a checkpoint of an older build: counters from 0, as before
-  const auto c = r.doubles("counters");
-  std::size_t i = 0, n = 0;
-  each_counter(st_, [&](auto&) { ++n; });
-  if (c.size() != n) throw RunError("--resume: linear_pcg's counters in the checkpoint have another layout");
-  each_counter(st_, [&](auto& x) { x = static_cast<std::decay_t<decltype(x)>>(c[i++]); });
+  const auto c = read_counters(r);  // empty for a checkpoint of an older build: counters from 0, as before
+  each_counter(st_, [&](const char* name, auto& x) {
+    const auto it = c.find(name);
+    if (it != c.end()) x = static_cast<std::decay_t<decltype(x)>>(it->second);
+  });
 }
 
 void LinearPcgSolver::thermal_load(const LinearProblem& pb, double c, std::span<double> b) {

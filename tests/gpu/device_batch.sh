@@ -36,8 +36,11 @@ BUILD=${BUILD:-}
 if [ -z "$BUILD" ]; then
   if [ -d build-cuda-carry ]; then BUILD=build-cuda-carry; else BUILD=build-cuda; fi
 fi
-export LD_LIBRARY_PATH="$ROOT/$BUILD/libs${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH}"
-APP=${APP:-$ROOT/$BUILD/bin/peritherm}   # APP=...: another executable (the test of this script)
+if [ -z "${APP:-}" ]; then
+  APP=$ROOT/$BUILD/bin/peritherm
+  export LD_LIBRARY_PATH="$ROOT/$BUILD/libs${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH}"
+fi   # APP=...: another executable with its own libraries (the test of this script: the CPU build's,
+     # which the carry's older libperitherm.so must not shadow)
 if [ -n "${BASELINE:-}" ]; then
   BDIR=baseline; [ "$BASELINE" != 1 ] && BDIR=$BASELINE   # BASELINE=NAME: prepare_baseline.sh COMMIT NAME
   [ -x "$ROOT/$BUILD/$BDIR/peritherm" ] || { echo "BASELINE=$BASELINE: no $BUILD/$BDIR/peritherm (tests/gpu/prepare_baseline.sh)" >&2; exit 2; }
@@ -146,17 +149,21 @@ if [ -f "$WORK/h5.tgz" ] && [ "$(stat -c %s "$WORK/h5.tgz")" -le 15700000 ]; the
 else
   echo "result files not brought back: $(du -h "$WORK/h5.tgz" 2>/dev/null | cut -f1) > 15 MiB"
 fi
-# KEEP_CHECKPOINTS=1: the checkpoints of the cases that did not complete come back too (one
-# NAME-ckpt.tgz, at most 15.7 MB), so that a case cut by its limit can be finished elsewhere
+# KEEP_CHECKPOINTS=1: the checkpoints of the cases that did not complete come back too
+# (NAME-ckpt.tgz.part-aa, -ab, ...: a 405k-node checkpoint is 18 MB compressed), so that a case
+# cut by its limit can be finished elsewhere, with other execution settings if need be
 # (`peritherm run DECK --set ... -o DIR --resume` with the checkpoint in DIR, on the CPU when no device is left).
 if [ -n "${KEEP_CHECKPOINTS:-}" ]; then
   ( cd "$RUNS" && for l in "${LABELS[@]}"; do
       grep -qs '^run.status: "completed"' "$l"/*.summary.yaml || compgen -G "$l/*.checkpoint.h5"
     done | tar czhf "$WORK/ckpt.tgz" -T - ) 2>/dev/null
-  if [ -f "$WORK/ckpt.tgz" ] && [ "$(stat -c %s "$WORK/ckpt.tgz")" -le 15700000 ]; then
-    mv "$WORK/ckpt.tgz" "$RESULT_OUT/$NAME-ckpt.tgz" && echo "packed $NAME-ckpt.tgz ($(du -h "$RESULT_OUT/$NAME-ckpt.tgz" | cut -f1))"
-  else
-    echo "checkpoints not brought back: $(du -h "$WORK/ckpt.tgz" 2>/dev/null | cut -f1) > 15 MiB"
+  # in parts of at most 15.7 MB (8 files of 16 MiB come back from a call), 5 parts at most:
+  #   cat NAME-ckpt.tgz.part-* | tar xz
+  if [ -f "$WORK/ckpt.tgz" ] && [ "$(stat -c %s "$WORK/ckpt.tgz")" -le $((5 * 15700000)) ]; then
+    split -b 15700000 "$WORK/ckpt.tgz" "$RESULT_OUT/$NAME-ckpt.tgz.part-" && rm -f "$WORK/ckpt.tgz" &&
+      echo "packed $NAME-ckpt.tgz in $(ls "$RESULT_OUT/$NAME-ckpt.tgz.part-"* | wc -l) part(s) (cat $NAME-ckpt.tgz.part-* | tar xz)"
+  elif [ -f "$WORK/ckpt.tgz" ]; then
+    echo "checkpoints not brought back: $(du -h "$WORK/ckpt.tgz" | cut -f1) > 5 x 15.7 MB"
   fi
 fi
 exit 0

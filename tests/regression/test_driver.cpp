@@ -14,6 +14,7 @@
 #include "io/h5.hpp"
 #include "run/builtin.hpp"
 #include "run/simulation.hpp"
+#include "linear_pcg.hpp"
 #include "support/small_quench.hpp"
 #include "support/test_plugins.hpp"
 
@@ -146,8 +147,9 @@ TEST_CASE("a resumed linear_pcg run's summary counts the whole run (solver count
   const auto resumed = read_summary_map(b / "q.summary.yaml");
   // block_jacobi holds no state between steps, so the resumed run is the same run: every
   // counter is equal, not only the ones the kernel keeps itself.
-  for (const char* key : {"solver.linear_pcg_solves", "solver.linear_corrections", "solver.linear_setups",
-                          "solver.linear_fallbacks", "solver.ncg_iterations", "solver.force_evaluations"}) {
+  for (const char* key : {"solver.linear_pcg_solves", "solver.linear_pcg_iterations", "solver.linear_corrections",
+                          "solver.linear_setups", "solver.linear_fallbacks", "solver.ncg_iterations",
+                          "solver.force_evaluations"}) {
     INFO(key);
     REQUIRE(full.count(key));
     REQUIRE(resumed.count(key));
@@ -159,6 +161,73 @@ TEST_CASE("a resumed linear_pcg run's summary counts the whole run (solver count
     INFO(key);
     CHECK(std::stod(resumed.at(key)) >= std::stod(before.at(key)));
   }
+}
+
+// Where and how the same model runs may change across a resume (a GPU run cut by its limit
+// finished on a CPU, another thread count): the run goes on, says so once and records it in
+// the summary. Any other difference is another deck, refused with the keys that differ.
+TEST_CASE("resume with other execution settings goes on and records it; another deck is refused, naming the key",
+          "[driver][resume][errors]") {
+  Log quiet(Log::Quiet);
+  Registry reg;
+  register_builtin_plugins(reg);
+  const fs::path d = fresh_dir("resume_exec");
+  REQUIRE(quench_run(reg, quiet, d, 7, false, {"execution.threads=1"}) == 3);
+  // another deck: refused, the key named, nothing touched (the run can still resume)
+  try {
+    quench_run(reg, quiet, d, 0, true, {"execution.threads=1", "run.steps=20"});
+    FAIL("a checkpoint of another deck was taken");
+  } catch (const InputError& e) {
+    CHECK_THAT(e.what(), Catch::Contains("run.steps: 16 -> 20"));
+    CHECK_THAT(e.what(), Catch::Contains("only execution.* may differ"));
+  }
+  REQUIRE(quench_run(reg, quiet, d, 0, true, {"execution.threads=2"}) == 0);
+  const auto summary = read_summary_map(d / "q.summary.yaml");
+  REQUIRE(summary.count("run.resumed_execution_changes"));
+  CHECK_THAT(summary.at("run.resumed_execution_changes"), Catch::Contains("execution.threads: 1 -> 2"));
+  CHECK(summary.at("run.status") == "\"completed\"");
+  CHECK(summary.at("run.steps") == "16");
+}
+
+TEST_CASE("resolved_deck_differences names the differing leaves, sequence items by index", "[driver][resume]") {
+  const auto d = resolved_deck_differences("a: {b: 1, c: [x, y]}\nexecution: {threads: 0}\n",
+                                           "a: {b: 2, c: [x, z], e: 3}\nexecution: {threads: 0}\n");
+  REQUIRE(d.size() == 3);
+  CHECK(d[0] == "a.b: 1 -> 2");
+  CHECK(d[1] == "a.c.1: y -> z");
+  CHECK(d[2] == "a.e: (absent) -> 3");
+  CHECK(resolved_deck_differences("a: 1\n", "a: 1\n").empty());
+}
+
+// The CUDA linear_pcg keeps other counters than the CPU one; a checkpoint names them, and a
+// solver takes the names it knows (a run resumed on the other backend), the rest from 0.
+TEST_CASE("linear_pcg reads its counters by name from a checkpoint of the other backend", "[driver][resume][linear_pcg]") {
+  const fs::path d = fresh_dir("counters");
+  const std::string path = (d / "c.h5").string();
+  {
+    H5File f = H5File::create(path);
+    CheckpointWriter w(f, "/solver");
+    write_counters(w, {{"linear_solves", 7}, {"linear_pcg_solves", 9}, {"linear_pcg_iterations", 4321},
+                       {"linear_corrections", 11}, {"linear_fallbacks", 2}, {"linear_solve_seconds", 1.5}});
+  }
+  H5File f = H5File::open_read(path);
+  CheckpointReader r(f, "/solver");
+  const auto c = read_counters(r);
+  CHECK(c.size() == 6);
+  CHECK(c.at("linear_pcg_iterations") == 4321);
+  linear::LinearPcgOptions o;
+  o.preconditioner = linear::Precond::BlockJacobi;
+  linear::LinearPcgSolver s{o};
+  s.load(r);
+  const auto st = s.statistics();
+  CHECK(st.at("linear_pcg_solves") == 9);
+  CHECK(st.at("linear_pcg_iterations") == 4321);
+  CHECK(st.at("linear_corrections") == 11);
+  CHECK(st.at("linear_fallbacks") == 2);
+  CHECK(st.at("linear_setups") == 0);  // not kept by the other backend: from 0
+  // a group without counters (an older build's checkpoint): nothing read, no error
+  CheckpointReader none(f, "/other");
+  CHECK(read_counters(none).empty());
 }
 
 TEST_CASE("resume refuses a checkpoint written for another deck", "[driver][resume][errors]") {

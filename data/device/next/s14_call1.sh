@@ -33,5 +33,7 @@ if [ "$left" -gt 60 ]; then
   BATCH_NAME=s14_batch_$(date +%H%M) JOBS=$J BATCH_BUDGET=$left JOB_TIMEOUT=${JOB_TIMEOUT:-$left} \
     bash tests/gpu/device_batch.sh data/device/next/s14_batch.txt 2>&1 | tail -16
 fi
-( cd "$R" && tar czf /tmp/s14_call.tgz . && rm -f ./* && mv /tmp/s14_call.tgz . )
+# one tarball of everything but the checkpoint parts (KEEP_CHECKPOINTS=1), which stay files of their own
+( cd "$R" && find . -maxdepth 1 -type f ! -name '*-ckpt.tgz.part-*' -printf '%P\n' > /tmp/s14_pack.txt &&
+  tar czf /tmp/s14_call.tgz -T /tmp/s14_pack.txt && xargs rm -f < /tmp/s14_pack.txt && mv /tmp/s14_call.tgz . )
 ls -la "$R"

@@ -441,20 +441,30 @@ std::map<std::string, double> CudaLinearPcgSolver::statistics() const {
   return m;
 }
 
+// The counters under their statistics() names, as the CPU linear_pcg's (a run resumed on the other
+// backend takes the ones both keep).
 void CudaLinearPcgSolver::save(CheckpointWriter& w) const {
-  const std::vector<double> c = {double(solves_),     double(pcg_solves_), double(pcg_iterations_),
-                                 double(corrections_), double(fallbacks_),  seconds_,
-                                 double(gmg_builds_), double(gmg_lagged_), precond_seconds_};
-  w.write("counters", std::span<const double>(c));
+  write_counters(w, {{"linear_solves", double(solves_)},
+                     {"linear_pcg_solves", double(pcg_solves_)},
+                     {"linear_pcg_iterations", double(pcg_iterations_)},
+                     {"linear_corrections", double(corrections_)},
+                     {"linear_fallbacks", double(fallbacks_)},
+                     {"linear_solve_seconds", seconds_},
+                     {"gmg_builds", double(gmg_builds_)},
+                     {"gmg_lagged", double(gmg_lagged_)},
+                     {"linear_precond_seconds", precond_seconds_}});
 }
 
 void CudaLinearPcgSolver::load(CheckpointReader& r) {
-  if (!r.has("counters")) return;  // a checkpoint of an older build: counters from 0, as before
-  const auto c = r.doubles("counters");
-  if (c.size() != 9) throw RunError("--resume: linear_pcg (cuda)'s counters in the checkpoint have another layout");
-  solves_ = long(c[0]), pcg_solves_ = long(c[1]), pcg_iterations_ = long(c[2]), corrections_ = long(c[3]);
-  fallbacks_ = long(c[4]), seconds_ = c[5], gmg_builds_ = long(c[6]), gmg_lagged_ = long(c[7]);
-  precond_seconds_ = c[8];
+  const auto c = read_counters(r);  // empty for a checkpoint of an older build: counters from 0, as before
+  auto take = [&](const char* name, auto& x) {
+    const auto it = c.find(name);
+    if (it != c.end()) x = static_cast<std::decay_t<decltype(x)>>(it->second);
+  };
+  take("linear_solves", solves_), take("linear_pcg_solves", pcg_solves_);
+  take("linear_pcg_iterations", pcg_iterations_), take("linear_corrections", corrections_);
+  take("linear_fallbacks", fallbacks_), take("linear_solve_seconds", seconds_), take("gmg_builds", gmg_builds_);
+  take("gmg_lagged", gmg_lagged_), take("linear_precond_seconds", precond_seconds_);
 }
 
 SolveReport CudaLinearPcgSolver::solve(MechanicsModel& model, std::span<double> u, const RunState& state) {
