@@ -478,6 +478,7 @@ void Simulation::save_checkpoint(int k, double wall_so_far) {
     const std::vector<double> phase = {times_.thermal, times_.prepare, times_.solve,     times_.failure,
                                        times_.analysis, times_.output, times_.checkpoint};
     w.write("phase_seconds", std::span<const double>(phase));
+    if (!execution_changes_.empty()) w.write_string("execution_changes", execution_changes_);
     CheckpointWriter tw = w.sub("thermal");
     thermal_->save(tw);
     CheckpointWriter sw = w.sub("solver");
@@ -495,6 +496,7 @@ int Simulation::load_checkpoint() {
   H5File f = open_checkpoint(path);
   CheckpointReader r(f, "");
   const std::string stored = r.string("deck");
+  std::string resume_changes;  // this resume's execution changes, if any
   if (stored != deck_.resolved_yaml()) {
     // A checkpoint of an older build lacks the keys added since (each with its
     // default). Its deck resolved by this build must then be this run's deck:
@@ -527,7 +529,7 @@ int Simulation::load_checkpoint() {
                              listed + "); resume with the same deck and --set options (only execution.* may differ)");
       log_.warn("--resume with other execution settings (checkpoint -> this run: " + listed +
                 "): the same model goes on; the run is not bit-identical to an uninterrupted one");
-      summary_.set("run.resumed_execution_changes", listed);
+      resume_changes = listed;
     }
     if (stored != again)
       log_.warn("--resume: the checkpoint's deck was written by an older build; it lacks keys added since, which "
@@ -545,6 +547,11 @@ int Simulation::load_checkpoint() {
   std::copy(words.begin(), words.end(), bonds_.words_mut().begin());
   guess_prev_ = r.doubles("guess_prev");
   wall_before_ = r.doubles("wall").at(0);
+  // the execution changes of earlier resumes, then this one's: the summary names them all
+  execution_changes_ = r.has("execution_changes") ? r.string("execution_changes") : "";
+  if (!resume_changes.empty())
+    execution_changes_ += (execution_changes_.empty() ? "" : "; ") + ("at step " + std::to_string(r.i64("meta").at(0)) + ": " + resume_changes);
+  if (!execution_changes_.empty()) summary_.set("run.resumed_execution_changes", execution_changes_);
   if (r.has("phase_seconds")) {  // older checkpoints: the phases count from the resume
     const auto ph = r.doubles("phase_seconds");
     PERITHERM_VERIFY(ph.size() == 7, "checkpoint phase_seconds");

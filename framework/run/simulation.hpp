@@ -139,6 +139,7 @@ class Simulation {
   DirLock lock_;  // held for the whole run(); declared before output_ so it outlives it
   std::unique_ptr<OutputWriter> output_;
   double wall_before_ = 0;  // wall seconds of earlier (resumed) segments
+  std::string execution_changes_;  // execution settings changed at resumes, all segments ("a: x -> y; ...")
   int steps_ = 0;
   int last_done_ = -1;
   int last_checkpoint_ = -1;  // step of the newest checkpoint of this run (or the one resumed from)

@@ -181,10 +181,12 @@ TEST_CASE("resume with other execution settings goes on and records it; another 
     CHECK_THAT(e.what(), Catch::Contains("run.steps: 16 -> 20"));
     CHECK_THAT(e.what(), Catch::Contains("only execution.* may differ"));
   }
+  // resumed with 2 threads, stopped again, resumed again with 2: the first change stays recorded
+  REQUIRE(quench_run(reg, quiet, d, 12, true, {"execution.threads=2"}) == 3);
   REQUIRE(quench_run(reg, quiet, d, 0, true, {"execution.threads=2"}) == 0);
   const auto summary = read_summary_map(d / "q.summary.yaml");
   REQUIRE(summary.count("run.resumed_execution_changes"));
-  CHECK_THAT(summary.at("run.resumed_execution_changes"), Catch::Contains("execution.threads: 1 -> 2"));
+  CHECK(summary.at("run.resumed_execution_changes") == "\"at step 7: execution.threads: 1 -> 2\"");
   CHECK(summary.at("run.status") == "\"completed\"");
   CHECK(summary.at("run.steps") == "16");
 }
