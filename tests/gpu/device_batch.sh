@@ -89,6 +89,11 @@ run_case() {  # label deck args...
     echo "--- $label: completed in an earlier call on this machine ($dir): not run again"
     echo "(completed in an earlier call on this machine: $dir; not run again)" > "$WORK/$label.log"
     rc=0
+  elif grep -qs '^run.status: "failed' "$dir"/*.summary.yaml; then
+    # the same binary and job line fail the same way again: no device time on it (FRESH=1 to retry)
+    echo "--- $label: failed in an earlier call on this machine ($dir): not run again"
+    echo "(failed in an earlier call on this machine: $dir; not run again; FRESH=1 retries)" > "$WORK/$label.log"
+    rc=1
   else
     local resume=()
     if compgen -G "$dir/*.checkpoint.h5" > /dev/null; then
