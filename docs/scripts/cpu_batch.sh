@@ -19,6 +19,20 @@ APP=${APP:-$ROOT/build/bin/peritherm}
 THREADS=${THREADS:-2}
 [ -x "$APP" ] || { echo "cpu_batch: no peritherm at $APP (build first, or APP=...)" >&2; exit 2; }
 mkdir -p "$DIR/runs" "$DIR/collect"
+# The executable and its libperitherm are copied into DIR/app when the batch starts, so that a
+# rebuild during a long batch does not change the binary of the cases still to come (session 13:
+# four cases of one batch ran four builds). A later start copies the build of then (a resumed
+# case goes on with it; its summary's build.commit says which). SNAPSHOT=0 runs APP in place.
+if [ "${SNAPSHOT:-1}" != 0 ]; then
+  mkdir -p "$DIR/app"
+  cp "$APP" "$DIR/app/peritherm.new" && mv "$DIR/app/peritherm.new" "$DIR/app/peritherm"
+  ldd "$APP" | awk '$1 ~ /^libperitherm/ && $3 ~ /^\// {print $1, $3}' | while read -r name path; do
+    cp -L "$path" "$DIR/app/$name.new" && mv "$DIR/app/$name.new" "$DIR/app/$name"
+  done
+  APP=$DIR/app/peritherm
+  export LD_LIBRARY_PATH="$DIR/app${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH}"
+  echo "$(date -u +%FT%TZ) cpu_batch: running a copy of the build in $DIR/app"
+fi
 stop=0
 child=0
 trap 'stop=1; [ "$child" -gt 0 ] && kill -TERM "$child" 2>/dev/null' TERM INT
