@@ -45,6 +45,4 @@ void install_stop_handlers(StopHook hook, bool restart_syscalls) {
   sigaction(SIGTERM, &sa, nullptr);
 }
 
-int stop_requests() { return g_requests; }
-
 }  // namespace peritherm

@@ -25,7 +25,4 @@ using StopHook = void (*)(int sig, int requests);
 // call returns EINTR (the sweep's sleeps end early).
 void install_stop_handlers(StopHook hook, bool restart_syscalls);
 
-// The requests counted so far.
-int stop_requests();
-
 }  // namespace peritherm

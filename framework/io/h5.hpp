@@ -147,5 +147,11 @@ class CheckpointReader {
 void write_counters(CheckpointWriter& w, const std::vector<std::pair<std::string, double>>& counters);
 // {} when the group holds none (a checkpoint of an older build).
 std::map<std::string, double> read_counters(const CheckpointReader& r);
+// x = counters[name] where read_counters found it (a counter the writer did not keep stays as is).
+template <class T>
+void take_counter(const std::map<std::string, double>& counters, const char* name, T& x) {
+  const auto it = counters.find(name);
+  if (it != counters.end()) x = static_cast<T>(it->second);
+}
 
 }  // namespace peritherm

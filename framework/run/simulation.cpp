@@ -475,8 +475,8 @@ void Simulation::save_checkpoint(int k, double wall_so_far) {
     const std::vector<double> by_criterion(broken_by_criterion_.begin(), broken_by_criterion_.end());
     w.write("failure_broken", std::span<const double>(by_criterion));
     // the phase times so far, so that a resumed run's time.* cover the whole run (as run.wall_seconds)
-    const std::vector<double> phase = {times_.thermal, times_.prepare, times_.solve,     times_.failure,
-                                       times_.analysis, times_.output, times_.checkpoint};
+    std::vector<double> phase;
+    PhaseTimes::each(times_, [&](const char*, double s) { phase.push_back(s); });
     w.write("phase_seconds", std::span<const double>(phase));
     if (!execution_changes_.empty()) w.write_string("execution_changes", execution_changes_);
     CheckpointWriter tw = w.sub("thermal");
@@ -550,12 +550,14 @@ int Simulation::load_checkpoint() {
   // the execution changes of earlier resumes, then this one's: the summary names them all
   execution_changes_ = r.has("execution_changes") ? r.string("execution_changes") : "";
   if (!resume_changes.empty())
-    execution_changes_ += (execution_changes_.empty() ? "" : "; ") + ("at step " + std::to_string(r.i64("meta").at(0)) + ": " + resume_changes);
+    execution_changes_ += (execution_changes_.empty() ? "" : "; ") + ("at step " + std::to_string(k) + ": " + resume_changes);
   if (!execution_changes_.empty()) summary_.set("run.resumed_execution_changes", execution_changes_);
   if (r.has("phase_seconds")) {  // older checkpoints: the phases count from the resume
     const auto ph = r.doubles("phase_seconds");
-    PERITHERM_VERIFY(ph.size() == 7, "checkpoint phase_seconds");
-    times_ = {ph[0], ph[1], ph[2], ph[3], ph[4], ph[5], ph[6]};
+    std::vector<double*> slots;
+    PhaseTimes::each(times_, [&](const char*, double& s) { slots.push_back(&s); });
+    PERITHERM_VERIFY(ph.size() == slots.size(), "checkpoint phase_seconds");
+    for (std::size_t i = 0; i < slots.size(); ++i) *slots[i] = ph[i];
   }
   auto rec = r.doubles("records");
   records_.clear();
@@ -614,11 +616,9 @@ void Simulation::write_summary(const std::string& status, double wall) {
   summary_.set("grid.nodes", static_cast<long long>(grid_.size()));
   summary_.set("grid.dx", grid_.dx);
   for (const auto& [k, v] : solver_->statistics()) summary_.set("solver." + k, v);
-  const std::pair<const char*, double> phases[] = {
-      {"thermal", times_.thermal}, {"prepare", times_.prepare},   {"solve", times_.solve},
-      {"failure", times_.failure}, {"analysis", times_.analysis}, {"output", times_.output},
-      {"checkpoint", times_.checkpoint}};
-  for (const auto& [name, sec] : phases) summary_.set(std::string("time.") + name + "_seconds", sec);
+  PhaseTimes::each(times_, [&](const char* name, double sec) {
+    summary_.set(std::string("time.") + name + "_seconds", sec);
+  });
   for (const auto& [k, v] : thermal_->statistics())
     summary_.set(k.rfind("thermal.", 0) == 0 ? k : "thermal." + k, v);
   describe_run();

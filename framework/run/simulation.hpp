@@ -129,10 +129,16 @@ class Simulation {
   std::vector<std::unique_ptr<Analysis>> analysis_;
   std::vector<StepRecord> records_;
   bool crawl_warned_ = false;
-  // Wall seconds per phase of the step cycle since the process started (the
-  // summary's time.* keys): where a run's time goes beside the solver.
+  // Wall seconds per phase of the step cycle over the whole run, resumed segments
+  // included (the summary's time.* keys): where a run's time goes beside the solver.
   struct PhaseTimes {
     double thermal = 0, prepare = 0, solve = 0, failure = 0, analysis = 0, output = 0, checkpoint = 0;
+    // f(name, seconds) for each phase in a fixed order: the summary's keys, the checkpoint's layout
+    template <class Self, class F>
+    static void each(Self& t, F&& f) {
+      f("thermal", t.thermal), f("prepare", t.prepare), f("solve", t.solve), f("failure", t.failure);
+      f("analysis", t.analysis), f("output", t.output), f("checkpoint", t.checkpoint);
+    }
   } times_;
   Summary summary_;
   std::string out_dir_;

@@ -315,10 +315,7 @@ void LinearPcgSolver::save(CheckpointWriter& w) const {
 
 void LinearPcgSolver::load(CheckpointReader& r) {
   const auto c = read_counters(r);  // empty for a checkpoint of an older build: counters from 0, as before
-  each_counter(st_, [&](const char* name, auto& x) {
-    const auto it = c.find(name);
-    if (it != c.end()) x = static_cast<std::decay_t<decltype(x)>>(it->second);
-  });
+  each_counter(st_, [&](const char* name, auto& x) { take_counter(c, name, x); });
 }
 
 void LinearPcgSolver::thermal_load(const LinearProblem& pb, double c, std::span<double> b) {

@@ -443,28 +443,23 @@ std::map<std::string, double> CudaLinearPcgSolver::statistics() const {
 
 // The counters under their statistics() names, as the CPU linear_pcg's (a run resumed on the other
 // backend takes the ones both keep).
+template <class Self, class F>
+void CudaLinearPcgSolver::each_counter(Self& s, F&& f) {
+  f("linear_solves", s.solves_), f("linear_pcg_solves", s.pcg_solves_);
+  f("linear_pcg_iterations", s.pcg_iterations_), f("linear_corrections", s.corrections_);
+  f("linear_fallbacks", s.fallbacks_), f("linear_solve_seconds", s.seconds_), f("gmg_builds", s.gmg_builds_);
+  f("gmg_lagged", s.gmg_lagged_), f("linear_precond_seconds", s.precond_seconds_);
+}
+
 void CudaLinearPcgSolver::save(CheckpointWriter& w) const {
-  write_counters(w, {{"linear_solves", double(solves_)},
-                     {"linear_pcg_solves", double(pcg_solves_)},
-                     {"linear_pcg_iterations", double(pcg_iterations_)},
-                     {"linear_corrections", double(corrections_)},
-                     {"linear_fallbacks", double(fallbacks_)},
-                     {"linear_solve_seconds", seconds_},
-                     {"gmg_builds", double(gmg_builds_)},
-                     {"gmg_lagged", double(gmg_lagged_)},
-                     {"linear_precond_seconds", precond_seconds_}});
+  std::vector<std::pair<std::string, double>> c;
+  each_counter(*this, [&](const char* name, const auto& x) { c.emplace_back(name, static_cast<double>(x)); });
+  write_counters(w, c);
 }
 
 void CudaLinearPcgSolver::load(CheckpointReader& r) {
   const auto c = read_counters(r);  // empty for a checkpoint of an older build: counters from 0, as before
-  auto take = [&](const char* name, auto& x) {
-    const auto it = c.find(name);
-    if (it != c.end()) x = static_cast<std::decay_t<decltype(x)>>(it->second);
-  };
-  take("linear_solves", solves_), take("linear_pcg_solves", pcg_solves_);
-  take("linear_pcg_iterations", pcg_iterations_), take("linear_corrections", corrections_);
-  take("linear_fallbacks", fallbacks_), take("linear_solve_seconds", seconds_), take("gmg_builds", gmg_builds_);
-  take("gmg_lagged", gmg_lagged_), take("linear_precond_seconds", precond_seconds_);
+  each_counter(*this, [&](const char* name, auto& x) { take_counter(c, name, x); });
 }
 
 SolveReport CudaLinearPcgSolver::solve(MechanicsModel& model, std::span<double> u, const RunState& state) {

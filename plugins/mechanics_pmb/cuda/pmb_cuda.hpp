@@ -150,6 +150,9 @@ class CudaLinearPcgSolver final : public Solver {
 
  private:
   struct Run;  // one solve (pcg_cuda.cu)
+  // f(name, counter) for the counters that add up over a run (save / load, pcg_cuda.cu)
+  template <class Self, class F>
+  static void each_counter(Self& s, F&& f);
   CudaPcgOptions o_;
   std::unique_ptr<Buffers> b_;
   long syncs_ = 0;
