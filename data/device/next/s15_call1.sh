@@ -27,7 +27,7 @@ if [ -n "${ONLY_BATCH:-}" ]; then  # the Fig. 6 batch alone, JOBS=1 unless set
     bash tests/gpu/device_batch.sh "${BATCH_FILE:-data/device/next/s15_batch.txt}" 2>&1 | tail -16
 elif [ -z "${ONLY_FIG13:-}" ]; then
   FRESH=1 BATCH_NAME=s15_gmg JOBS=1 BATCH_BUDGET=280 JOB_TIMEOUT=200 \
-    bash tests/gpu/device_batch.sh data/device/next/s15_gmg.txt 2>&1 | tail -6
+    bash tests/gpu/device_batch.sh "${GMG_FILE:-data/device/next/s15_gmg.txt}" 2>&1 | tail -6
 fi
 if [ -n "${PROFILE:-}" ]; then  # where a gmg iteration's 1.17 ms go (tests/gpu/profile_gmg.sh; about 250 s at most)
   OUT=$R NCU_TIMEOUT=${NCU_TIMEOUT:-150} NSYS_TIMEOUT=${NSYS_TIMEOUT:-90} bash tests/gpu/profile_gmg.sh 2>&1 | tail -3
