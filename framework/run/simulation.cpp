@@ -246,30 +246,46 @@ void Simulation::set_active_region(const StepInfo& s) {
   // fixed = inactive (ahead, in the oven: held at u = 0, Fig. 1) or frozen
   // (far behind the front, in the bath: held at the displacement it had when
   // it froze; active_region.freeze_behind, 0 = off).
+  // Both depend on x only, and x grows with the column index i: the inactive
+  // nodes are the columns i >= i_lim, the frozen ones the columns i < i_frz
+  // (i_frz <= i_lim). The per-node pass runs only when (i_lim, i_frz) changed
+  // since the last call (or after fixed was edited: freeze_release verify);
+  // at 405,000 nodes it was about 1 ms a step, with a modulo per node.
   const bool front_mode = deck_.active_region.string("mode") == "front";
   const double xlim = inactive_limit(deck_, s.front);  // front + inactive_beyond (release_step: in bands)
   const double fb = deck_.active_region.real("freeze_behind");
   const double xfreeze = s.front - fb;
   const std::size_t N = grid_.size();
-  if (inactive_.size() != N) inactive_.assign(N, 0);
-  std::size_t active = 0, inactive = 0;
-  for (std::size_t n = 0; n < N; ++n) {
-    const double x = grid_.xn(n);
-    const bool ina = front_mode && x > xlim;
-    const bool frz = !ina && fb > 0 && x < xfreeze;
-    if (ina && !inactive_[n]) fields_.u[n] = fields_.u[n + N] = 0.0;
-    inactive_[n] = ina ? 1 : 0;
-    fields_.fixed[n] = (ina || frz) ? 1 : 0;
-    active += fields_.fixed[n] ? 0 : 1;
-    inactive += ina ? 1 : 0;
-  }
-  if (front_mode && inactive == 0)
+  const int nx = grid_.nx, ny = grid_.ny;
+  int i_lim = nx;  // the first inactive column (x > xlim); nx: none
+  if (front_mode)
+    for (int i = 0; i < nx; ++i)
+      if (grid_.x(i) > xlim) {
+        i_lim = i;
+        break;
+      }
+  int i_frz = 0;  // the first column that is not frozen (x >= xfreeze, or inactive)
+  if (fb > 0)
+    while (i_frz < i_lim && grid_.x(i_frz) < xfreeze) ++i_frz;
+  if (front_mode && i_lim == nx)
     throw RunError("step " + std::to_string(s.step) +
                    ": the inactive region has vanished (front + inactive_beyond = " + fmt(xlim) +
                    " m is past the plate end); the plate would have rigid-body modes");
-  if (active == 0)
+  if (i_frz >= i_lim)
     throw RunError("step " + std::to_string(s.step) + ": no active node left (active_region.freeze_behind = " +
                    fmt(fb) + " m freezes everything the inactive region does not hold)");
+  if (inactive_.size() == N && region_i_lim_ == i_lim && region_i_frz_ == i_frz) return;
+  if (inactive_.size() != N) inactive_.assign(N, 0);
+  for (int j = 0; j < ny; ++j)
+    for (int i = 0; i < nx; ++i) {
+      const std::size_t n = grid_.index(i, j);
+      const bool ina = i >= i_lim;
+      if (ina && !inactive_[n]) fields_.u[n] = fields_.u[n + N] = 0.0;
+      inactive_[n] = ina ? 1 : 0;
+      fields_.fixed[n] = (ina || i < i_frz) ? 1 : 0;
+    }
+  region_i_lim_ = i_lim;
+  region_i_frz_ = i_frz;
 }
 
 void Simulation::do_step(int k, RunState& state) {
@@ -283,7 +299,11 @@ void Simulation::do_step(int k, RunState& state) {
     tp = t;
   };
   thermal_->evaluate(state.step, fields_.T);
-  for (std::size_t n = 0; n < N; ++n) {
+  // T > 0 and finite, in one branch-free pass (NaN fails both comparisons);
+  // the node-by-node search below runs only to name the node that failed.
+  bool T_ok = true;
+  for (std::size_t n = 0; n < N; ++n) T_ok &= (fields_.T[n] > 0.0) & (fields_.T[n] < HUGE_VAL);
+  for (std::size_t n = 0; !T_ok && n < N; ++n) {
     if (!std::isfinite(fields_.T[n]))
       throw RunError("step " + std::to_string(k) + ": the thermal field gave a non-finite temperature at node " +
                      std::to_string(n) + " (x = " + fmt(grid_.xn(n)) + " m, y = " + fmt(grid_.yn(n)) + " m)");
@@ -312,8 +332,11 @@ void Simulation::do_step(int k, RunState& state) {
         fields_.u[n + N] += guess_cur_[n + N] - guess_prev_[n + N];
       }
   }
-  for (std::size_t n = 0; n < N; ++n)  // inactive nodes are held at u = 0; frozen ones keep theirs
-    if (inactive_[n]) fields_.u[n] = fields_.u[n + N] = 0.0;
+  for (int j = 0; j < grid_.ny; ++j)  // inactive nodes (columns i >= i_lim) are held at u = 0; frozen ones keep theirs
+    for (int i = region_i_lim_; i < grid_.nx; ++i) {
+      const std::size_t n = grid_.index(i, j);
+      fields_.u[n] = fields_.u[n + N] = 0.0;
+    }
   if (plus_thermal || k == 0) guess_prev_ = guess_cur_;
 
   StepRecord rec;
@@ -348,6 +371,7 @@ void Simulation::do_step(int k, RunState& state) {
     for (std::size_t n = 0; n < N; ++n)
       if (fields_.fixed[n] && !inactive_[n]) fields_.fixed[n] = 0, any_frozen = true;
     if (any_frozen) {
+      region_i_frz_ = -1;  // fixed was edited: the next step's set_active_region redoes its pass
       model_->prepare(state);
       solve();
     }

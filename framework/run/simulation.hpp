@@ -109,6 +109,7 @@ class Simulation {
   std::vector<double> guess_prev_, guess_cur_;
   std::map<std::string, std::string> run_info_;  // filled by plugins through Setup::run_info
   std::vector<std::uint8_t> inactive_;  // ahead of the front, held at u = 0 (subset of fields_.fixed)
+  int region_i_lim_ = -1, region_i_frz_ = -1;  // the columns of the last set_active_region (-1: none yet)
   double T_ref_ = 0;
   std::unique_ptr<ThermalField> thermal_;
   std::unique_ptr<MechanicsModel> model_;
