@@ -376,8 +376,9 @@ void Simulation::do_step(int k, RunState& state) {
       solve();
     }
   }
-  for (double v : fields_.u)
-    if (!std::isfinite(v)) throw RunError("step " + std::to_string(k) + ": non-finite displacement after the solve");
+  bool u_ok = true;  // one branch-free pass: |u| < inf fails for NaN and +-inf
+  for (double v : fields_.u) u_ok &= std::fabs(v) < HUGE_VAL;
+  if (!u_ok) throw RunError("step " + std::to_string(k) + ": non-finite displacement after the solve");
 
   const bool resolve = deck_.run.boolean("resolve");
   const int max_rounds = static_cast<int>(deck_.run.integer("max_rounds"));
