@@ -74,6 +74,21 @@ double inactive_limit(const Deck& d, double front) {
   return start + ib + bands * step;
 }
 
+RegionColumns region_columns(const Deck& d, int nx, double x0, double dx, double front) {
+  const bool front_mode = d.active_region.string("mode") == "front";
+  const double xlim = inactive_limit(d, front), fb = d.active_region.real("freeze_behind");
+  RegionColumns c{nx, 0};
+  if (front_mode)
+    for (int i = 0; i < nx; ++i)
+      if (x0 + (i + 0.5) * dx > xlim) {
+        c.i_lim = i;
+        break;
+      }
+  if (fb > 0)
+    while (c.i_frz < c.i_lim && x0 + (c.i_frz + 0.5) * dx < front - fb) ++c.i_frz;
+  return c;
+}
+
 Schema run_schema() {
   Schema s("run", "the step cycle (Fig. 2)");
   s.add_int("steps", 1600, "number of front advances (Sect. 3: 1600)").range(0, 1e8);
@@ -545,24 +560,17 @@ static Deck load_tree(YAML::Node root, const std::string& file, const std::strin
                    " m, leaving no fixed node (rigid-body modes); start the front further left, "
                    "shorten the run or lower active_region.inactive_beyond");
   }
-  // Something to solve at the first and the last step: the same node test as
-  // Simulation::set_active_region (inactive: x > front + inactive_beyond in
-  // mode front; frozen: x < front - freeze_behind), over the node columns.
+  // Something to solve at the first and the last step: the node test of
+  // Simulation::set_active_region (region_columns: inactive x > front +
+  // inactive_beyond in mode front; frozen x < front - freeze_behind).
   if (grid_ok && cols <= 1e8) {
     const bool front_mode = d.active_region.string("mode") == "front";
     const double ib = d.active_region.real("inactive_beyond"), fb = d.active_region.real("freeze_behind");
     const int nx = static_cast<int>(cols);
     const long long steps = d.run.integer("steps");
     auto active_columns = [&](double front) {
-      long long n = 0;
-      const double xlim = inactive_limit(d, front);  // once a front, not once a column (up to 1e8 columns)
-      for (int i = 0; i < nx; ++i) {
-        const double x = x0 + (i + 0.5) * dx;
-        const bool ina = front_mode && x > xlim;
-        const bool frz = !ina && fb > 0 && x < front - fb;
-        n += (ina || frz) ? 0 : 1;
-      }
-      return n;
+      const RegionColumns c = region_columns(d, nx, x0, dx, front);
+      return c.i_lim - c.i_frz;
     };
     const double f0 = d.cold_front.real("start"), f1 = f0 + d.cold_front.real("increment") * double(steps);
     const double first_x = x0 + 0.5 * dx, last_x = x0 + (nx - 0.5) * dx;

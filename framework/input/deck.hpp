@@ -43,6 +43,16 @@ struct Deck {
 // The one rule for Simulation::set_active_region and the deck's checks.
 double inactive_limit(const Deck& d, double front);
 
+// The active region by node columns at a front, node column i at x = x0 + (i + 0.5) dx (Grid::x):
+// inactive (held at u = 0; mode front only) are the columns i >= i_lim (x > inactive_limit; nx: none),
+// frozen (x < front - freeze_behind, freeze_behind > 0) the columns i < i_frz, i_frz <= i_lim, so the
+// active columns are i_lim - i_frz. The one node test of Simulation::set_active_region and the deck's
+// "something to solve" check.
+struct RegionColumns {
+  int i_lim, i_frz;
+};
+RegionColumns region_columns(const Deck& d, int nx, double x0, double dx, double front);
+
 // Kernel section schemas (also shown by `describe`).
 Schema domain_schema();
 Schema cold_front_schema();

@@ -245,47 +245,27 @@ std::string Simulation::output_path(const std::string& suffix) const {
 void Simulation::set_active_region(const StepInfo& s) {
   // fixed = inactive (ahead, in the oven: held at u = 0, Fig. 1) or frozen
   // (far behind the front, in the bath: held at the displacement it had when
-  // it froze; active_region.freeze_behind, 0 = off).
-  // Both depend on x only, and x grows with the column index i: the inactive
-  // nodes are the columns i >= i_lim, the frozen ones the columns i < i_frz
-  // (i_frz <= i_lim). The per-node pass runs only when (i_lim, i_frz) changed
-  // since the last call (or after fixed was edited: freeze_release verify);
-  // at 405,000 nodes it was about 1 ms a step, with a modulo per node.
-  const bool front_mode = deck_.active_region.string("mode") == "front";
-  const double xlim = inactive_limit(deck_, s.front);  // front + inactive_beyond (release_step: in bands)
-  const double fb = deck_.active_region.real("freeze_behind");
-  const double xfreeze = s.front - fb;
-  const std::size_t N = grid_.size();
-  const int nx = grid_.nx, ny = grid_.ny;
-  int i_lim = nx;  // the first inactive column (x > xlim); nx: none
-  if (front_mode)
-    for (int i = 0; i < nx; ++i)
-      if (grid_.x(i) > xlim) {
-        i_lim = i;
-        break;
-      }
-  int i_frz = 0;  // the first column that is not frozen (x >= xfreeze, or inactive)
-  if (fb > 0)
-    while (i_frz < i_lim && grid_.x(i_frz) < xfreeze) ++i_frz;
-  if (front_mode && i_lim == nx)
+  // it froze; active_region.freeze_behind, 0 = off). Both depend on x only:
+  // the inactive nodes are the columns i >= i_lim, the frozen ones i < i_frz
+  // (region_columns, the deck checks' rule). The pass over the nodes runs only
+  // when (i_lim, i_frz) changed since the last call (or after fixed was edited:
+  // freeze_release verify); it was about 1 ms a step at 405,000 nodes, with a
+  // modulo per node. Inactive nodes get u = 0 before each solve (do_step).
+  const RegionColumns c = region_columns(deck_, grid_.nx, grid_.x0, grid_.dx, s.front);
+  if (deck_.active_region.string("mode") == "front" && c.i_lim == grid_.nx)
     throw RunError("step " + std::to_string(s.step) +
-                   ": the inactive region has vanished (front + inactive_beyond = " + fmt(xlim) +
+                   ": the inactive region has vanished (front + inactive_beyond = " +
+                   fmt(inactive_limit(deck_, s.front)) +
                    " m is past the plate end); the plate would have rigid-body modes");
-  if (i_frz >= i_lim)
+  if (c.i_frz >= c.i_lim)
     throw RunError("step " + std::to_string(s.step) + ": no active node left (active_region.freeze_behind = " +
-                   fmt(fb) + " m freezes everything the inactive region does not hold)");
-  if (inactive_.size() == N && region_i_lim_ == i_lim && region_i_frz_ == i_frz) return;
-  if (inactive_.size() != N) inactive_.assign(N, 0);
-  for (int j = 0; j < ny; ++j)
-    for (int i = 0; i < nx; ++i) {
-      const std::size_t n = grid_.index(i, j);
-      const bool ina = i >= i_lim;
-      if (ina && !inactive_[n]) fields_.u[n] = fields_.u[n + N] = 0.0;
-      inactive_[n] = ina ? 1 : 0;
-      fields_.fixed[n] = (ina || i < i_frz) ? 1 : 0;
-    }
-  region_i_lim_ = i_lim;
-  region_i_frz_ = i_frz;
+                   fmt(deck_.active_region.real("freeze_behind")) +
+                   " m freezes everything the inactive region does not hold)");
+  if (region_i_lim_ == c.i_lim && region_i_frz_ == c.i_frz) return;
+  for (int j = 0; j < grid_.ny; ++j)
+    for (int i = 0; i < grid_.nx; ++i) fields_.fixed[grid_.index(i, j)] = (i >= c.i_lim || i < c.i_frz) ? 1 : 0;
+  region_i_lim_ = c.i_lim;
+  region_i_frz_ = c.i_frz;
 }
 
 void Simulation::do_step(int k, RunState& state) {
@@ -368,8 +348,11 @@ void Simulation::do_step(int k, RunState& state) {
     // Release the frozen nodes and let the same solver finish on the whole
     // active plate: one force evaluation when it is already in equilibrium.
     bool any_frozen = false;
-    for (std::size_t n = 0; n < N; ++n)
-      if (fields_.fixed[n] && !inactive_[n]) fields_.fixed[n] = 0, any_frozen = true;
+    for (int j = 0; j < grid_.ny; ++j)  // the frozen nodes: fixed left of the inactive columns
+      for (int i = 0; i < region_i_lim_; ++i) {
+        const std::size_t n = grid_.index(i, j);
+        if (fields_.fixed[n]) fields_.fixed[n] = 0, any_frozen = true;
+      }
     if (any_frozen) {
       region_i_frz_ = -1;  // fixed was edited: the next step's set_active_region redoes its pass
       model_->prepare(state);

@@ -108,8 +108,9 @@ class Simulation {
   Fields fields_;
   std::vector<double> guess_prev_, guess_cur_;
   std::map<std::string, std::string> run_info_;  // filled by plugins through Setup::run_info
-  std::vector<std::uint8_t> inactive_;  // ahead of the front, held at u = 0 (subset of fields_.fixed)
-  int region_i_lim_ = -1, region_i_frz_ = -1;  // the columns of the last set_active_region (-1: none yet)
+  // The columns of the last set_active_region (-1: none yet): inactive i >= i_lim (held at u = 0,
+  // a subset of fields_.fixed), frozen i < i_frz.
+  int region_i_lim_ = -1, region_i_frz_ = -1;
   double T_ref_ = 0;
   std::unique_ptr<ThermalField> thermal_;
   std::unique_ptr<MechanicsModel> model_;
