@@ -794,7 +794,14 @@ def plot_fig7(pool, out, plt):
     for v in sorted(pts):
         p = pts[v]
         col = colours.get(v, "k")
-        ax.plot([q[0] for q in p], [q[1] for q in p], "o", color=col, label="v = %s mm/s" % fmt(v))
+        # the hybrid's (oscillating arms that branch) open: its wavelength is the arms' before the branch
+        osc = [q for q in p if q[2] != "hybrid"]
+        hyb = [q for q in p if q[2] == "hybrid"]
+        if osc:
+            ax.plot([q[0] for q in osc], [q[1] for q in osc], "o", color=col, label="v = %s mm/s" % fmt(v))
+        if hyb:
+            ax.plot([q[0] for q in hyb], [q[1] for q in hyb], "o", mfc="none", mec=col, mew=1.5,
+                    label="v = %s mm/s, hybrid" % fmt(v))
         if v in fits:
             a, b = fits[v]
             ws = [min(q[0] for q in p), max(q[0] for q in p)]
@@ -804,7 +811,8 @@ def plot_fig7(pool, out, plt):
     ax.set_xlabel("plate width w (mm)")
     ax.set_ylabel("wavelength (mm)")
     ax.set_xlim(12, 19)
-    ax.set_ylim(0, 10)
+    top = max([q[1] for p in pts.values() for q in p] + [9.0])
+    ax.set_ylim(0, math.ceil(top + 1.0))  # every point on the plot (session 16: a hybrid at 13.4 mm)
     ax.grid(alpha=0.3)
     n = sum(len(p) for p in pts.values())
     ax.set_title("Fig. 7: wavelength of the oscillating cases (%d)%s" % (n, "" if n else ": none run yet"), fontsize=9)
