@@ -64,6 +64,13 @@ PAPER_POINTS = {
     (0.1, 11.0): ("straight", "Sect. 4.5"),
     (0.1, 12.0): ("straight", "Sect. 4.5"),
     (0.1, 13.0): ("straight", "Sect. 4.5"),
+    # Sect. 4.6 (added in session 16, before (0.5, 16) ran; Fig. 6's T_gap 135 degC): Fig. 9a/b/c are
+    # v = 0.2 mm/s at w = 10, 13, 16 mm, straight at 10 and 13 by the text, "a constantly undulating
+    # crack path" at 16; Fig. 11a branches at v = 0.5, w = 16. (0.2, 13) is left out: the text calls
+    # it straight (Fig. 9b), Fig. 10's caption an oscillation at v = 0.2, w = 13 mm.
+    (0.2, 10.0): ("straight", "Sect. 4.6, Fig. 9a: straight at w = 10 mm, v = 0.2 mm/s"),
+    (0.2, 16.0): ("oscillating", "Sect. 4.6, Figs. 9c/10: undulating at w = 16 mm, v = 0.2 mm/s"),
+    (0.5, 16.0): ("branched", "Sect. 4.6, Fig. 11a: branched at w = 16 mm, v = 0.5 mm/s"),
 }
 PAPER_W_OSC_005 = 14.0     # Sect. A3: w = 15 mm is "only 1 mm above" w_osc(0.05 mm/s)
 PAPER_LAMBDA_02_15 = 5.7   # mm, Sect. 4.4 (experiment 5.6 mm)
@@ -73,7 +80,8 @@ OVEN_GAP_H = 5.0           # mm, the gap h between bath and oven (Sect. 4.5)
 STATED_ORDER = [(0.05, 6.0), (0.05, 10.0), (0.05, 15.0), (0.05, 18.0),   # Sect. 4.3 inset column
                 (0.05, 14.0), (0.05, 13.0),                              # w_osc(0.05) about 14 mm
                 (0.2, 15.0),                                             # Fig. 7's 5.7 mm
-                (0.1, 11.0), (0.1, 12.0), (0.1, 10.0), (0.1, 13.0)]      # Fig. 8's straight range
+                (0.1, 11.0), (0.1, 12.0), (0.1, 10.0), (0.1, 13.0),      # Fig. 8's straight range
+                (0.2, 10.0), (0.2, 16.0), (0.5, 16.0)]                   # Sect. 4.6 (Figs. 9-11)
 FILL_SPEED_ORDER = [0.05, 0.5, 0.2, 0.1, 0.3, 0.4]   # ends first, then the middle, then the rest
 FILL_WIDTH_LEVELS = [[6, 10, 14, 18], [8, 12, 16], [5, 7, 9, 11, 13, 15, 17]]   # 4, 2, 1 mm apart
 

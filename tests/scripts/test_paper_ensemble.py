@@ -82,13 +82,13 @@ def test_jobs(tmp):
     check(len(set(labels)) == 85, "no case twice")
     first = ["fig6_v0.05_w6", "fig6_v0.05_w10", "fig6_v0.05_w15", "fig6_v0.05_w18", "fig6_v0.05_w14",
              "fig6_v0.05_w13", "fig6_v0.2_w15", "fig6_v0.1_w11", "fig6_v0.1_w12", "fig6_v0.1_w10",
-             "fig6_v0.1_w13"]
-    check(labels[:11] == first, "stated points first: %s" % labels[:11])
-    check(labels[11:15] == ["fig6_v0.5_w6", "fig6_v0.5_w10", "fig6_v0.5_w14", "fig6_v0.5_w18"],
-          "then the 4-mm fill, v = 0.5 first after 0.05: %s" % labels[11:15])
+             "fig6_v0.1_w13", "fig6_v0.2_w10", "fig6_v0.2_w16", "fig6_v0.5_w16"]
+    check(labels[:14] == first, "stated points first: %s" % labels[:14])
+    check(labels[14:18] == ["fig6_v0.5_w6", "fig6_v0.5_w10", "fig6_v0.5_w14", "fig6_v0.5_w18"],
+          "then the 4-mm fill, v = 0.5 first after 0.05: %s" % labels[14:18])
     check(labels[-1] == "fig6_v0.5_w4", "w = 4 mm last")
     # every width level before the next: all 4-mm-spaced widths come before any odd width
-    lev = [int(re.search(r"_w(\d+)", l).group(1)) for l in labels[11:]]
+    lev = [int(re.search(r"_w(\d+)", l).group(1)) for l in labels[14:]]
     odd_first = min(i for i, w in enumerate(lev) if w % 2 == 1)
     check(all(w % 2 == 0 for w in lev[:odd_first]), "even widths before odd ones")
     # the line itself: deck, coordinates, the device jobs' solver options
