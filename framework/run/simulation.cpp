@@ -180,7 +180,7 @@ long Simulation::break_bonds_in_solve(RunState& state) {
     broken_by_criterion_[ci] += static_cast<long long>(b);
     if (b) compute_damage(grid_, stencil_, bonds_, fields_.damage);
   }
-  if (broken) model_->prepare(state);
+  if (broken) timed_prepare(state);
   broken_in_solve_ += broken;
   return broken;
 }
@@ -222,6 +222,12 @@ void Simulation::sync_host_bonds() {
   device_step_->damage_to_host(fields_.damage);
   host_damage_current_ = true;
   host_bonds_stale_ = false;
+}
+
+void Simulation::timed_prepare(RunState& state) {
+  const double t = now_seconds();
+  model_->prepare(state);
+  detail_.model_prepare += now_seconds() - t;
 }
 
 StepInfo Simulation::step_info(int k) const {
@@ -279,6 +285,7 @@ void Simulation::do_step(int k, RunState& state) {
     tp = t;
   };
   thermal_->evaluate(state.step, fields_.T);
+  detail_.thermal_evaluate += now_seconds() - t0;
   // T > 0 and finite, in one branch-free pass (NaN fails both comparisons);
   // the node-by-node search below runs only to name the node that failed.
   bool T_ok = true;
@@ -294,7 +301,7 @@ void Simulation::do_step(int k, RunState& state) {
   }
   set_active_region(state.step);
   lap(times_.thermal);
-  model_->prepare(state);
+  timed_prepare(state);
 
   // Initial guess: unrestricted thermal expansion at step 0; then the previous
   // solution (optionally plus the step's change of the expansion guess).
@@ -355,7 +362,7 @@ void Simulation::do_step(int k, RunState& state) {
       }
     if (any_frozen) {
       region_i_frz_ = -1;  // fixed was edited: the next step's set_active_region redoes its pass
-      model_->prepare(state);
+      timed_prepare(state);
       solve();
     }
   }
@@ -367,6 +374,7 @@ void Simulation::do_step(int k, RunState& state) {
   const int max_rounds = static_cast<int>(deck_.run.integer("max_rounds"));
   for (int round = 0;; ++round) {
     long broken = 0;
+    const double tf = now_seconds();
     if (device_step_) {
       broken = device_round(state);
     } else {
@@ -379,6 +387,7 @@ void Simulation::do_step(int k, RunState& state) {
         broken_by_criterion_[ci] += static_cast<long long>(b);
         if (b) compute_damage(grid_, stencil_, bonds_, fields_.damage);
       }
+      detail_.failure_criteria += now_seconds() - tf;
     }
     rec.bonds_broken += broken;
     rec.rounds = round + 1;
@@ -389,12 +398,16 @@ void Simulation::do_step(int k, RunState& state) {
                 std::to_string(max_rounds) + " re-solve rounds; moving on");
       break;
     }
-    model_->prepare(state);
+    timed_prepare(state);
     solve();
   }
+  const double ta = now_seconds();
   for (auto& a : analysis_) a->on_step(state);
+  const double tu = now_seconds();
+  detail_.analysis_plugins += tu - ta;
   fields_.u_prev = fields_.u;
   if (device_step_) device_step_->end_step();  // the same on the device
+  detail_.u_prev_copy += now_seconds() - tu;
   lap(times_.analysis);
   rec.seconds = now_seconds() - t0;
   records_.push_back(rec);
@@ -443,12 +456,16 @@ void Simulation::warn_if_crawling(int k) {
 // on the device, so that the damage need not come back either.
 long Simulation::device_round(RunState& state) {
   DeviceStep& ds = *device_step_;
+  const double t0 = now_seconds();
   const long broken = device_criteria(ds, state);
+  const double t1 = now_seconds();
+  detail_.failure_criteria += t1 - t0;  // the kernels' launches, and their counts' synchronisations
   if (broken) ds.bonds_to_host(bonds_);
   if (broken || !host_damage_current_) {
     ds.damage_to_host(fields_.damage);
     host_damage_current_ = true;
   }
+  detail_.failure_to_host += now_seconds() - t1;
   host_velocity_stale_ = true;
   return broken;
 }
@@ -626,6 +643,9 @@ void Simulation::write_summary(const std::string& status, double wall) {
   for (const auto& [k, v] : solver_->statistics()) summary_.set("solver." + k, v);
   PhaseTimes::each(times_, [&](const char* name, double sec) {
     summary_.set(std::string("time.") + name + "_seconds", sec);
+  });
+  PhaseDetail::each(detail_, [&](const char* name, double sec) {
+    summary_.set(std::string("time.detail.") + name + "_seconds", sec);
   });
   for (const auto& [k, v] : thermal_->statistics())
     summary_.set(k.rfind("thermal.", 0) == 0 ? k : "thermal." + k, v);

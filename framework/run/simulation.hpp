@@ -142,6 +142,23 @@ class Simulation {
       f("analysis", t.analysis), f("output", t.output), f("checkpoint", t.checkpoint);
     }
   } times_;
+  // Parts of the phases above, for the host's share of a GPU run's step cycle (issue 15): the
+  // thermal plugin's evaluate (thermal), the model's prepare calls (prepare; the re-solve rounds'
+  // too), the failure criteria and the copies of bonds and damage to the host (failure), the
+  // analysis plugins and the u_prev copy (analysis). This process's segment only (not kept in
+  // the checkpoint: a resumed run's time.detail.* count from the resume); summary keys
+  // time.detail.NAME_seconds.
+  struct PhaseDetail {
+    double thermal_evaluate = 0, model_prepare = 0, failure_criteria = 0, failure_to_host = 0;
+    double analysis_plugins = 0, u_prev_copy = 0;
+    template <class Self, class F>
+    static void each(Self& t, F&& f) {
+      f("thermal_evaluate", t.thermal_evaluate), f("model_prepare", t.model_prepare);
+      f("failure_criteria", t.failure_criteria), f("failure_to_host", t.failure_to_host);
+      f("analysis_plugins", t.analysis_plugins), f("u_prev_copy", t.u_prev_copy);
+    }
+  } detail_;
+  void timed_prepare(RunState& state);  // model_->prepare, its time in detail_.model_prepare
   Summary summary_;
   std::string out_dir_;
   DirLock lock_;  // held for the whole run(); declared before output_ so it outlives it

@@ -334,6 +334,25 @@ TEST_CASE("the summary has the documented keys", "[driver]") {
   }
   CHECK(s.summary().number("time.solve_seconds") > 0);
   CHECK(sum <= s.summary().number("run.wall_seconds"));
+  // the parts of the phases (time.detail.*) lie inside their phases: timed on the same clock
+  // between the phases' laps. Tolerance 1e-6 s: each difference of two steady_clock readings
+  // (about 1e6 s since boot) is rounded to 1.2e-10 s; this run takes fewer than 100 of them.
+  auto t = [&](const char* k) {
+    INFO(k);
+    REQUIRE(s.summary().has(k));
+    CHECK(s.summary().number(k) >= 0);
+    return s.summary().number(k);
+  };
+  const double eps = 1e-6;
+  CHECK(t("time.detail.thermal_evaluate_seconds") <= t("time.thermal_seconds") + eps);
+  // the model's prepare before each solve (prepare phase); none inside this deck's ncg solves
+  CHECK(t("time.detail.model_prepare_seconds") <= t("time.prepare_seconds") + eps);
+  CHECK(t("time.detail.model_prepare_seconds") > 0);
+  CHECK(t("time.detail.failure_criteria_seconds") + t("time.detail.failure_to_host_seconds") <=
+        t("time.failure_seconds") + eps);
+  CHECK(t("time.detail.failure_to_host_seconds") == 0);  // the CPU backend copies nothing
+  CHECK(t("time.detail.analysis_plugins_seconds") + t("time.detail.u_prev_copy_seconds") <=
+        t("time.analysis_seconds") + eps);
   // self-describing: a kept summary alone says what it measured and with what
   CHECK(s.summary().text("solver.type") == "\"ncg\"");
   CHECK(s.summary().text("execution.backend") == "\"cpu\"");
