@@ -155,6 +155,31 @@ def estimate_seconds(w_mm, steps=STEPS, preconditioner="block_jacobi"):
     return START_SECONDS + PRECONDITIONERS[preconditioner][1] * nodes(w_mm) * steps
 
 
+# A case next to a branched one (or to an oscillation of 1 mm or more) costs more than the
+# node-based estimate: its solves after the bond breaks need more iterations. Session 16 (gmg, H100,
+# 432k-486k nodes): branched, hybrid and 2-mm oscillations 185-190 s against 52-58 s for straight
+# cracks (3.3-3.6x); session 13's v 0.5 w 18: 2.0x. So x HARD_FACTOR where a completed neighbour at
+# the same speed, within HARD_RADIUS_MM in w, is such a case: the batch's budget then skips it
+# rather than cutting it at its limit (session 16: v 0.3 w 18 cut at 119 s, estimated 76 s).
+HARD_FACTOR = 3.0
+HARD_RADIUS_MM = 2.0
+HARD_CLASSES = ("branched", "hybrid", "multiple_branching")
+
+
+def hard_neighbour(pool, v, w):
+    """'v V w W CLASS' of a completed neighbour that makes (v, w) costly, or ''."""
+    for (vv, ww), c in sorted(pool.items()):
+        if abs(vv - v) > 1e-9 or ww == w or abs(ww - w) > HARD_RADIUS_MM + 1e-9:
+            continue
+        if c["status"][0] != "completed":
+            continue
+        cls = c["summary"].get("crack.class", "")
+        amp = 1e3 * num(c["summary"].get("crack.amplitude"))
+        if cls in HARD_CLASSES or (cls in OSCILLATING_CLASSES and math.isfinite(amp) and amp >= 1.0):
+            return "w %s %s" % (fmt(ww), cls)
+    return ""
+
+
 def read_summary(path):
     """The summary's `key: value` lines as strings (quotes removed)."""
     d = {}
@@ -323,6 +348,10 @@ def cmd_jobs(args):
                 continue
             retry = "retry: stored %s as %s (%s)" % (c["rel"], c["status"][0], c["status"][1])
         est = estimate_seconds(w, preconditioner=args.preconditioner)
+        hard = hard_neighbour(pool, v, w)
+        if hard:
+            est *= HARD_FACTOR
+            retry = ("%s; " % retry if retry else "") + "x%g: neighbour %s" % (HARD_FACTOR, hard)
         if c is not None:
             # a retry costs at least what the stored run took, scaled to the whole run (a branched
             # case takes 2-4x the node-based estimate: session 13's v 0.5 w 18 needed 299 s for 1577
