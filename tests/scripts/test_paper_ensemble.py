@@ -135,6 +135,17 @@ def test_jobs(tmp):
     check(re.search(r"est 400 s;.*retry: stored fig6/v0\.05_w15", out), "retry estimate of a 4-at-once run: " +
           [l for l in out.splitlines() if "fig6/v0.05_w15" in l][0])
     shutil.rmtree(d)
+    # a neighbour (same speed, w within 2 mm) that branched: x3 (session 16: 185-190 s against 52-58 s)
+    d = store(root, 6, 0.3, 16, cls="branched")
+    rc, out = run("--data", root, "jobs", "--figure", "6")
+    note = lambda lab: out.split("\n" + lab + " ")[0].splitlines()[-1]
+    base18 = pe.estimate_seconds(18)
+    check("est %.0f s" % (3 * base18) in note("fig6_v0.3_w18") and "x3: neighbour w 16 branched" in note("fig6_v0.3_w18"),
+          "w 18 next to a branched w 16: " + note("fig6_v0.3_w18"))
+    check("x3: neighbour w 16 branched" in note("fig6_v0.3_w14"), "w 14 too: " + note("fig6_v0.3_w14"))
+    check("neighbour" not in note("fig6_v0.3_w10") and "neighbour" not in note("fig6_v0.4_w16"),
+          "not 6 mm away, nor at another speed")
+    shutil.rmtree(d)
     # --max and --budget-seconds
     rc, out = run("--data", root, "jobs", "--figure", "6", "--max", "3")
     check(job_labels(out) == ["fig6_v0.05_w10", "fig6_v0.05_w15", "fig6_v0.05_w18"], "--max 3")
