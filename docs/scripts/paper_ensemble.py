@@ -167,7 +167,7 @@ HARD_CLASSES = ("branched", "hybrid", "multiple_branching")
 
 
 def hard_neighbour(pool, v, w):
-    """'v V w W CLASS' of a completed neighbour that makes (v, w) costly, or ''."""
+    """'w W CLASS' of a completed neighbour at speed v that makes (v, w) costly, or ''."""
     for (vv, ww), c in sorted(pool.items()):
         if abs(vv - v) > 1e-9 or ww == w or abs(ww - w) > HARD_RADIUS_MM + 1e-9:
             continue

@@ -180,7 +180,7 @@ long Simulation::break_bonds_in_solve(RunState& state) {
     broken_by_criterion_[ci] += static_cast<long long>(b);
     if (b) compute_damage(grid_, stencil_, bonds_, fields_.damage);
   }
-  if (broken) timed_prepare(state);
+  if (broken) model_->prepare(state);  // inside the solve phase: not in detail_.model_prepare
   broken_in_solve_ += broken;
   return broken;
 }
