@@ -464,10 +464,38 @@ bool LinearPcgSolver::update_incrementally(const LinearProblem& pb) {
   return true;
 }
 
+namespace {
+// A's arrays can take nnz entries, with 1/8 headroom when they grow (to be
+// called after A.resize, which empties them): a matrix rebuilt at a slightly
+// larger size (the active region grew) reuses its memory. Eigen's
+// resizeNonZeros alone reallocates to the exact size and copies the old
+// entries; the fresh pages' faults were most of an assembly's time (Fig. 5c
+// on the CPU, session 17: docs/performance.md).
+void reserve_nonzeros(Eigen::SparseMatrix<double, Eigen::RowMajor>& A, long long nnz) {
+  using SI = Eigen::SparseMatrix<double, Eigen::RowMajor>::StorageIndex;
+  if (A.data().allocatedSize() >= static_cast<Eigen::Index>(nnz)) return;
+  A.data().clear();
+  A.data().squeeze();  // frees the old arrays: nothing to copy
+  A.data().reserve(static_cast<Eigen::Index>(
+      std::min<long long>(nnz + nnz / 8, static_cast<long long>(std::numeric_limits<SI>::max()))));
+}
+}  // namespace
+
 Eigen::SparseMatrix<double, Eigen::RowMajor> LinearPcgSolver::compacted() const {
-  if (dead_count_ == 0) return K_;
+  Eigen::SparseMatrix<double, Eigen::RowMajor> C;
+  compact_into(C);
+  return C;
+}
+
+void LinearPcgSolver::compact_into(Eigen::SparseMatrix<double, Eigen::RowMajor>& C) const {
   using SpMat = Eigen::SparseMatrix<double, Eigen::RowMajor>;
   using SI = SpMat::StorageIndex;
+  if (dead_count_ == 0) {  // a copy into C's own memory (C = K_ would reallocate C at K_'s exact size)
+    C.resize(K_.rows(), K_.cols());
+    reserve_nonzeros(C, K_.nonZeros());
+    C = K_;
+    return;
+  }
   const Eigen::Index rows = K_.rows();
   const SI* op = K_.outerIndexPtr();
   const SI* ip = K_.innerIndexPtr();
@@ -480,7 +508,8 @@ Eigen::SparseMatrix<double, Eigen::RowMajor> LinearPcgSolver::compacted() const 
     outer[i + 1] = c;
   }
   for (Eigen::Index i = 0; i < rows; ++i) outer[i + 1] += outer[i];
-  SpMat C(rows, K_.cols());
+  C.resize(rows, K_.cols());
+  reserve_nonzeros(C, outer[rows]);
   C.resizeNonZeros(static_cast<Eigen::Index>(outer[rows]));
   SI* cop = C.outerIndexPtr();
   SI* cip = C.innerIndexPtr();
@@ -492,7 +521,6 @@ Eigen::SparseMatrix<double, Eigen::RowMajor> LinearPcgSolver::compacted() const 
     for (SI q = op[i]; q < op[i + 1]; ++q)
       if (!dead_[q]) cip[p] = ip[q], cvp[p] = vp[q], ++p;
   }
-  return C;
 }
 
 bool LinearPcgSolver::can_reuse(const LinearProblem& pb, const LinearBondStiffness& ks) const {
@@ -622,7 +650,8 @@ void LinearPcgSolver::assemble(const LinearProblem& pb, const std::vector<double
   PERITHERM_VERIFY(nnz < static_cast<long long>(std::numeric_limits<SI>::max()),
                    "linear_pcg: the assembled matrix has too many entries for 32-bit indices "
                    "(use operator: matrix_free)");
-  K_.resize(2 * R, 2 * R);
+  K_.resize(2 * R, 2 * R);  // keeps the arrays (emptied): reserve_nonzeros grows them with headroom
+  reserve_nonzeros(K_, nnz);
   K_.resizeNonZeros(static_cast<Eigen::Index>(nnz));
   SI* op = K_.outerIndexPtr();
   SI* ip = K_.innerIndexPtr();
@@ -685,7 +714,7 @@ void LinearPcgSolver::build_preconditioner(const LinearProblem& pb, const std::v
   if (o_.preconditioner == Precond::Gmg) build_gmg(pb);
   if (o_.preconditioner == Precond::IncompleteCholesky) {
     if (!impl_) impl_ = std::make_unique<Impl>();
-    impl_->Kc = compacted();  // the fresh assembly's pattern: the factor does not see the broken bonds
+    impl_->Kc = compacted();  // the fresh assembly's pattern: the factor does not see the broken bonds (column-major: a conversion)
     impl_->ic.setInitialShift(o_.ic_shift);
     impl_->ic.compute(impl_->Kc);
     PERITHERM_VERIFY(impl_->ic.info() == Eigen::Success,
@@ -726,10 +755,10 @@ void LinearPcgSolver::build_amg(const LinearProblem& pb) {
   ao.aggregate = o_.amg_aggregate;
   ao.smoothing = o_.amg_smoothing;
   ao.filter_radius = o_.amg_filter;
-  I.amg = std::make_unique<SaAmg>(ao);
+  if (!I.amg) I.amg = std::make_unique<SaAmg>(ao);  // kept: its setup reuses the fine level's block copy
   const std::vector<SaAmgNode> nodes = unknown_nodes(row_node_, g);
   if (o_.amg_lag > 0 || dead_count_ > 0) {
-    I.amg_K = compacted();  // the fresh assembly's pattern (sa_amg reads pinned rows from it)
+    compact_into(I.amg_K);  // the fresh assembly's pattern (sa_amg reads pinned rows from it), in amg_K's memory
     I.amg->setup(I.amg_K, nodes);
   } else {
     I.amg_K.resize(0, 0);

@@ -140,6 +140,8 @@ class LinearPcgSolver final : public Solver {
   // (compact_matrix() gives the fresh assembly's pattern).
   const Eigen::SparseMatrix<double, Eigen::RowMajor>& matrix() const { return K_; }
   Eigen::SparseMatrix<double, Eigen::RowMajor> compact_matrix() const { return compacted(); }
+  // the same into a kept matrix, reusing its memory (as the lagged amg's copy does)
+  void compact_matrix(Eigen::SparseMatrix<double, Eigen::RowMajor>& into) const { compact_into(into); }
   // Row of a dof in SoA numbering (n for x, n + N for y), or -1 (fixed node,
   // node without a stiff direction).
   const std::vector<long>& dof_row() const { return dof_row_; }
@@ -171,6 +173,7 @@ class LinearPcgSolver final : public Solver {
   // K without the entries of bonds broken since its assembly: exactly the
   // matrix a fresh assembly gives (pattern and values).
   Eigen::SparseMatrix<double, Eigen::RowMajor> compacted() const;
+  void compact_into(Eigen::SparseMatrix<double, Eigen::RowMajor>& C) const;  // the same, in C's memory
   void build_preconditioner(const LinearProblem& pb, const std::vector<double>& dg);
   void build_amg(const LinearProblem& pb);
   void build_gmg(const LinearProblem& pb);

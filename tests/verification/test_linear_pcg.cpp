@@ -279,6 +279,15 @@ TEST_CASE("linear_pcg incremental: K updated in place after random bond breaks i
     std::uniform_int_distribution<std::size_t> node(0, N - 1);
     std::uniform_int_distribution<int> off(0, p.st.force_count - 1);
     std::uniform_real_distribution<double> U(-1, 1);
+    // a kept matrix that compact_matrix(into) refills each round: first too small (it grows), then
+    // larger than needed (bonds broke): the same entries as a fresh copy, bit for bit
+    Eigen::SparseMatrix<double, Eigen::RowMajor> kept(2, 2);
+    kept.insert(0, 0) = 1.0;
+    kept.makeCompressed();
+    inc.compact_matrix(kept);  // no bond broke yet: a copy of K
+    REQUIRE(kept.nonZeros() == inc.matrix().nonZeros());
+    CHECK(std::equal(kept.valuePtr(), kept.valuePtr() + kept.nonZeros(), inc.matrix().valuePtr()));
+    CHECK(std::equal(kept.innerIndexPtr(), kept.innerIndexPtr() + kept.nonZeros(), inc.matrix().innerIndexPtr()));
     for (int round = 0; round < 3; ++round) {
       int broke = 0;
       while (broke < 40) {
@@ -311,6 +320,12 @@ TEST_CASE("linear_pcg incremental: K updated in place after random bond breaks i
       CHECK(std::equal(Ki.outerIndexPtr(), Ki.outerIndexPtr() + Ki.rows() + 1, Kf.outerIndexPtr()));
       CHECK(std::equal(Ki.innerIndexPtr(), Ki.innerIndexPtr() + Ki.nonZeros(), Kf.innerIndexPtr()));
       CHECK(std::equal(Ki.valuePtr(), Ki.valuePtr() + Ki.nonZeros(), Kf.valuePtr()));  // bitwise
+      inc.compact_matrix(kept);
+      REQUIRE(kept.rows() == Kf.rows());
+      REQUIRE(kept.nonZeros() == Kf.nonZeros());
+      CHECK(std::equal(kept.outerIndexPtr(), kept.outerIndexPtr() + kept.rows() + 1, Kf.outerIndexPtr()));
+      CHECK(std::equal(kept.innerIndexPtr(), kept.innerIndexPtr() + kept.nonZeros(), Kf.innerIndexPtr()));
+      CHECK(std::equal(kept.valuePtr(), kept.valuePtr() + kept.nonZeros(), Kf.valuePtr()));
       std::vector<double> d(2 * N), Kdi(2 * N), Kdf(2 * N);
       for (auto& v : d) v = U(rng);
       inc.apply(d, Kdi);
