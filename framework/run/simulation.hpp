@@ -144,10 +144,10 @@ class Simulation {
   } times_;
   // Parts of the phases above, for the host's share of a GPU run's step cycle (issue 15): the
   // thermal plugin's evaluate (thermal), the model's prepare calls before the solves (prepare; the
-  // re-solve rounds' too, not those inside a dynamic solver's time loop), the failure criteria and the copies of bonds and damage to the host (failure), the
-  // analysis plugins and the u_prev copy (analysis). This process's segment only (not kept in
-  // the checkpoint: a resumed run's time.detail.* count from the resume); summary keys
-  // time.detail.NAME_seconds.
+  // re-solve rounds' too, not those inside a dynamic solver's time loop), the failure criteria and
+  // the copies of bonds and damage to the host (failure), the analysis plugins and the u_prev
+  // copy (analysis). This process's segment only (not kept in the checkpoint: a resumed run's
+  // time.detail.* count from the resume); summary keys time.detail.NAME_seconds.
   struct PhaseDetail {
     double thermal_evaluate = 0, model_prepare = 0, failure_criteria = 0, failure_to_host = 0;
     double analysis_plugins = 0, u_prev_copy = 0;

@@ -465,12 +465,12 @@ bool LinearPcgSolver::update_incrementally(const LinearProblem& pb) {
 }
 
 namespace {
-// A's arrays can take nnz entries, with 1/8 headroom when they grow (to be
-// called after A.resize, which empties them): a matrix rebuilt at a slightly
-// larger size (the active region grew) reuses its memory. Eigen's
-// resizeNonZeros alone reallocates to the exact size and copies the old
-// entries; the fresh pages' faults were most of an assembly's time (Fig. 5c
-// on the CPU, session 17: docs/performance.md).
+// A's arrays can take nnz entries, with 1/8 headroom when they must grow (the
+// old entries are dropped, not copied: call it only before A is refilled), so
+// that a matrix rebuilt slightly larger (the active region grew) reuses its
+// memory. Eigen's resizeNonZeros alone reallocates to the exact size and
+// copies the old entries; the fresh pages' faults were most of an assembly's
+// time (Fig. 5c on the CPU, session 17: docs/performance.md).
 void reserve_nonzeros(Eigen::SparseMatrix<double, Eigen::RowMajor>& A, long long nnz) {
   using SI = Eigen::SparseMatrix<double, Eigen::RowMajor>::StorageIndex;
   if (A.data().allocatedSize() >= static_cast<Eigen::Index>(nnz)) return;
@@ -490,7 +490,7 @@ Eigen::SparseMatrix<double, Eigen::RowMajor> LinearPcgSolver::compacted() const 
 void LinearPcgSolver::compact_into(Eigen::SparseMatrix<double, Eigen::RowMajor>& C) const {
   using SpMat = Eigen::SparseMatrix<double, Eigen::RowMajor>;
   using SI = SpMat::StorageIndex;
-  if (dead_count_ == 0) {  // a copy into C's own memory (C = K_ would reallocate C at K_'s exact size)
+  if (dead_count_ == 0) {  // a copy in C's memory (headroom first: C = K_ alone grows it to the exact size)
     C.resize(K_.rows(), K_.cols());
     reserve_nonzeros(C, K_.nonZeros());
     C = K_;
@@ -714,7 +714,7 @@ void LinearPcgSolver::build_preconditioner(const LinearProblem& pb, const std::v
   if (o_.preconditioner == Precond::Gmg) build_gmg(pb);
   if (o_.preconditioner == Precond::IncompleteCholesky) {
     if (!impl_) impl_ = std::make_unique<Impl>();
-    impl_->Kc = compacted();  // the fresh assembly's pattern: the factor does not see the broken bonds (column-major: a conversion)
+    impl_->Kc = compacted();  // the fresh assembly's pattern: the factor does not see the broken bonds
     impl_->ic.setInitialShift(o_.ic_shift);
     impl_->ic.compute(impl_->Kc);
     PERITHERM_VERIFY(impl_->ic.info() == Eigen::Success,
