@@ -34,6 +34,7 @@ import os
 import re
 import sys
 import tempfile
+import textwrap
 
 EXIT_FAIL, EXIT_USAGE, EXIT_MISSING = 1, 2, 3
 PACKAGES = {"numpy": "python3-numpy", "h5py": "python3-h5py", "matplotlib": "python3-matplotlib"}
@@ -491,7 +492,10 @@ def cmd_panel(args):
         im = draw_damage(ax, r, sname, legend=(q == 0)) or im
         name = labels[q] if labels else os.path.splitext(os.path.basename(r.path))[0]
         t = crack_title(r, sname == r.steps[-1])
-        ax.set_title("%s, step %d%s" % (name, int(sname), (": " + t) if t else ""), fontsize=9)
+        title = "%s, step %d%s" % (name, int(sname), (": " + t) if t else "")
+        if cols > 1:   # a column is about 5 inches wide: long titles would run into the next panel's
+            title = "\n".join(textwrap.wrap(title, 62))
+        ax.set_title(title, fontsize=9)
     for q in range(n, rows * cols):
         axes[q // cols][q % cols].axis("off")
     if im is not None:
