@@ -105,6 +105,11 @@ struct LinearPcgSolver::Impl {
   mutable std::vector<double> g_r, g_z;  // [x | y] vectors of the cycle
   long gmg_age = 0, gmg_fresh_iterations = -1;
   bool gmg_stale = false;
+  // amg on a plate with no fixed node: the rigid-body modes (orthonormal, on the unknowns) that
+  // solve() projects out of the right-hand side; pcg() projects them out of each preconditioned
+  // residual too, since the hierarchy's singular coarse level inverts them with an arbitrary
+  // (large) share that leaves p nearly in K's null space. Empty otherwise.
+  std::vector<Eigen::VectorXd> amg_rigid;
 };
 
 Schema linear_pcg_schema() {
@@ -917,7 +922,13 @@ long LinearPcgSolver::pcg(const Eigen::VectorXd& rhs, Eigen::VectorXd& x, double
   long it = 0;
   ok = rr <= target2;
   if (!ok) {
+    static const std::vector<Eigen::VectorXd> no_modes;
+    const auto& rigid = impl_ ? impl_->amg_rigid : no_modes;  // impl_: only ic, amg and gmg make one
+    auto deflate_z = [&] {
+      for (const auto& m : rigid) z -= m.dot(z) * m;
+    };
     precondition(r, z);
+    deflate_z();
     p = z;
     double rz = ddot(r, z);
     while (it < o_.max_linear_iterations) {
@@ -934,6 +945,7 @@ long LinearPcgSolver::pcg(const Eigen::VectorXd& rhs, Eigen::VectorXd& x, double
         break;
       }
       precondition(r, z);
+      deflate_z();
       const double rz_new = ddot(r, z);
       p = z + (rz_new / rz) * p;
       rz = rz_new;
@@ -1038,11 +1050,14 @@ SolveReport LinearPcgSolver::solve(MechanicsModel& model, std::span<double> u, c
   // them; the multigrid's coarse correction resolves that direction and puts a rigid rotation
   // into du, which the nonlinear force rejects (every solve fell back to ncg: session 7). The
   // rigid modes (on the active rows, orthonormalised) are projected out of the right-hand side
-  // and out of each correction. The other preconditioners barely excite that direction and
-  // keep their iterates. The GPU gmg projects the same modes (cuda/pcg_cuda.cu, RigidModes:
-  // orthogonalised analytically in grid indices, the same span).
+  // and out of each correction. amg has the same rigid-body modes in its coarse space and does
+  // the same once the plate's displacements are large (the reference rotation's share of F grows
+  // with u): Fig. 6 v 0.3 w 8 and v 0.2 w 9 fell back to ncg at every step from step 1413-1438
+  // (session 17), so it projects them too. The other preconditioners barely excite that
+  // direction and keep their iterates. The GPU gmg projects the same modes (cuda/pcg_cuda.cu,
+  // RigidModes: orthogonalised analytically in grid indices, the same span).
   std::vector<Eigen::VectorXd> rigid;
-  if (o_.preconditioner == Precond::Gmg && R > 0 &&
+  if ((o_.preconditioner == Precond::Gmg || o_.preconditioner == Precond::Amg) && R > 0 &&
       std::none_of(key_fixed_.begin(), key_fixed_.end(), [](auto f) { return f != 0; })) {
     const Eigen::MatrixXd B = rigid_body_modes(unknown_nodes(row_node_, pb.grid));
     for (int m = 0; m < 3; ++m) {
@@ -1057,6 +1072,7 @@ SolveReport LinearPcgSolver::solve(MechanicsModel& model, std::span<double> u, c
   auto deflate = [&](Eigen::VectorXd& v) {
     for (const auto& q : rigid) v -= q.dot(v) * q;
   };
+  if (impl_) impl_->amg_rigid = o_.preconditioner == Precond::Amg ? rigid : std::vector<Eigen::VectorXd>{};
   auto gather = [&](const std::vector<double>& v) {
     for (long r = 0; r < R; ++r) {
       const std::size_t n = static_cast<std::size_t>(row_node_[r]);

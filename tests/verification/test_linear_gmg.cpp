@@ -372,27 +372,30 @@ TEST_CASE("linear_pcg gmg: isolated nodes, collinear and diagonal-only bonds (me
   CHECK(fallbacks[1] <= fallbacks[0]);
 }
 
-TEST_CASE("linear_pcg gmg: a plate with no fixed node (rigid-body modes) converges without the ncg fallback",
-          "[linear_pcg][gmg]") {
+TEST_CASE("linear_pcg gmg and amg: a plate with no fixed node (rigid-body modes) converges without the ncg fallback",
+          "[linear_pcg][gmg][amg]") {
   // Session 7: with active_region.mode all every gmg solve of the quick deck fell back to ncg
   // (81 of 81) until the rigid-body modes were projected out of the right-hand side and the
-  // corrections. Here the cracked quench-like plate with nothing fixed: with fallback_ncg off a
-  // correction that does not reduce |F| ends the solve unconverged, so `converged` fails there.
+  // corrections. Session 18: amg (rigid-body modes in its coarse space too) did the same late in
+  // Fig. 6 runs (v 0.3 w 8 from step 1438), and projects them now. Here the cracked quench-like
+  // plate with nothing fixed: with fallback_ncg off a correction that does not reduce |F| ends
+  // the solve unconverged, so `converged` fails there.
+  const Precond pc = GENERATE(Precond::Gmg, Precond::Amg);
   const double L = 18e-3;
   Plate p(L, L / 2, 0.4e-3, 4, 0.0, -L / 4);
   quench_like(p, L);
   std::fill(p.fixed.begin(), p.fixed.end(), 0);
   p.prepare();
   LinearPcgOptions o;
-  o.preconditioner = Precond::Gmg;
+  o.preconditioner = pc;
   o.eps_cg = 1e-8;
   o.fallback_ncg = false;
   LinearPcgSolver s{o};
   std::vector<double> u(2 * p.N());
   p.model->thermal_expansion_guess(u);
   const auto rep = s.solve(*p.model, u, problem(p));
-  std::printf("floating plate, gmg: converged %d, PCG iterations %ld, corrections %ld\n", int(rep.converged),
-              s.stats().pcg_iterations, s.stats().corrections);
+  std::printf("floating plate, %s: converged %d, PCG iterations %ld, corrections %ld\n",
+              pc == Precond::Gmg ? "gmg" : "amg", int(rep.converged), s.stats().pcg_iterations, s.stats().corrections);
   REQUIRE(rep.converged);
   CHECK(s.stats().fallbacks == 0);
 }
