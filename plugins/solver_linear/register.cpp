@@ -38,6 +38,7 @@ void register_solver_linear(Registry& reg) {
         g.gmg_scale = o.gmg_scale;
         g.max_linear_iterations = o.max_linear_iterations;
         g.max_corrections = o.max_corrections;
+        g.backtrack = o.backtrack;
         g.fallback_ncg = o.fallback_ncg;
         g.stop_on_failure = o.stop_on_failure;
         s.log.info("solver.linear_pcg: on the GPU (matrix-free K, " + p.string("preconditioner") + ")");

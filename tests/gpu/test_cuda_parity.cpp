@@ -421,6 +421,7 @@ static std::pair<std::map<std::string, double>, std::map<std::string, double>> l
   CHECK(rel < 20 * eps);
   CHECK(std::abs(rg.iterations - rc.iterations) <= 5 + rc.iterations / 10);
   CHECK(stg.at("linear_corrections") == stc.at("linear_corrections"));
+  CHECK(stg.at("linear_backtracks") == stc.at("linear_backtracks"));  // the GPU halves as the CPU (session 18)
   CHECK(rg.force_evaluations == rc.force_evaluations);
   return {stc, stg};
 }

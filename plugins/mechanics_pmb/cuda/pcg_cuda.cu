@@ -386,6 +386,11 @@ __global__ void k_add(double* u, const double* x, int n) {
   for (int i = blockIdx.x * blockDim.x + threadIdx.x; i < n; i += gridDim.x * blockDim.x) u[i] += x[i];
 }
 
+// Backtracking (linear_pcg.cpp's `update(a)` after u = u_keep): u = keep + a x.
+__global__ void k_keep_plus(double* u, const double* keep, const double* x, double a, int n) {
+  for (int i = blockIdx.x * blockDim.x + threadIdx.x; i < n; i += gridDim.x * blockDim.x) u[i] = keep[i] + a * x[i];
+}
+
 }  // namespace
 
 struct CudaLinearPcgSolver::Buffers {
@@ -430,6 +435,7 @@ CudaLinearPcgSolver::~CudaLinearPcgSolver() = default;
 std::map<std::string, double> CudaLinearPcgSolver::statistics() const {
   std::map<std::string, double> m{{"linear_pcg_solves", double(pcg_solves_)},   {"linear_corrections", double(corrections_)},
                                   {"linear_fallbacks", double(fallbacks_)},     {"linear_pcg_iterations", double(pcg_iterations_)},
+                                  {"linear_backtracks", double(backtracks_)},
                                   {"linear_solve_seconds", seconds_},          {"linear_solves", double(solves_)}};
   if (o_.preconditioner == CudaPcgOptions::Gmg) {  // the CPU linear_pcg's keys
     m["gmg_builds"] = double(gmg_builds_);
@@ -447,7 +453,8 @@ template <class Self, class F>
 void CudaLinearPcgSolver::each_counter(Self& s, F&& f) {
   f("linear_solves", s.solves_), f("linear_pcg_solves", s.pcg_solves_);
   f("linear_pcg_iterations", s.pcg_iterations_), f("linear_corrections", s.corrections_);
-  f("linear_fallbacks", s.fallbacks_), f("linear_solve_seconds", s.seconds_), f("gmg_builds", s.gmg_builds_);
+  f("linear_fallbacks", s.fallbacks_), f("linear_backtracks", s.backtracks_), f("linear_solve_seconds", s.seconds_);
+  f("gmg_builds", s.gmg_builds_);
   f("gmg_lagged", s.gmg_lagged_), f("linear_precond_seconds", s.precond_seconds_);
 }
 
@@ -751,7 +758,16 @@ struct CudaLinearPcgSolver::Run {
       PT_CUDA(cudaGetLastError());
       ++k;
       ++S.corrections_;
-      const double r2 = residual();
+      double r2 = residual();
+      // Backtracking, as the CPU: u = keep + a du with a = 1/2, 1/4, ... while |F| is not reduced
+      // (the reference K overshoots where the tangent has moved away from it).
+      for (int b = 0; b < S.o_.backtrack && !(std::isfinite(r2) && r2 < res2); ++b) {
+        k_keep_plus<<<std::min<int>((int(n2) + 255) / 256, DeviceMechanics::kVecBlocksMax), 256, 0, sm>>>(
+            B.u.get(), B.keep.get(), B.x.get(), std::ldexp(1.0, -(b + 1)), int(n2));
+        PT_CUDA(cudaGetLastError());
+        ++S.backtracks_;
+        r2 = residual();
+      }
       if (!std::isfinite(r2) || r2 >= res2) {
         PT_CUDA(cudaMemcpyAsync(B.u.get(), B.keep.get(), sizeof(double) * n2, cudaMemcpyDeviceToDevice, sm));
         why = std::isfinite(r2) ? "a correction did not reduce |F|" : "a correction gave a non-finite force";

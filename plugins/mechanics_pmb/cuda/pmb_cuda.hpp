@@ -125,6 +125,7 @@ struct CudaPcgOptions {
   int preconditioner = BlockJacobi;
   long max_linear_iterations = 2000;
   long max_corrections = 10;
+  int backtrack = 3;  // halvings of a correction that does not reduce |F| before the fallback (as the CPU's)
   bool fallback_ncg = true;
   bool stop_on_failure = true;
   // gmg (the geometric multigrid, gmg_cuda.cuh): linear_pcg's gmg_* keys
@@ -156,7 +157,7 @@ class CudaLinearPcgSolver final : public Solver {
   CudaPcgOptions o_;
   std::unique_ptr<Buffers> b_;
   long syncs_ = 0;
-  long solves_ = 0, pcg_solves_ = 0, pcg_iterations_ = 0, corrections_ = 0, fallbacks_ = 0;
+  long solves_ = 0, pcg_solves_ = 0, pcg_iterations_ = 0, corrections_ = 0, fallbacks_ = 0, backtracks_ = 0;
   double seconds_ = 0;
   // gmg: hierarchies built, setups that kept the coarse levels, their seconds, levels;
   // the lag rule's state (as linear_pcg's gmg_lag on the CPU)
