@@ -1050,14 +1050,15 @@ SolveReport LinearPcgSolver::solve(MechanicsModel& model, std::span<double> u, c
   // them; the multigrid's coarse correction resolves that direction and puts a rigid rotation
   // into du, which the nonlinear force rejects (every solve fell back to ncg: session 7). The
   // rigid modes (on the active rows, orthonormalised) are projected out of the right-hand side
-  // and out of each correction. amg has the same rigid-body modes in its coarse space and does
-  // the same once the plate's displacements are large (the reference rotation's share of F grows
-  // with u): Fig. 6 v 0.3 w 8 and v 0.2 w 9 fell back to ncg at every step from step 1413-1438
-  // (session 17), so it projects them too. The other preconditioners barely excite that
-  // direction and keep their iterates. The GPU gmg projects the same modes (cuda/pcg_cuda.cu,
-  // RigidModes: orthogonalised analytically in grid indices, the same span).
+  // and out of each correction. The reference rotation's share of F grows with the
+  // displacements, and late in a run every preconditioner meets it: amg (the rigid-body modes
+  // in its coarse space) on Fig. 6 v 0.3 w 8 and v 0.2 w 9 fell back to ncg at every step from
+  // step 1413-1438 (CPU, session 17), GPU block-Jacobi on v 0.2 w 18 from step 1467 (session
+  // 14). So since session 18 every preconditioner projects them. The GPU projects the same
+  // modes (cuda/pcg_cuda.cu, RigidModes: orthogonalised analytically in grid indices, the same
+  // span).
   std::vector<Eigen::VectorXd> rigid;
-  if ((o_.preconditioner == Precond::Gmg || o_.preconditioner == Precond::Amg) && R > 0 &&
+  if (R > 0 &&
       std::none_of(key_fixed_.begin(), key_fixed_.end(), [](auto f) { return f != 0; })) {
     const Eigen::MatrixXd B = rigid_body_modes(unknown_nodes(row_node_, pb.grid));
     for (int m = 0; m < 3; ++m) {

@@ -515,7 +515,7 @@ TEST_CASE("cuda linear_pcg gmg matches the CPU twin", "[cuda][parity][gmg]") {
 // region, gave identical counts: the band is for a stop one or two iterations
 // earlier or later where rounding puts |r| at the target); the broken bonds by
 // the other cases' 1 % rule.
-TEST_CASE("cuda linear_pcg gmg on a plate with no fixed node matches the CPU twin (rigid-body projection)",
+TEST_CASE("cuda linear_pcg gmg and block_jacobi on a plate with no fixed node match the CPU twin (rigid-body projection)",
           "[cuda][parity][gmg]") {
   if (!have_device()) return;
   const auto* es = registry().find(PluginKind::Solver, "linear_pcg");
@@ -526,13 +526,19 @@ TEST_CASE("cuda linear_pcg gmg on a plate with no fixed node matches the CPU twi
     pmb::PmbModel cpu(qc.g, qc.st, qc.mat);
     auto setup = qg.setup("cuda");
     auto gm = registry().find(PluginKind::Mechanics, "pmb")->mechanics(params(PluginKind::Mechanics, "pmb", "{}"), setup);
-    for (double eps : {5e-5, 1e-8}) {
-      const auto [stc, stg] = linear_pcg_pair("{preconditioner: gmg, operator: matrix_free", eps, qc, qg, cpu, *gm);
-      CHECK(stc.at("linear_fallbacks") == 0);
-      CHECK(stg.at("linear_fallbacks") == 0);
-    }
+    for (const char* pre : {"{preconditioner: gmg, operator: matrix_free", "{preconditioner: block_jacobi, operator: matrix_free"})
+      for (double eps : {5e-5, 1e-8}) {
+        // block-Jacobi at 1e-8 could meet max_linear_iterations on this plate (its PCG needs ~10x gmg's)
+        if (std::string(pre).find("block_jacobi") != std::string::npos && eps < 1e-6) continue;
+        INFO(pre << ", eps " << eps);
+        const auto [stc, stg] = linear_pcg_pair(pre, eps, qc, qg, cpu, *gm);
+        CHECK(stc.at("linear_fallbacks") == 0);
+        CHECK(stg.at("linear_fallbacks") == 0);
+      }
   }
-  for (const char* d : {"{preconditioner: gmg, operator: matrix_free}", "{preconditioner: gmg, gmg_lag: 3}"}) {
+  // block_jacobi (session 18): the projection for every preconditioner, on the CPU and the GPU
+  for (const char* d : {"{preconditioner: gmg, operator: matrix_free}", "{preconditioner: gmg, gmg_lag: 3}",
+                        "{preconditioner: block_jacobi, operator: matrix_free}"}) {
     INFO(d);
     Quench qc, qg;
     floating(qc), floating(qg);

@@ -380,7 +380,7 @@ TEST_CASE("linear_pcg gmg and amg: a plate with no fixed node (rigid-body modes)
   // Fig. 6 runs (v 0.3 w 8 from step 1438), and projects them now. Here the cracked quench-like
   // plate with nothing fixed: with fallback_ncg off a correction that does not reduce |F| ends
   // the solve unconverged, so `converged` fails there.
-  const Precond pc = GENERATE(Precond::Gmg, Precond::Amg);
+  const Precond pc = GENERATE(Precond::Gmg, Precond::Amg, Precond::BlockJacobi);
   const double L = 18e-3;
   Plate p(L, L / 2, 0.4e-3, 4, 0.0, -L / 4);
   quench_like(p, L);
@@ -395,7 +395,46 @@ TEST_CASE("linear_pcg gmg and amg: a plate with no fixed node (rigid-body modes)
   p.model->thermal_expansion_guess(u);
   const auto rep = s.solve(*p.model, u, problem(p));
   std::printf("floating plate, %s: converged %d, PCG iterations %ld, corrections %ld\n",
-              pc == Precond::Gmg ? "gmg" : "amg", int(rep.converged), s.stats().pcg_iterations, s.stats().corrections);
+              pc == Precond::Gmg ? "gmg" : pc == Precond::Amg ? "amg" : "block_jacobi", int(rep.converged), s.stats().pcg_iterations, s.stats().corrections);
+  REQUIRE(rep.converged);
+  CHECK(s.stats().fallbacks == 0);
+}
+
+TEST_CASE("linear_pcg on a floating plate turned by a finite rotation: every preconditioner converges without the "
+          "ncg fallback",
+          "[linear_pcg][gmg][amg]") {
+  // Late in a Fig. 6 run (no fixed node) the displacements are large and the nonlinear force F(u)
+  // has a growing share along the reference configuration's rotation mode; block-Jacobi fell back
+  // to ncg at every step from step 1467 on the GPU (session 14), amg from step 1413-1438 on the CPU
+  // (session 17). Here the same: the cracked quench-like plate with nothing fixed, its start (the
+  // thermal-expansion guess) turned rigidly by 0.02 rad about the plate's centre. PMB forces turn
+  // with the body, so the solution is the turned one; the reference K sees a rotation it cannot
+  // follow. With fallback_ncg off, a correction that does not reduce |F| ends the solve unconverged.
+  const Precond pc = GENERATE(Precond::Gmg, Precond::Amg, Precond::BlockJacobi);
+  const double L = 18e-3;
+  Plate p(L, L / 2, 0.4e-3, 4, 0.0, -L / 4);
+  quench_like(p, L);
+  std::fill(p.fixed.begin(), p.fixed.end(), 0);
+  p.prepare();
+  LinearPcgOptions o;
+  o.preconditioner = pc;
+  o.eps_cg = 1e-6;
+  o.fallback_ncg = false;
+  LinearPcgSolver s{o};
+  const std::size_t N = p.N();
+  std::vector<double> u(2 * N);
+  p.model->thermal_expansion_guess(u);
+  const double th = 0.02, xc = p.g.x0 + 0.5 * p.g.length(), yc = p.g.y0 + 0.5 * p.g.ny * p.g.dx;
+  for (std::size_t n = 0; n < N; ++n) {
+    const double X = p.g.xn(n) + u[n] - xc, Y = p.g.yn(n) + u[n + N] - yc;
+    u[n] += (std::cos(th) - 1) * X - std::sin(th) * Y;
+    u[n + N] += std::sin(th) * X + (std::cos(th) - 1) * Y;
+  }
+  const auto rep = s.solve(*p.model, u, problem(p));
+  std::printf("floating plate turned by %.2f rad, %s: converged %d, PCG iterations %ld, corrections %ld, "
+              "backtracks %ld\n",
+              th, pc == Precond::Gmg ? "gmg" : pc == Precond::Amg ? "amg" : "block_jacobi", int(rep.converged),
+              s.stats().pcg_iterations, s.stats().corrections, s.stats().backtracks);
   REQUIRE(rep.converged);
   CHECK(s.stats().fallbacks == 0);
 }

@@ -264,8 +264,8 @@ __global__ void __launch_bounds__(256) k_dir(PcgArgs a, const double* z, double*
     p[i] = fma(be, p[i], z[i]);
 }
 
-// gmg on a plate with no fixed node (active_region.mode: all): the rigid-body
-// projection of linear_pcg.cpp (its lambda `deflate`: the three rigid modes on
+// Every preconditioner on a plate with no fixed node (active_region.mode: all; gmg since
+// session 7, the others since session 18): the rigid-body projection of linear_pcg.cpp (its lambda `deflate`: the three rigid modes on
 // the dof mask, orthonormalised, projected out of the right-hand side and out
 // of each correction). The span of {t_x, t_y, rotation} on the masked dofs
 // does not depend on the origin or the scale of the coordinates, so the modes
@@ -554,7 +554,10 @@ struct CudaLinearPcgSolver::Run {
     k_precond<<<nb, 256, 0, sm>>>(a, B.dg.get(), B.has_bonds.get(), B.mask.get(), B.inv.get(),
                                   mg ? int(CudaPcgOptions::BlockJacobi) : S.o_.preconditioner);
     PT_CUDA(cudaGetLastError());
-    if (mg) setup_gmg();
+    if (mg)
+      setup_gmg();
+    else
+      setup_rigid();
     PT_CUDA(cudaMemcpyAsync(B.u.get(), u_host.data(), sizeof(double) * n2, cudaMemcpyHostToDevice, sm));
     // One graph per slot: ipg iterations (matvec, update, dir), then the state to pinned slot s.
     // gmg: every pointer the graphs use (the solver's buffers, the model's
@@ -643,7 +646,20 @@ struct CudaLinearPcgSolver::Run {
     S.precond_seconds_ += std::chrono::duration<double>(Clock::now() - tb).count();
   }
 
-  // gmg: the rigid-body projection's geometry from this setup's dof mask and
+  // none / jacobi / block_jacobi: the same rigid-body projection as gmg's (session 18: block-Jacobi on
+  // Fig. 6 v 0.2 w 18, a plate with no fixed node, fell back to ncg at every step from step 1467, as the
+  // CPU's amg did from the rigid modes' share of F). Its geometry at every setup (one pass over the
+  // nodes and one read-back: the dof mask may have changed with the bonds).
+  void setup_rigid() {
+    if (!B.rigid) {
+      B.rigid.allocate(1);
+      B.rigid_part.allocate(3 * std::size_t(vg));
+      B.fd.allocate(2 * std::size_t(N));
+    }
+    rigid_geometry();
+  }
+
+  // The rigid-body projection's geometry from this setup's dof mask and
   // fixed mask (RigidModes; asynchronous, one pass over the nodes).
   void rigid_geometry() {
     PERITHERM_VERIFY(B.rigid && B.rigid_part.size() >= 3 * std::size_t(vg) && B.fd.size() == n2,
@@ -693,7 +709,7 @@ struct CudaLinearPcgSolver::Run {
   bool pcg() {
     const bool mg = S.o_.preconditioner == CudaPcgOptions::Gmg;
     const double* rhs = B.F.get();
-    if (mg && B.rigid_on) {  // projection off: k_start masks F itself
+    if (B.rigid_on) {  // projection off: k_start masks F itself
       deflate(B.F.get(), B.fd.get());
       rhs = B.fd.get();
     }
@@ -751,7 +767,7 @@ struct CudaLinearPcgSolver::Run {
         why = "PCG did not converge";
         break;
       }
-      if (S.o_.preconditioner == CudaPcgOptions::Gmg) deflate(B.x.get(), B.x.get());  // du, as the CPU
+      if (S.o_.preconditioner == CudaPcgOptions::Gmg || B.rigid_on) deflate(B.x.get(), B.x.get());  // du, as the CPU
       PT_CUDA(cudaMemcpyAsync(B.keep.get(), B.u.get(), sizeof(double) * n2, cudaMemcpyDeviceToDevice, sm));
       k_add<<<std::min<int>((int(n2) + 255) / 256, DeviceMechanics::kVecBlocksMax), 256, 0, sm>>>(B.u.get(), B.x.get(),
                                                                                                   int(n2));
