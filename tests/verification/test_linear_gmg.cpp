@@ -372,15 +372,11 @@ TEST_CASE("linear_pcg gmg: isolated nodes, collinear and diagonal-only bonds (me
   CHECK(fallbacks[1] <= fallbacks[0]);
 }
 
-TEST_CASE("linear_pcg gmg and amg: a plate with no fixed node (rigid-body modes) converges without the ncg fallback",
-          "[linear_pcg][gmg][amg]") {
-  // Session 7: with active_region.mode all every gmg solve of the quick deck fell back to ncg
-  // (81 of 81) until the rigid-body modes were projected out of the right-hand side and the
-  // corrections. Session 18: amg (rigid-body modes in its coarse space too) did the same late in
-  // Fig. 6 runs (v 0.3 w 8 from step 1438), and projects them now. Here the cracked quench-like
-  // plate with nothing fixed: with fallback_ncg off a correction that does not reduce |F| ends
-  // the solve unconverged, so `converged` fails there.
-  const Precond pc = GENERATE(Precond::Gmg, Precond::Amg, Precond::BlockJacobi);
+// The cracked quench-like plate with nothing fixed (what active_region.mode: all gives), solved
+// once by linear_pcg with preconditioner pc from the thermal-expansion guess turned rigidly by
+// theta about the plate's centre (PMB forces turn with the body: the solution is the turned one),
+// with fallback_ncg off: a correction that does not reduce |F| ends the solve unconverged.
+static bool floating_plate_converges(Precond pc, double eps, double theta) {
   const double L = 18e-3;
   Plate p(L, L / 2, 0.4e-3, 4, 0.0, -L / 4);
   quench_like(p, L);
@@ -388,16 +384,35 @@ TEST_CASE("linear_pcg gmg and amg: a plate with no fixed node (rigid-body modes)
   p.prepare();
   LinearPcgOptions o;
   o.preconditioner = pc;
-  o.eps_cg = 1e-8;
+  o.eps_cg = eps;
   o.fallback_ncg = false;
   LinearPcgSolver s{o};
-  std::vector<double> u(2 * p.N());
+  const std::size_t N = p.N();
+  std::vector<double> u(2 * N);
   p.model->thermal_expansion_guess(u);
+  const double xc = p.g.x0 + 0.5 * p.g.length(), yc = p.g.y0 + 0.5 * p.g.ny * p.g.dx;
+  for (std::size_t n = 0; theta != 0 && n < N; ++n) {
+    const double X = p.g.xn(n) + u[n] - xc, Y = p.g.yn(n) + u[n + N] - yc;
+    u[n] += (std::cos(theta) - 1) * X - std::sin(theta) * Y;
+    u[n + N] += std::sin(theta) * X + (std::cos(theta) - 1) * Y;
+  }
   const auto rep = s.solve(*p.model, u, problem(p));
-  std::printf("floating plate, %s: converged %d, PCG iterations %ld, corrections %ld\n",
-              pc == Precond::Gmg ? "gmg" : pc == Precond::Amg ? "amg" : "block_jacobi", int(rep.converged), s.stats().pcg_iterations, s.stats().corrections);
-  REQUIRE(rep.converged);
-  CHECK(s.stats().fallbacks == 0);
+  std::printf("floating plate turned by %.2f rad, %s, eps_cg %.0e: converged %d, PCG iterations %ld, corrections %ld, "
+              "backtracks %ld, fallbacks %ld\n",
+              theta, pc == Precond::Gmg ? "gmg" : pc == Precond::Amg ? "amg" : "block_jacobi", eps, int(rep.converged),
+              s.stats().pcg_iterations, s.stats().corrections, s.stats().backtracks, s.stats().fallbacks);
+  return rep.converged && s.stats().fallbacks == 0;
+}
+
+TEST_CASE("linear_pcg gmg and amg: a plate with no fixed node (rigid-body modes) converges without the ncg fallback",
+          "[linear_pcg][gmg][amg]") {
+  // Session 7: with active_region.mode all every gmg solve of the quick deck fell back to ncg
+  // (81 of 81) until the rigid-body modes were projected out of the right-hand side and the
+  // corrections. Session 18: amg (rigid-body modes in its coarse space too) did the same late in
+  // Fig. 6 runs (v 0.3 w 8 from step 1438), and projects them now. Block-Jacobi converges here
+  // without the projection too (measured), and with it.
+  const Precond pc = GENERATE(Precond::Gmg, Precond::Amg, Precond::BlockJacobi);
+  CHECK(floating_plate_converges(pc, 1e-8, 0.0));
 }
 
 TEST_CASE("linear_pcg on a floating plate turned by a finite rotation: every preconditioner converges without the "
@@ -406,35 +421,8 @@ TEST_CASE("linear_pcg on a floating plate turned by a finite rotation: every pre
   // Late in a Fig. 6 run (no fixed node) the displacements are large and the nonlinear force F(u)
   // has a growing share along the reference configuration's rotation mode; block-Jacobi fell back
   // to ncg at every step from step 1467 on the GPU (session 14), amg from step 1413-1438 on the CPU
-  // (session 17). Here the same: the cracked quench-like plate with nothing fixed, its start (the
-  // thermal-expansion guess) turned rigidly by 0.02 rad about the plate's centre. PMB forces turn
-  // with the body, so the solution is the turned one; the reference K sees a rotation it cannot
-  // follow. With fallback_ncg off, a correction that does not reduce |F| ends the solve unconverged.
+  // (session 17). Here the start turned by 0.02 rad: without the projection all three fail
+  // (measured: no correction is accepted), with it each converges in 5 corrections.
   const Precond pc = GENERATE(Precond::Gmg, Precond::Amg, Precond::BlockJacobi);
-  const double L = 18e-3;
-  Plate p(L, L / 2, 0.4e-3, 4, 0.0, -L / 4);
-  quench_like(p, L);
-  std::fill(p.fixed.begin(), p.fixed.end(), 0);
-  p.prepare();
-  LinearPcgOptions o;
-  o.preconditioner = pc;
-  o.eps_cg = 1e-6;
-  o.fallback_ncg = false;
-  LinearPcgSolver s{o};
-  const std::size_t N = p.N();
-  std::vector<double> u(2 * N);
-  p.model->thermal_expansion_guess(u);
-  const double th = 0.02, xc = p.g.x0 + 0.5 * p.g.length(), yc = p.g.y0 + 0.5 * p.g.ny * p.g.dx;
-  for (std::size_t n = 0; n < N; ++n) {
-    const double X = p.g.xn(n) + u[n] - xc, Y = p.g.yn(n) + u[n + N] - yc;
-    u[n] += (std::cos(th) - 1) * X - std::sin(th) * Y;
-    u[n + N] += std::sin(th) * X + (std::cos(th) - 1) * Y;
-  }
-  const auto rep = s.solve(*p.model, u, problem(p));
-  std::printf("floating plate turned by %.2f rad, %s: converged %d, PCG iterations %ld, corrections %ld, "
-              "backtracks %ld\n",
-              th, pc == Precond::Gmg ? "gmg" : pc == Precond::Amg ? "amg" : "block_jacobi", int(rep.converged),
-              s.stats().pcg_iterations, s.stats().corrections, s.stats().backtracks);
-  REQUIRE(rep.converged);
-  CHECK(s.stats().fallbacks == 0);
+  CHECK(floating_plate_converges(pc, 1e-6, 0.02));
 }
