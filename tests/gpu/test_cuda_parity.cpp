@@ -498,6 +498,69 @@ TEST_CASE("cuda linear_pcg gmg matches the CPU twin", "[cuda][parity][gmg]") {
   }
 }
 
+// Backtracking (session 18: the GPU halves a correction that does not reduce |F| up to
+// solver.backtrack times, as the CPU has since session 9; before, it fell back at once). The
+// floating quench plate started from the thermal-expansion guess turned rigidly by 0.2 and
+// 0.4 rad about the plate's centre: the reference K cannot follow the rotation, corrections
+// overshoot and are halved (the CPU's floating plate of tests/verification/test_linear_gmg.cpp:
+// 5 and 14 halvings in 10 corrections). fallback: none, so both end where the corrections end:
+// the same corrections, halvings and force evaluations, |F|^2 within 1e-6 relative (the
+// matrix-free products differ by rounding only). The CPU must halve at least once over the two
+// angles, else the case would not test the halving.
+TEST_CASE("cuda linear_pcg halves failed corrections as the CPU does (backtracking, floating plate turned)",
+          "[cuda][parity][gmg]") {
+  if (!have_device()) return;
+  const auto* es = registry().find(PluginKind::Solver, "linear_pcg");
+  auto turn = [](const Grid& g, std::vector<double>& u, double th) {
+    const std::size_t N = g.size();
+    const double xc = g.x0 + 0.5 * g.length(), yc = g.y0 + 0.5 * g.ny * g.dx;
+    for (std::size_t n = 0; n < N; ++n) {
+      const double X = g.xn(n) + u[n] - xc, Y = g.yn(n) + u[n + N] - yc;
+      u[n] += (std::cos(th) - 1) * X - std::sin(th) * Y;
+      u[n + N] += std::sin(th) * X + (std::cos(th) - 1) * Y;
+    }
+  };
+  double halvings_cpu = 0;
+  for (const char* d : {"{preconditioner: gmg, operator: matrix_free, fallback: none}",
+                        "{preconditioner: block_jacobi, operator: matrix_free, fallback: none}"})
+    for (double th : {0.2, 0.4}) {
+      INFO(d << ", turned by " << th << " rad");
+      Quench qc, qg;
+      for (Quench* q : {&qc, &qg}) std::fill(q->fields.fixed.begin(), q->fields.fixed.end(), 0);
+      pmb::PmbModel cpu(qc.g, qc.st, qc.mat);
+      auto setup = qg.setup("cuda");
+      auto gm = registry().find(PluginKind::Mechanics, "pmb")->mechanics(params(PluginKind::Mechanics, "pmb", "{}"), setup);
+      auto cs = es->solver(params(PluginKind::Solver, "linear_pcg", d), qc.setup("cpu"));
+      auto gs = es->solver(params(PluginKind::Solver, "linear_pcg", d), setup);
+      REQUIRE(dynamic_cast<pmb::cuda::CudaLinearPcgSolver*>(gs.get()) != nullptr);
+      cpu.prepare(qc.state(0));
+      gm->prepare(qg.state(0));
+      const std::size_t N = qc.N();
+      std::vector<double> uc(2 * N), ug(2 * N);
+      cpu.thermal_expansion_guess(uc);
+      gm->thermal_expansion_guess(ug);
+      turn(qc.g, uc, th);
+      turn(qg.g, ug, th);
+      const auto rc = cs->solve(cpu, uc, qc.state(0));
+      const auto rg = gs->solve(*gm, ug, qg.state(0));
+      const auto stc = cs->statistics(), stg = gs->statistics();
+      std::printf("linear_pcg %s turned by %.1f rad: cpu %s, %.0f corrections, %.0f halvings, %ld F; gpu %s, %.0f "
+                  "corrections, %.0f halvings, %ld F; |F|^2 cpu %.6e gpu %.6e\n",
+                  d, th, rc.status.c_str(), stc.at("linear_corrections"), stc.at("linear_backtracks"),
+                  rc.force_evaluations, rg.status.c_str(), stg.at("linear_corrections"), stg.at("linear_backtracks"),
+                  rg.force_evaluations, rc.residual2, rg.residual2);
+      halvings_cpu += stc.at("linear_backtracks");
+      CHECK(rg.status == rc.status);
+      CHECK(stg.at("linear_corrections") == stc.at("linear_corrections"));
+      CHECK(stg.at("linear_backtracks") == stc.at("linear_backtracks"));
+      // after a correction that failed even halved ("diverged" with fallback none) the CPU evaluates F
+      // once more at the restored iterate (linear_pcg.cpp); the GPU restores u and keeps its |F|
+      CHECK(rg.force_evaluations == rc.force_evaluations - (rc.status == "diverged" ? 1 : 0));
+      CHECK(std::abs(rg.residual2 - rc.residual2) <= 1e-6 * rc.residual2);
+    }
+  CHECK(halvings_cpu > 0);
+}
+
 // gmg on a plate with no fixed node (what active_region.mode: all gives): K is
 // singular along the three rigid-body modes, and without their projection
 // most GPU solves fell back to ncg (session 7: fig13_delta0.2). The CPU
