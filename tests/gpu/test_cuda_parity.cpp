@@ -498,6 +498,24 @@ TEST_CASE("cuda linear_pcg gmg matches the CPU twin", "[cuda][parity][gmg]") {
   }
 }
 
+// The quench plate with no fixed node (what active_region.mode: all gives) on both backends:
+// the CPU model, the GPU model and the linear_pcg solver of deck d on each.
+struct FloatingPair {
+  Quench qc, qg;
+  pmb::PmbModel cpu;
+  Setup setup;
+  std::unique_ptr<MechanicsModel> gm;
+  std::unique_ptr<Solver> cs, gs;
+  explicit FloatingPair(const char* d) : cpu(qc.g, qc.st, qc.mat), setup(qg.setup("cuda")) {
+    for (Quench* q : {&qc, &qg}) std::fill(q->fields.fixed.begin(), q->fields.fixed.end(), 0);
+    gm = registry().find(PluginKind::Mechanics, "pmb")->mechanics(params(PluginKind::Mechanics, "pmb", "{}"), setup);
+    const auto* es = registry().find(PluginKind::Solver, "linear_pcg");
+    cs = es->solver(params(PluginKind::Solver, "linear_pcg", d), qc.setup("cpu"));
+    gs = es->solver(params(PluginKind::Solver, "linear_pcg", d), setup);
+    REQUIRE(dynamic_cast<pmb::cuda::CudaLinearPcgSolver*>(gs.get()) != nullptr);
+  }
+};
+
 // Backtracking (session 18: the GPU halves a correction that does not reduce |F| up to
 // solver.backtrack times, as the CPU has since session 9; before, it fell back at once). The
 // floating quench plate started from the thermal-expansion guess turned rigidly by 0.2 and
@@ -510,7 +528,6 @@ TEST_CASE("cuda linear_pcg gmg matches the CPU twin", "[cuda][parity][gmg]") {
 TEST_CASE("cuda linear_pcg halves failed corrections as the CPU does (backtracking, floating plate turned)",
           "[cuda][parity][gmg]") {
   if (!have_device()) return;
-  const auto* es = registry().find(PluginKind::Solver, "linear_pcg");
   auto turn = [](const Grid& g, std::vector<double>& u, double th) {
     const std::size_t N = g.size();
     const double xc = g.x0 + 0.5 * g.length(), yc = g.y0 + 0.5 * g.ny * g.dx;
@@ -525,14 +542,11 @@ TEST_CASE("cuda linear_pcg halves failed corrections as the CPU does (backtracki
                         "{preconditioner: block_jacobi, operator: matrix_free, fallback: none}"})
     for (double th : {0.2, 0.4}) {
       INFO(d << ", turned by " << th << " rad");
-      Quench qc, qg;
-      for (Quench* q : {&qc, &qg}) std::fill(q->fields.fixed.begin(), q->fields.fixed.end(), 0);
-      pmb::PmbModel cpu(qc.g, qc.st, qc.mat);
-      auto setup = qg.setup("cuda");
-      auto gm = registry().find(PluginKind::Mechanics, "pmb")->mechanics(params(PluginKind::Mechanics, "pmb", "{}"), setup);
-      auto cs = es->solver(params(PluginKind::Solver, "linear_pcg", d), qc.setup("cpu"));
-      auto gs = es->solver(params(PluginKind::Solver, "linear_pcg", d), setup);
-      REQUIRE(dynamic_cast<pmb::cuda::CudaLinearPcgSolver*>(gs.get()) != nullptr);
+      FloatingPair f(d);
+      auto &qc = f.qc, &qg = f.qg;
+      auto& cpu = f.cpu;
+      auto& gm = f.gm;
+      auto &cs = f.cs, &gs = f.gs;
       cpu.prepare(qc.state(0));
       gm->prepare(qg.state(0));
       const std::size_t N = qc.N();
@@ -581,7 +595,6 @@ TEST_CASE("cuda linear_pcg halves failed corrections as the CPU does (backtracki
 TEST_CASE("cuda linear_pcg gmg and block_jacobi on a plate with no fixed node match the CPU twin (rigid-body projection)",
           "[cuda][parity][gmg]") {
   if (!have_device()) return;
-  const auto* es = registry().find(PluginKind::Solver, "linear_pcg");
   auto floating = [](Quench& q) { std::fill(q.fields.fixed.begin(), q.fields.fixed.end(), 0); };
   {
     Quench qc, qg;
@@ -603,15 +616,11 @@ TEST_CASE("cuda linear_pcg gmg and block_jacobi on a plate with no fixed node ma
   for (const char* d : {"{preconditioner: gmg, operator: matrix_free}", "{preconditioner: gmg, gmg_lag: 3}",
                         "{preconditioner: block_jacobi, operator: matrix_free}"}) {
     INFO(d);
-    Quench qc, qg;
-    floating(qc), floating(qg);
-    pmb::PmbModel cpu(qc.g, qc.st, qc.mat);
-    auto setup = qg.setup("cuda");
-    auto gm = registry().find(PluginKind::Mechanics, "pmb")->mechanics(params(PluginKind::Mechanics, "pmb", "{}"), setup);
-    auto cs = es->solver(params(PluginKind::Solver, "linear_pcg", d), qc.setup("cpu"));
-    auto gs = es->solver(params(PluginKind::Solver, "linear_pcg", d), setup);
-    REQUIRE(dynamic_cast<pmb::cuda::CudaLinearPcgSolver*>(gs.get()) != nullptr);
-    const BreakCounts b = break_four_steps(qc, qg, cpu, *gm, *cs, *gs);
+    FloatingPair f(d);
+    auto &qc = f.qc, &qg = f.qg;
+    auto& cpu = f.cpu;
+    auto &cs = f.cs, &gs = f.gs;
+    const BreakCounts b = break_four_steps(qc, qg, cpu, *f.gm, *cs, *gs);
     const auto stc = cs->statistics(), stg = gs->statistics();
     std::printf("linear_pcg %s, no fixed node: bonds broken over 4 steps: cpu %zu, gpu %zu, bond halves differing "
                 "%zu; PCG iterations cpu %.0f gpu %.0f in %zu solves; fallbacks cpu %.0f gpu %.0f\n",
