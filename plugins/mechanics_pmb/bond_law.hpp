@@ -31,7 +31,7 @@
 //             |y| - |xi| = q / (|y| + |xi|), q = eta.(2 xi + eta); the node
 //             value theta = alpha (T - T_ref).
 // Each policy says what a node carries for the thermal term (node_thermal,
-// computed on the host by prepare) and how the mechanical stretch is formed
+// computed on the device from the uploaded T by prepare) and how the mechanical stretch is formed
 // from it; the bond law below is the same code for all three.
 #include <cmath>
 #include <cstddef>
@@ -70,7 +70,7 @@ struct Ieee {
   static PERITHERM_HD double mul(double a, double b) { return hd::mul_rn(a, b); }
   static PERITHERM_HD double div(double a, double b) { return hd::div_rn(a, b); }
   static PERITHERM_HD double sqrt(double a) { return hd::sqrt_rn(a); }
-  static node node_thermal(double T, const Thermal&) { return T; }
+  static PERITHERM_HD node node_thermal(double T, const Thermal&) { return T; }
   // alpha_T (T_avg - T_ref) as 1/2 alpha (T_i + T_j) - alpha T_ref (Eq. 7)
   static PERITHERM_HD double thermal_strain(node Ti, node Tj, const Thermal& t) {
     return sub(mul(t.a2, add(Ti, Tj)), t.aref);
@@ -111,7 +111,11 @@ PERITHERM_HD inline double rsqrt_refined(double r2) {
 struct Fast {
   using real = double;
   using node = double;  // phi = 1/2 + alpha/2 (T - T_ref)
-  static double node_thermal(double T, const Thermal& t) { return 0.5 + t.a2 * (T - t.T_ref); }
+  // rounded operation by operation (no contraction on the device), so that a value computed on the
+  // device is the host's bit for bit (the GPU computes it since session 18)
+  static PERITHERM_HD double node_thermal(double T, const Thermal& t) {
+    return hd::add_rn(0.5, hd::mul_rn(t.a2, hd::sub_rn(T, t.T_ref)));
+  }
   struct Norm {
     double L, inv;  // |y|, 1/|y|
   };
@@ -134,7 +138,9 @@ struct Fast {
 struct Fp32 {
   using real = float;
   using node = float;  // theta = alpha (T - T_ref)
-  static float node_thermal(double T, const Thermal& t) { return static_cast<float>(t.alpha * (T - t.T_ref)); }
+  static PERITHERM_HD float node_thermal(double T, const Thermal& t) {
+    return static_cast<float>(hd::mul_rn(t.alpha, hd::sub_rn(T, t.T_ref)));  // as Fast's: the host's bits
+  }
   struct Norm {
     float L, inv;
   };

@@ -312,12 +312,13 @@ void DeviceMechanics::allocate_state() {
 // The node thermal values of policy P (bond_law.hpp) to the device, in the
 // model's stream (from pageable memory the call returns once h is staged, so
 // h may go; the stream's kernels run after the copy lands).
+// The node values of the thermal term (bond_law.hpp, node_thermal) from T on the device. Until
+// session 18 the host computed them into a fresh array each prepare and uploaded it from pageable
+// memory, besides T itself (14 s of a 192 s run at 1.62M nodes, session 18): now only T travels.
 template <class P, class V>
-static void upload_node_values(const double* T_host, int N, const pmb::bond::Thermal& t, Buffer<V>& dst,
-                               cudaStream_t s) {
-  std::vector<V> h(N);
-  for (int n = 0; n < N; ++n) h[n] = P::node_thermal(T_host[n], t);
-  PT_CUDA(cudaMemcpyAsync(dst.get(), h.data(), sizeof(V) * N, cudaMemcpyHostToDevice, s));
+__global__ void __launch_bounds__(256) k_node_thermal(int N, const double* T, pmb::bond::Thermal t, V* out) {
+  for (int n = blockIdx.x * blockDim.x + threadIdx.x; n < N; n += gridDim.x * blockDim.x)
+    out[n] = P::node_thermal(T[n], t);
 }
 
 void DeviceMechanics::prepare(const double* T_host, const std::uint32_t* words_host, std::size_t nwords,
@@ -337,16 +338,20 @@ void DeviceMechanics::prepare(const double* T_host, const std::uint32_t* words_h
     words_version = bonds_version;
   }
   PT_CUDA(cudaMemcpyAsync(fixed.get(), fixed_host, N, cudaMemcpyHostToDevice, stream));
-  switch (arith) {
-    case Arithmetic::Fp64Ieee: upload_node_values<pmb::bond::Ieee>(T_host, N, thermal, node_d, stream); break;
-    case Arithmetic::Fp64: upload_node_values<pmb::bond::Fast>(T_host, N, thermal, node_d, stream); break;
-    case Arithmetic::Fp32: upload_node_values<pmb::bond::Fp32>(T_host, N, thermal, node_f, stream); break;
-  }
-  if (keep_T && arith != Arithmetic::Fp64Ieee) {
+  // T to the device (for Ieee the node value is T itself), then the node values from it
+  if (arith == Arithmetic::Fp64Ieee) {
+    PT_CUDA(cudaMemcpyAsync(node_d.get(), T_host, sizeof(double) * N, cudaMemcpyHostToDevice, stream));
+  } else {
     if (!T) T.allocate(N);
     PT_CUDA(cudaMemcpyAsync(T.get(), T_host, sizeof(double) * N, cudaMemcpyHostToDevice, stream));
+    const int nb = std::min((N + 255) / 256, kVecBlocksMax);
+    if (arith == Arithmetic::Fp64)
+      k_node_thermal<pmb::bond::Fast><<<nb, 256, 0, stream>>>(N, T.get(), thermal, node_d.get());
+    else
+      k_node_thermal<pmb::bond::Fp32><<<nb, 256, 0, stream>>>(N, T.get(), thermal, node_f.get());
+    PT_CUDA(cudaGetLastError());
   }
-  T_prepared = keep_T || arith == Arithmetic::Fp64Ieee;
+  T_prepared = true;  // T is on the device: T.get(), or node_d for Ieee (T_device())
   // the host arrays are the caller's again when this returns, pinned or not
   PT_CUDA(cudaStreamSynchronize(stream));
   u_solved_for = nullptr;  // a solve follows: the last one's u is no longer current

@@ -325,8 +325,10 @@ struct DeviceMechanics {
   const std::uint32_t* words_host = nullptr;
   std::uint64_t words_version = 0;
   // The temperature itself (K) on the device, exactly the host's: the
-  // criteria need T, and the Fast / Fp32 node values are not T. Copied by
-  // prepare while keep_T is set (the Ieee node value is T: no copy).
+  // criteria need T, and the Fast / Fp32 node values are not T (they are
+  // computed from it on the device). Copied by every prepare since session 18
+  // (the Ieee node value is T: no second copy); keep_T is kept for the step's
+  // own copy when T was set after a prepare (step_cuda.cu).
   bool keep_T = false;
   bool T_prepared = false;  // prepare copied this step's T (or node_d is T)
   Buffer<double> T;
