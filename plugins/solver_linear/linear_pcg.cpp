@@ -105,11 +105,6 @@ struct LinearPcgSolver::Impl {
   mutable std::vector<double> g_r, g_z;  // [x | y] vectors of the cycle
   long gmg_age = 0, gmg_fresh_iterations = -1;
   bool gmg_stale = false;
-  // amg on a plate with no fixed node: the rigid-body modes (orthonormal, on the unknowns) that
-  // solve() projects out of the right-hand side; pcg() projects them out of each preconditioned
-  // residual too, since the hierarchy's singular coarse level inverts them with an arbitrary
-  // (large) share that leaves p nearly in K's null space. Empty otherwise.
-  std::vector<Eigen::VectorXd> amg_rigid;
 };
 
 Schema linear_pcg_schema() {
@@ -913,7 +908,8 @@ void LinearPcgSolver::precondition(const Eigen::VectorXd& r, Eigen::VectorXd& z)
   }
 }
 
-long LinearPcgSolver::pcg(const Eigen::VectorXd& rhs, Eigen::VectorXd& x, double target2, bool& ok) {
+long LinearPcgSolver::pcg(const Eigen::VectorXd& rhs, Eigen::VectorXd& x, double target2, bool& ok,
+                          const std::vector<Eigen::VectorXd>* z_modes) {
   const auto t0 = Clock::now();
   const Eigen::Index n = rhs.size();
   x.setZero(n);
@@ -922,10 +918,9 @@ long LinearPcgSolver::pcg(const Eigen::VectorXd& rhs, Eigen::VectorXd& x, double
   long it = 0;
   ok = rr <= target2;
   if (!ok) {
-    static const std::vector<Eigen::VectorXd> no_modes;
-    const auto& rigid = impl_ ? impl_->amg_rigid : no_modes;  // impl_: only ic, amg and gmg make one
     auto deflate_z = [&] {
-      for (const auto& m : rigid) z -= m.dot(z) * m;
+      if (z_modes)
+        for (const auto& m : *z_modes) z -= m.dot(z) * m;
     };
     precondition(r, z);
     deflate_z();
@@ -1073,7 +1068,9 @@ SolveReport LinearPcgSolver::solve(MechanicsModel& model, std::span<double> u, c
   auto deflate = [&](Eigen::VectorXd& v) {
     for (const auto& q : rigid) v -= q.dot(v) * q;
   };
-  if (impl_) impl_->amg_rigid = o_.preconditioner == Precond::Amg ? rigid : std::vector<Eigen::VectorXd>{};
+  // amg: the modes out of each preconditioned residual too (pcg's z_modes): the hierarchy's singular
+  // coarse level returns an arbitrary (large) share of them, which leaves p nearly in K's null space
+  const std::vector<Eigen::VectorXd>* z_modes = o_.preconditioner == Precond::Amg ? &rigid : nullptr;
   auto gather = [&](const std::vector<double>& v) {
     for (long r = 0; r < R; ++r) {
       const std::size_t n = static_cast<std::size_t>(row_node_[r]);
@@ -1099,7 +1096,7 @@ SolveReport LinearPcgSolver::solve(MechanicsModel& model, std::span<double> u, c
     for (std::size_t i = 0; i < 2 * N; ++i) b[i] -= Ku[i];
     gather(b);
     bool ok = false;
-    pcg(rhs, du, lin2, ok);
+    pcg(rhs, du, lin2, ok, z_modes);
     lin_ok = ok;
     update();
     model.force(u, F);
@@ -1122,7 +1119,7 @@ SolveReport LinearPcgSolver::solve(MechanicsModel& model, std::span<double> u, c
   while (res2 > tol2 && k < o_.max_corrections) {
     gather(F);
     bool ok = false;
-    pcg(rhs, du, lin2, ok);
+    pcg(rhs, du, lin2, ok, z_modes);
     deflate(du);
     if (!ok) {
       why = "PCG did not converge";

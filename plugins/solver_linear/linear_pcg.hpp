@@ -178,7 +178,10 @@ class LinearPcgSolver final : public Solver {
   void build_amg(const LinearProblem& pb);
   void build_gmg(const LinearProblem& pb);
   // PCG on the linear unknowns: K x = rhs to |rhs - K x|^2 <= target2, x0 = 0.
-  long pcg(const Eigen::VectorXd& rhs, Eigen::VectorXd& x, double target2, bool& ok);
+  // z_modes: orthonormal vectors projected out of each preconditioned residual (amg on a plate with no
+  // fixed node), or null
+  long pcg(const Eigen::VectorXd& rhs, Eigen::VectorXd& x, double target2, bool& ok,
+           const std::vector<Eigen::VectorXd>* z_modes = nullptr);
   void apply_rows(const Eigen::VectorXd& x, Eigen::VectorXd& y) const;
   void precondition(const Eigen::VectorXd& r, Eigen::VectorXd& z) const;
 

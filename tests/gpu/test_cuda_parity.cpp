@@ -7,6 +7,7 @@
 #include <catch2/catch.hpp>
 
 #include "support/skip.hpp"
+#include "support/rigid_turn.hpp"
 #include "support/small_quench.hpp"
 
 #ifdef PERITHERM_CUDA_BUILD
@@ -528,15 +529,6 @@ struct FloatingPair {
 TEST_CASE("cuda linear_pcg halves failed corrections as the CPU does (backtracking, floating plate turned)",
           "[cuda][parity][gmg]") {
   if (!have_device()) return;
-  auto turn = [](const Grid& g, std::vector<double>& u, double th) {
-    const std::size_t N = g.size();
-    const double xc = g.x0 + 0.5 * g.length(), yc = g.y0 + 0.5 * g.ny * g.dx;
-    for (std::size_t n = 0; n < N; ++n) {
-      const double X = g.xn(n) + u[n] - xc, Y = g.yn(n) + u[n + N] - yc;
-      u[n] += (std::cos(th) - 1) * X - std::sin(th) * Y;
-      u[n + N] += std::sin(th) * X + (std::cos(th) - 1) * Y;
-    }
-  };
   double halvings_cpu = 0;
   for (const char* d : {"{preconditioner: gmg, operator: matrix_free, fallback: none}",
                         "{preconditioner: block_jacobi, operator: matrix_free, fallback: none}"})
@@ -553,8 +545,8 @@ TEST_CASE("cuda linear_pcg halves failed corrections as the CPU does (backtracki
       std::vector<double> uc(2 * N), ug(2 * N);
       cpu.thermal_expansion_guess(uc);
       gm->thermal_expansion_guess(ug);
-      turn(qc.g, uc, th);
-      turn(qg.g, ug, th);
+      peritherm_test::turn_rigidly(qc.g, uc, th);
+      peritherm_test::turn_rigidly(qg.g, ug, th);
       const auto rc = cs->solve(cpu, uc, qc.state(0));
       const auto rg = gs->solve(*gm, ug, qg.state(0));
       const auto stc = cs->statistics(), stg = gs->statistics();

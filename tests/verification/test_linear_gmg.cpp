@@ -16,6 +16,7 @@
 #include "linear_pcg.hpp"
 #include "linear_fixture.hpp"
 #include "pmb_fixture.hpp"
+#include "support/rigid_turn.hpp"
 
 using namespace pmbtest;
 using namespace peritherm::linear;
@@ -387,15 +388,9 @@ static bool floating_plate_converges(Precond pc, double eps, double theta) {
   o.eps_cg = eps;
   o.fallback_ncg = false;
   LinearPcgSolver s{o};
-  const std::size_t N = p.N();
-  std::vector<double> u(2 * N);
+  std::vector<double> u(2 * p.N());
   p.model->thermal_expansion_guess(u);
-  const double xc = p.g.x0 + 0.5 * p.g.length(), yc = p.g.y0 + 0.5 * p.g.ny * p.g.dx;
-  for (std::size_t n = 0; theta != 0 && n < N; ++n) {
-    const double X = p.g.xn(n) + u[n] - xc, Y = p.g.yn(n) + u[n + N] - yc;
-    u[n] += (std::cos(theta) - 1) * X - std::sin(theta) * Y;
-    u[n + N] += std::sin(theta) * X + (std::cos(theta) - 1) * Y;
-  }
+  if (theta != 0) peritherm_test::turn_rigidly(p.g, u, theta);
   const auto rep = s.solve(*p.model, u, problem(p));
   std::printf("floating plate turned by %.2f rad, %s, eps_cg %.0e: converged %d, PCG iterations %ld, corrections %ld, "
               "backtracks %ld, fallbacks %ld\n",

@@ -265,9 +265,9 @@ __global__ void __launch_bounds__(256) k_dir(PcgArgs a, const double* z, double*
 }
 
 // Every preconditioner on a plate with no fixed node (active_region.mode: all; gmg since
-// session 7, the others since session 18): the rigid-body projection of linear_pcg.cpp (its lambda `deflate`: the three rigid modes on
-// the dof mask, orthonormalised, projected out of the right-hand side and out
-// of each correction). The span of {t_x, t_y, rotation} on the masked dofs
+// session 7, the others since session 18): the rigid-body projection of linear_pcg.cpp (its
+// lambda `deflate`: the three rigid modes on the dof mask, orthonormalised, projected out of
+// the right-hand side and out of each correction). The span of {t_x, t_y, rotation} on the masked dofs
 // does not depend on the origin or the scale of the coordinates, so the modes
 // are taken in grid indices (i, j), n = j nx + i, and orthogonalised
 // analytically: b0 = e_x on Mx (the masked x dofs), b1 = e_y on My, b2 the
@@ -769,8 +769,8 @@ struct CudaLinearPcgSolver::Run {
       }
       if (S.o_.preconditioner == CudaPcgOptions::Gmg || B.rigid_on) deflate(B.x.get(), B.x.get());  // du, as the CPU
       PT_CUDA(cudaMemcpyAsync(B.keep.get(), B.u.get(), sizeof(double) * n2, cudaMemcpyDeviceToDevice, sm));
-      k_add<<<std::min<int>((int(n2) + 255) / 256, DeviceMechanics::kVecBlocksMax), 256, 0, sm>>>(B.u.get(), B.x.get(),
-                                                                                                  int(n2));
+      const int vb = std::min<int>((int(n2) + 255) / 256, DeviceMechanics::kVecBlocksMax);  // over 2N
+      k_add<<<vb, 256, 0, sm>>>(B.u.get(), B.x.get(), int(n2));
       PT_CUDA(cudaGetLastError());
       ++k;
       ++S.corrections_;
@@ -778,8 +778,7 @@ struct CudaLinearPcgSolver::Run {
       // Backtracking, as the CPU: u = keep + a du with a = 1/2, 1/4, ... while |F| is not reduced
       // (the reference K overshoots where the tangent has moved away from it).
       for (int b = 0; b < S.o_.backtrack && !(std::isfinite(r2) && r2 < res2); ++b) {
-        k_keep_plus<<<std::min<int>((int(n2) + 255) / 256, DeviceMechanics::kVecBlocksMax), 256, 0, sm>>>(
-            B.u.get(), B.keep.get(), B.x.get(), std::ldexp(1.0, -(b + 1)), int(n2));
+        k_keep_plus<<<vb, 256, 0, sm>>>(B.u.get(), B.keep.get(), B.x.get(), std::ldexp(1.0, -(b + 1)), int(n2));
         PT_CUDA(cudaGetLastError());
         ++S.backtracks_;
         r2 = residual();

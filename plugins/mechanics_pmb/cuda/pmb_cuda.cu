@@ -309,9 +309,6 @@ void DeviceMechanics::allocate_state() {
   dd.allocate(2 * std::size_t(N));
 }
 
-// The node thermal values of policy P (bond_law.hpp) to the device, in the
-// model's stream (from pageable memory the call returns once h is staged, so
-// h may go; the stream's kernels run after the copy lands).
 // The node values of the thermal term (bond_law.hpp, node_thermal) from T on the device. Until
 // session 18 the host computed them into a fresh array each prepare and uploaded it from pageable
 // memory, besides T itself (14 s of a 192 s run at 1.62M nodes, session 18): now only T travels.
