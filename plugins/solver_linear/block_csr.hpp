@@ -14,17 +14,31 @@
 //
 // Measured (docs/performance.md, session 11): 67.5k nodes, m = 6 (36 M
 // entries), the 2-core VM: 25.1 -> 17.5 ms at one thread, 13.7 -> 8.9 ms at two.
+//
+// Symmetric blocks: a bond's block of K is c e e^T, so a01 == a10 in every block of the PD
+// operator (a pinned node's identity block too). When every block's a01 and a10 are the same
+// double bit for bit, each block is stored as three values (a00, a01, a11) and a01 serves both
+// rows: the same products in the same order, 28 instead of 36 bytes a block (the product is
+// bound by memory traffic). One block that differs (a general matrix, or a refresh that makes
+// one) keeps, or turns the storage back to, four values a block.
+//
+// BlockCsr2T<float> (BlockCsr2f) stores the blocks rounded to float and multiplies in double (the
+// products and sums of a double matrix whose entries are the rounded ones): a fixed linear operator
+// with half the value traffic, for a preconditioner's products (sa_amg's `fine_fp32`), never K's.
 #include <Eigen/Sparse>
 #include <omp.h>
 
 #include <algorithm>
+#include <bit>
+#include <cstdint>
 #include <vector>
 
 #include "core/error.hpp"
 
 namespace peritherm::linear {
 
-class BlockCsr2 {
+template <class V>
+class BlockCsr2T {
  public:
   using SpMat = Eigen::SparseMatrix<double, Eigen::RowMajor>;
 
@@ -50,7 +64,11 @@ class BlockCsr2 {
     // resize, not assign: a matrix of the same size reuses the memory (no page faults) and
     // every block is written below
     col_.resize(static_cast<std::size_t>(outer_[R]));
-    val_.resize(4 * static_cast<std::size_t>(outer_[R]));
+    bool symmetric = true;
+#pragma omp parallel for schedule(static) reduction(&& : symmetric)
+    for (long r = 0; r < R; ++r) symmetric = symmetric && row_symmetric(A, r);
+    stride_ = symmetric ? 3 : 4;
+    val_.resize(static_cast<std::size_t>(stride_) * static_cast<std::size_t>(outer_[R]));
 #pragma omp parallel for schedule(static)
     for (long r = 0; r < R; ++r) fill_row(A, r, false);
   }
@@ -59,6 +77,15 @@ class BlockCsr2 {
   // incremental update: entries set to zero in place): those block rows again.
   void refresh(const SpMat& A, const std::vector<long>& rows) {
     PERITHERM_VERIFY(A.rows() == 2 * rows_ && A.cols() == 2 * rows_, "block_csr: refresh with another matrix size");
+    if (stride_ == 3) {  // a refreshed block that is no longer symmetric: four values a block again
+      bool symmetric = true;
+#pragma omp parallel for schedule(static) reduction(&& : symmetric) if (rows.size() > 64)
+      for (std::size_t k = 0; k < rows.size(); ++k) symmetric = symmetric && row_symmetric(A, rows[k]);
+      if (!symmetric) {
+        assign(A);
+        return;
+      }
+    }
     bool ok = true;
 #pragma omp parallel for schedule(static) reduction(&& : ok) if (rows.size() > 64)
     for (std::size_t k = 0; k < rows.size(); ++k) ok = ok && fill_row(A, rows[k], true);
@@ -69,6 +96,7 @@ class BlockCsr2 {
   bool empty() const { return outer_.empty(); }
   void clear() {
     outer_.clear(), col_.clear(), val_.clear();
+    stride_ = 4;
     outer_.shrink_to_fit(), col_.shrink_to_fit(), val_.shrink_to_fit();
     rows_ = 0;
   }
@@ -77,29 +105,56 @@ class BlockCsr2 {
   void multiply(const Eigen::VectorXd& x, Eigen::VectorXd& y) const {
     PERITHERM_VERIFY(x.size() == 2 * rows_, "block_csr: vector of the wrong size");
     y.resize(2 * rows_);
+    if (stride_ == 3)
+      product<3, 1, 2>(x.data(), y.data());
+    else
+      product<4, 2, 3>(x.data(), y.data());
+  }
+
+  // three values a block (a00, a01, a11; a10 == a01), else four
+  bool symmetric_blocks() const { return stride_ == 3; }
+
+ private:
+  // y = A x with S values a block, a10 at slot I10 and a11 at I11 of it
+  template <int S, int I10, int I11>
+  void product(const double* xv, double* yv) const {
     const long* op = outer_.data();
     const int* cp = col_.data();
-    const double* vp = val_.data();
-    const double* xv = x.data();
-    double* yv = y.data();
+    const V* vp = val_.data();
     const long R = rows_;
 #pragma omp parallel for schedule(static) if (R > 2000)
     for (long r = 0; r < R; ++r) {
       double s0 = 0, s1 = 0;
       for (long q = op[r]; q < op[r + 1]; ++q) {
-        const double* v = vp + 4 * q;
+        const V* v = vp + S * q;
         const double* xx = xv + 2 * static_cast<long>(cp[q]);
-        s0 += v[0] * xx[0];
-        s0 += v[1] * xx[1];
-        s1 += v[2] * xx[0];
-        s1 += v[3] * xx[1];
+        s0 += static_cast<double>(v[0]) * xx[0];
+        s0 += static_cast<double>(v[1]) * xx[1];
+        s1 += static_cast<double>(v[I10]) * xx[0];
+        s1 += static_cast<double>(v[I11]) * xx[1];
       }
       yv[2 * r] = s0;
       yv[2 * r + 1] = s1;
     }
   }
 
- private:
+  // Every block of block row r has a01 and a10 equal bit for bit (a missing entry is a 0.0).
+  static bool row_symmetric(const SpMat& A, long r) {
+    bool ok = true;
+    long last = -1;
+    std::uint64_t a01 = 0, a10 = 0;
+    auto bits = [](double v) { return std::bit_cast<std::uint64_t>(v); };
+    for_each_entry(A, r, [&](long c, int slot, double v) {
+      if (c != last) {
+        ok = ok && a01 == a10;
+        last = c, a01 = a10 = bits(0.0);
+      }
+      if (slot == 1) a01 = bits(v);
+      if (slot == 2) a10 = bits(v);
+    });
+    return ok && a01 == a10;
+  }
+
   // The entries of rows 2r and 2r + 1 of A in block-column order (both rows' columns are
   // sorted: a merge), as f(block column, slot 0..3 = a00 a01 a10 a11, value).
   template <class F>
@@ -130,9 +185,10 @@ class BlockCsr2 {
           return;
         }
         col_[q] = static_cast<int>(c);
-        for (int e = 0; e < 4; ++e) val_[4 * q + e] = 0.0;
+        for (int e = 0; e < stride_; ++e) val_[stride_ * q + e] = V(0);
       }
-      val_[4 * q + slot] = v;
+      // stride 3: a10 (slot 2) is a01, already stored; a11 goes to slot 2
+      if (stride_ == 4 || slot != 2) val_[stride_ * q + (stride_ == 3 && slot == 3 ? 2 : slot)] = static_cast<V>(v);
     });
     return ok && q == outer_[r + 1] - 1;
   }
@@ -140,7 +196,11 @@ class BlockCsr2 {
   long rows_ = 0;
   std::vector<long> outer_;   // block row r: blocks outer_[r] .. outer_[r + 1] - 1
   std::vector<int> col_;      // block column (node) of each block
-  std::vector<double> val_;   // per block a00, a01, a10, a11
+  std::vector<V> val_;        // per block a00, a01, a10, a11 (stride 4) or a00, a01, a11 (stride 3)
+  int stride_ = 4;
 };
+
+using BlockCsr2 = BlockCsr2T<double>;
+using BlockCsr2f = BlockCsr2T<float>;
 
 }  // namespace peritherm::linear

@@ -181,6 +181,12 @@ Schema linear_pcg_schema() {
              "diagonal (still a symmetric positive definite preconditioner); the same rebuild rules as "
              "amg_lag. false: rebuild whenever the unknowns change. Changes the iterates, not the stopping "
              "rule (Eq. 13b): docs/performance.md");
+  s.add_choice("amg_fine_precision", "fp64", {"fp64", "fp32"},
+               "amg: the entries of the finest level's matrix in the V-cycle's own products (smoothing and "
+               "residual). fp32: K rounded to float, multiplied in double (a fixed symmetric matrix within "
+               "6e-8 of K: 16 instead of 28 bytes a block in those products; PCG's own products with K and the "
+               "coarse levels stay fp64). Changes the iterates at rounding level, not the stopping rule "
+               "(Eq. 13b): docs/performance.md");
   s.add_int("gmg_aggregate", 3, "gmg: a x a nodes (then coarse nodes) per aggregate").range(2, 6);
   s.add_int("gmg_smoothing", 1, "gmg: damped block-Jacobi sweeps before and after each coarse correction")
       .range(1, 10);
@@ -237,6 +243,7 @@ LinearPcgSolver::LinearPcgSolver(const Params& p, const Setup&) {
   o_.reuse = p.boolean("reuse");
   o_.incremental = p.boolean("incremental");
   o_.amg_remap = p.boolean("amg_remap");
+  o_.amg_fine_fp32 = p.string("amg_fine_precision") == "fp32";
   o_.gmg_aggregate = static_cast<int>(p.integer("gmg_aggregate"));
   o_.gmg_smoothing = static_cast<int>(p.integer("gmg_smoothing"));
   o_.gmg_omega = p.real("gmg_omega");
@@ -755,6 +762,7 @@ void LinearPcgSolver::build_amg(const LinearProblem& pb) {
   ao.aggregate = o_.amg_aggregate;
   ao.smoothing = o_.amg_smoothing;
   ao.filter_radius = o_.amg_filter;
+  ao.fine_fp32 = o_.amg_fine_fp32;
   if (!I.amg) I.amg = std::make_unique<SaAmg>(ao);  // kept: its setup reuses the fine level's block copy
   const std::vector<SaAmgNode> nodes = unknown_nodes(row_node_, g);
   if (o_.amg_lag > 0 || dead_count_ > 0) {

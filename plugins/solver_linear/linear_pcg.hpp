@@ -59,6 +59,7 @@ struct LinearPcgOptions {
   bool reuse = true;                   // reuse K / preconditioner while bonds and fixed mask are unchanged
   bool incremental = true;             // bonds broke (same unknowns, same pinned rows): update K's values in place
   bool amg_remap = false;              // amg_lag: a lagged hierarchy also survives a change of the unknowns
+  bool amg_fine_fp32 = false;          // amg: the cycle's finest-level products with K rounded to float
   int gmg_aggregate = 3;               // gmg: a x a nodes (then coarse nodes) per aggregate
   int gmg_smoothing = 1;               // gmg: block-Jacobi sweeps before and after each coarse correction
   double gmg_omega = 0.8;              // gmg: block-Jacobi weight (0, 1)

@@ -166,10 +166,15 @@ void SaAmg::setup(const SpMat& A, const std::vector<SaAmgNode>& nodes, const Blo
   PERITHERM_VERIFY(o_.aggregate >= 2 && o_.smoothing >= 1 && o_.max_coarse >= 1, "sa_amg: bad options");
   A0_ = &A;
   PERITHERM_VERIFY(!blocks || blocks->rows() * 2 == A.rows(), "sa_amg: the 2x2 blocks are not of this matrix");
-  if (blocks) {
+  if (o_.fine_fp32) {  // the cycle's finest products with A rounded to float (its own copy)
     own_blocks_.clear();
+    own_blocks_f_.assign(A);
+    A0b_ = nullptr;
+  } else if (blocks) {
+    own_blocks_.clear(), own_blocks_f_.clear();
     A0b_ = blocks;
   } else {
+    own_blocks_f_.clear();
     own_blocks_.assign(A);
     A0b_ = &own_blocks_;
   }
@@ -327,7 +332,8 @@ void SaAmg::cycle(int l, const Eigen::VectorXd& b, Eigen::VectorXd& x) const {
   const Level& L = lv_[l];
   // r = A x; on the finest level in 2x2 blocks (the same sums, block_csr.hpp)
   auto product = [&](const Eigen::VectorXd& v, Eigen::VectorXd& out) {
-    if (l == 0) A0b_->multiply(v, out);
+    if (l == 0 && A0b_) A0b_->multiply(v, out);
+    else if (l == 0) own_blocks_f_.multiply(v, out);
     else out.noalias() = A * v;
   };
   x = L.omega * b.cwiseProduct(L.inv_diag);  // first sweep from x = 0

@@ -23,7 +23,7 @@
 //    unknowns, solved there by sparse Cholesky (Eigen::SimplicialLDLT).
 // Cycle (apply): one V-cycle, nu damped-Jacobi sweeps (weight 4/(3 rho)) before
 // and after the coarse correction: a symmetric positive-definite operator, as
-// PCG needs.
+// PCG needs (with fine_fp32 that of the matrix rounded to float on the finest level).
 #include <Eigen/Dense>
 #include <Eigen/Sparse>
 #include <Eigen/SparseCholesky>
@@ -45,6 +45,11 @@ struct SaAmgOptions {
   // operator. A sparser P makes A P and P^T A P, and every coarse level, cheaper.
   int filter_radius = 0;
   int max_levels = 10;
+  // The finest level's products of the cycle (smoothing and residual) with A's entries rounded to
+  // float, in double arithmetic (block_csr.hpp, BlockCsr2f): the V-cycle of a fixed, symmetric
+  // matrix within 6e-8 of A, 16 instead of 28 bytes a block. The coarse levels are built from A
+  // itself and PCG's own products are unchanged.
+  bool fine_fp32 = false;
 };
 
 struct SaAmgNode {  // one fine unknown node: grid indices, position; its dofs are 2 r, 2 r + 1
@@ -86,6 +91,7 @@ class SaAmg {
   SaAmgOptions o_;
   const SpMat* A0_ = nullptr;  // not owned: the solver's K (kept alive while the setup is reused)
   BlockCsr2 own_blocks_;       // A0_ in 2x2 blocks when the caller passed none
+  BlockCsr2f own_blocks_f_;    // A0_ in 2x2 blocks rounded to float (fine_fp32)
   const BlockCsr2* A0b_ = nullptr;  // A0_ in 2x2 blocks: the finest level's products in the cycle (bit-identical)
   std::vector<Level> lv_;
   std::unique_ptr<Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>>> coarse_;

@@ -255,6 +255,43 @@ TEST_CASE("linear_pcg amg_lag: the previous hierarchy preconditions the cracked 
   CHECK(maxdiff(u0, u1) <= 1e-6 * maxabs(u0));
 }
 
+TEST_CASE("linear_pcg amg_fine_precision fp32: the same converged answer, iterations within 10 %",
+          "[linear_pcg][amg]") {
+  // The cracked plate of the amg_lag case (18 x 9 mm, 3 levels), solved with the V-cycle's
+  // finest products in fp64 and with K rounded to float there (amg_fine_precision fp32): the
+  // preconditioner is then a fixed symmetric operator within 6e-8 of the fp64 one, so PCG stays
+  // valid and stops by the same rule (Eq. 13b). Bounds: the tight-tolerance bound of the cases
+  // above (1e-6 of max|u|) between the two answers; the iterations may differ by rounding only,
+  // at most 10 % (the preconditioner's relative change is 1e-7, not a weaker cycle).
+  auto run = [](bool fp32, LinearPcgStats& st) {
+    const double L = 18e-3, W = L / 2;
+    Plate p(L, W, 0.4e-3, 4, 0.0, -W / 2);
+    quench_like(p, L);
+    LinearPcgOptions o;
+    o.preconditioner = Precond::Amg;
+    o.amg_lag = 5;
+    o.amg_fine_fp32 = fp32;
+    o.eps_cg = 1e-10;
+    LinearPcgSolver s{o};
+    std::vector<double> u(2 * p.N());
+    p.model->thermal_expansion_guess(u);
+    REQUIRE(s.solve(*p.model, u, problem(p)).converged);
+    cut_bonds_crossing(p.g, p.st, p.bonds, 1.0e-3, 1.01e-3, 5.0e-3, 1.21e-3);
+    p.prepare();
+    REQUIRE(s.solve(*p.model, u, problem(p)).converged);
+    st = s.stats();
+    std::printf("amg fine level %s: PCG iterations %ld\n", fp32 ? "fp32" : "fp64", st.pcg_iterations);
+    return u;
+  };
+  LinearPcgStats s64, s32;
+  const auto u64 = run(false, s64);
+  const auto u32 = run(true, s32);
+  CHECK(s32.amg_levels >= 3);
+  CHECK(maxdiff(u64, u32) <= 1e-6 * maxabs(u64));
+  CHECK(maxdiff(u64, u32) > 0);  // the rounded cycle did run (other iterates)
+  CHECK(std::abs(s32.pcg_iterations - s64.pcg_iterations) <= 0.1 * s64.pcg_iterations);
+}
+
 TEST_CASE("linear_pcg incremental: K updated in place after random bond breaks is the fresh assembly",
           "[linear_pcg]") {
   // Three rounds of random bond breaks (rows, not nodes, lose bonds: every
@@ -388,6 +425,50 @@ TEST_CASE("linear_pcg amg_remap: a hierarchy of other unknowns preconditions to 
   CHECK(maxdiff(u0, u1) <= 1e-6 * maxabs(u0));
 }
 
+namespace {
+// A test matrix of R nodes in 2x2 blocks: every 97th node pinned (identity rows), every 101st
+// empty, the others coupled to 40 random nodes; block(rng, r, s, k, t) adds the triplets of
+// the k-th block of node r (column node s).
+template <class Block>
+peritherm::linear::BlockCsr2::SpMat block_test_matrix(long R, std::mt19937& rng, Block&& block) {
+  std::uniform_int_distribution<long> node(0, R - 1);
+  std::vector<Eigen::Triplet<double>> t;
+  for (long r = 0; r < R; ++r) {
+    if (r % 97 == 5) {  // pinned: identity rows
+      t.emplace_back(2 * r, 2 * r, 1.0), t.emplace_back(2 * r + 1, 2 * r + 1, 1.0);
+      continue;
+    }
+    if (r % 101 == 7) continue;  // empty rows
+    for (int k = 0; k < 40; ++k) {
+      const long s = node(rng);
+      block(rng, r, s, k, t);
+    }
+  }
+  peritherm::linear::BlockCsr2::SpMat A(2 * R, 2 * R);
+  A.setFromTriplets(t.begin(), t.end());  // duplicates summed in the order of t
+  A.makeCompressed();
+  return A;
+}
+// Entries of B x that differ from Eigen's A * x, on 1 and then 2 threads (the larger count).
+template <class Blocks>
+long block_product_differences(const peritherm::linear::BlockCsr2::SpMat& A, const Blocks& B,
+                               const Eigen::VectorXd& x) {
+  const int before = omp_get_max_threads();
+  long worst = 0;
+  for (int threads : {1, 2}) {
+    omp_set_num_threads(threads);
+    Eigen::VectorXd ye = A * x, yb;
+    B.multiply(x, yb);
+    long differ = 0;
+    for (Eigen::Index k = 0; k < ye.size(); ++k) differ += ye[k] != yb[k];
+    std::printf("block_csr, %d thread(s): %ld of %ld entries differ\n", threads, differ, static_cast<long>(ye.size()));
+    worst = std::max(worst, differ);
+  }
+  omp_set_num_threads(before);
+  return worst;
+}
+}  // namespace
+
 TEST_CASE("block_csr: the 2x2-block product is Eigen's row-major product, bit for bit", "[linear_pcg][block_csr]") {
   // 3000 nodes, random couplings in random order; rows 2r and 2r+1 of a node
   // with different patterns (an entry only in one of them, a pinned identity
@@ -399,40 +480,18 @@ TEST_CASE("block_csr: the 2x2-block product is Eigen's row-major product, bit fo
   const long R = 3000;
   std::mt19937 rng(11);
   std::uniform_real_distribution<double> U(-1, 1);
-  std::uniform_int_distribution<long> node(0, R - 1);
-  std::vector<Eigen::Triplet<double>> t;
-  for (long r = 0; r < R; ++r) {
-    if (r % 97 == 5) {  // pinned: identity rows
-      t.emplace_back(2 * r, 2 * r, 1.0), t.emplace_back(2 * r + 1, 2 * r + 1, 1.0);
-      continue;
-    }
-    if (r % 101 == 7) continue;  // empty rows
-    for (int k = 0; k < 40; ++k) {
-      const long s = node(rng);
-      const int mask = 1 + static_cast<int>(rng() % 15);  // which of the block's four entries exist
-      for (int e = 0; e < 4; ++e)
-        if (mask >> e & 1) t.emplace_back(2 * r + e / 2, 2 * s + e % 2, k % 9 == 0 ? 0.0 : U(rng) * 1e3);
-    }
-  }
-  BlockCsr2::SpMat A(2 * R, 2 * R);
-  A.setFromTriplets(t.begin(), t.end());
-  A.makeCompressed();
+  BlockCsr2::SpMat A = block_test_matrix(R, rng, [&](std::mt19937& g, long r, long s, int k, auto& t) {
+    const int mask = 1 + static_cast<int>(g() % 15);  // which of the block's four entries exist
+    for (int e = 0; e < 4; ++e)
+      if (mask >> e & 1) t.emplace_back(2 * r + e / 2, 2 * s + e % 2, k % 9 == 0 ? 0.0 : U(g) * 1e3);
+  });
   BlockCsr2 B;
   B.assign(A);
   REQUIRE(B.rows() == R);
+  CHECK_FALSE(B.symmetric_blocks());  // random blocks: a01 != a10, four values a block
   Eigen::VectorXd x(2 * R);
   for (Eigen::Index k = 0; k < x.size(); ++k) x[k] = U(rng);
-  const int before = omp_get_max_threads();
-  for (int threads : {1, 2}) {
-    omp_set_num_threads(threads);
-    Eigen::VectorXd ye = A * x, yb;
-    B.multiply(x, yb);
-    long differ = 0;
-    for (Eigen::Index k = 0; k < ye.size(); ++k) differ += ye[k] != yb[k];
-    std::printf("block_csr, %d thread(s): %ld of %ld entries differ\n", threads, differ, static_cast<long>(ye.size()));
-    CHECK(differ == 0);
-  }
-  omp_set_num_threads(before);
+  CHECK(block_product_differences(A, B, x) == 0);
   // refresh: entries of 200 block rows set to zero in place (linear_pcg's incremental update),
   // those rows refreshed: the product is again Eigen's, bit for bit
   std::vector<long> rows;
@@ -451,6 +510,75 @@ TEST_CASE("block_csr: the 2x2-block product is Eigen's row-major product, bit fo
   BlockCsr2::SpMat odd(3, 3);
   odd.makeCompressed();
   CHECK_THROWS(B.assign(odd));
+}
+
+TEST_CASE("block_csr: symmetric blocks (K's c e e^T) in three values a block, Eigen's product bit for bit",
+          "[linear_pcg][block_csr]") {
+  // The PD operator's blocks have a01 == a10; stored as three values they must give Eigen's
+  // product exactly, on 1 and 2 threads, also with pinned identity rows, empty rows and
+  // explicit zeros. A refresh that makes one block unsymmetric turns the storage back to four
+  // values a block, the product still exact; a refresh that keeps every block symmetric keeps
+  // three.
+  using peritherm::linear::BlockCsr2;
+  const long R = 3000;
+  std::mt19937 rng(12);
+  std::uniform_real_distribution<double> U(-1, 1);
+  // duplicates are summed in the same order for a01 and a10: still symmetric
+  BlockCsr2::SpMat A = block_test_matrix(R, rng, [&](std::mt19937& g, long r, long s, int k, auto& t) {
+    const double a = U(g) * 1e3, b = k % 9 == 0 ? 0.0 : U(g) * 1e3, d = U(g) * 1e3;
+    t.emplace_back(2 * r, 2 * s, a), t.emplace_back(2 * r + 1, 2 * s + 1, d);
+    if (k % 7 != 3) t.emplace_back(2 * r, 2 * s + 1, b), t.emplace_back(2 * r + 1, 2 * s, b);  // else both missing
+  });
+  BlockCsr2 B;
+  B.assign(A);
+  REQUIRE(B.symmetric_blocks());
+  Eigen::VectorXd x(2 * R);
+  for (Eigen::Index k = 0; k < x.size(); ++k) x[k] = U(rng);
+  CHECK(block_product_differences(A, B, x) == 0);
+  {  // float blocks (sa_amg's fine_fp32): exactly Eigen's double product of the rounded matrix
+    peritherm::linear::BlockCsr2f F;
+    F.assign(A);
+    CHECK(F.symmetric_blocks());
+    const BlockCsr2::SpMat Af = A.cast<float>().cast<double>();
+    CHECK(block_product_differences(Af, F, x) == 0);
+    CHECK(block_product_differences(A, F, x) > 0);  // and not A's: the rounding is there
+  }
+  auto entry = [&](Eigen::Index row, Eigen::Index col) -> double* {
+    for (auto q = A.outerIndexPtr()[row]; q < A.outerIndexPtr()[row + 1]; ++q)
+      if (A.innerIndexPtr()[q] == col) return A.valuePtr() + q;
+    return nullptr;
+  };
+  // a symmetric refresh (a whole bond's block zeroed, as linear_pcg's incremental update does)
+  std::vector<long> rows;
+  for (long r = 3; r < R; r += 15) rows.push_back(r);
+  for (long r : rows)
+    for (auto q = A.outerIndexPtr()[2 * r]; q < A.outerIndexPtr()[2 * r + 1]; ++q) {
+      const Eigen::Index c = A.innerIndexPtr()[q];
+      if ((c / 2) % 3 != 0) continue;
+      for (Eigen::Index e = 0; e < 4; ++e)
+        if (double* v = entry(2 * r + e / 2, 2 * (c / 2) + e % 2)) *v = 0.0;
+    }
+  B.refresh(A, rows);
+  CHECK(B.symmetric_blocks());
+  {
+    Eigen::VectorXd ye = A * x, yb;
+    B.multiply(x, yb);
+    CHECK(ye == yb);
+  }
+  // one block made unsymmetric: four values a block again, still exact
+  const long r0 = rows[1];
+  auto q0 = A.outerIndexPtr()[2 * r0 + 1];  // row 2 r0 + 1's first entry in an even column: an a10
+  while (A.innerIndexPtr()[q0] % 2 != 0) ++q0;
+  REQUIRE(q0 < A.outerIndexPtr()[2 * r0 + 2]);
+  A.valuePtr()[q0] += 1.0;
+  INFO("changed entry (" << 2 * r0 + 1 << ", " << A.innerIndexPtr()[q0] << ")");
+  B.refresh(A, {r0});
+  CHECK_FALSE(B.symmetric_blocks());
+  {
+    Eigen::VectorXd ye = A * x, yb;
+    B.multiply(x, yb);
+    CHECK(ye == yb);
+  }
 }
 
 TEST_CASE("linear_pcg: K is the PMB linearisation", "[linear_pcg][verification]") {
