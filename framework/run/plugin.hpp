@@ -262,6 +262,11 @@ class Solver {
   // velocities), kept in the checkpoint so that --resume goes on from it.
   virtual void save(CheckpointWriter&) const {}
   virtual void load(CheckpointReader&) {}
+  // What this solver rebuilds after a resume instead of taking it from the checkpoint, so that
+  // the resumed run goes on on other iterates than an uninterrupted one (a lagged preconditioner
+  // rebuilt from the current K); empty: nothing, the resumed run is bit-identical (for the same
+  // execution settings). The run warns with it and records it (run.resumed_solver_rebuilds).
+  virtual std::string resume_rebuilds() const { return {}; }
 };
 
 // ----------------------------------------------------------------------------

@@ -504,6 +504,7 @@ void Simulation::save_checkpoint(int k, double wall_so_far) {
     PhaseTimes::each(times_, [&](const char*, double s) { phase.push_back(s); });
     w.write("phase_seconds", std::span<const double>(phase));
     if (!execution_changes_.empty()) w.write_string("execution_changes", execution_changes_);
+    if (!solver_rebuilds_.empty()) w.write_string("solver_rebuilds", solver_rebuilds_);
     CheckpointWriter tw = w.sub("thermal");
     thermal_->save(tw);
     CheckpointWriter sw = w.sub("solver");
@@ -603,6 +604,14 @@ int Simulation::load_checkpoint() {
   thermal_->load(tr);
   CheckpointReader sr = r.sub("solver");
   solver_->load(sr);
+  // a solver that rebuilds state at a resume (a lagged preconditioner): said and recorded, as the
+  // execution changes above, over every resume of the run
+  solver_rebuilds_ = r.has("solver_rebuilds") ? r.string("solver_rebuilds") : "";
+  if (const std::string why = solver_->resume_rebuilds(); !why.empty()) {
+    log_.warn("--resume: " + why + "; the run goes on on other iterates than an uninterrupted one (not bit-identical)");
+    solver_rebuilds_ += (solver_rebuilds_.empty() ? "" : "; ") + ("at step " + std::to_string(k) + ": " + why);
+  }
+  if (!solver_rebuilds_.empty()) summary_.set("run.resumed_solver_rebuilds", solver_rebuilds_);
   for (std::size_t i = 0; i < analysis_.size(); ++i) {
     CheckpointReader ar = r.sub("analysis" + std::to_string(i));
     analysis_[i]->load(ar);

@@ -165,6 +165,7 @@ class Simulation {
   std::unique_ptr<OutputWriter> output_;
   double wall_before_ = 0;  // wall seconds of earlier (resumed) segments
   std::string execution_changes_;  // execution settings changed at resumes, all segments ("a: x -> y; ...")
+  std::string solver_rebuilds_;    // what the solver rebuilt at resumes (Solver::resume_rebuilds), all segments
   int steps_ = 0;
   int last_done_ = -1;
   int last_checkpoint_ = -1;  // step of the newest checkpoint of this run (or the one resumed from)

@@ -325,6 +325,17 @@ void LinearPcgSolver::load(CheckpointReader& r) {
   each_counter(st_, [&](const char* name, auto& x) { take_counter(c, name, x); });
 }
 
+std::string LinearPcgSolver::resume_rebuilds() const {
+  // The hierarchy kept over amg_lag / gmg_lag re-assemblies was built from an earlier K (its bonds
+  // and unknowns); the checkpoint holds the current state only, so the first setup after a resume
+  // builds a fresh hierarchy from the current K and the lag count starts again.
+  if (o_.preconditioner == Precond::Amg && o_.amg_lag > 0)
+    return "solver.amg_lag: the lagged amg hierarchy is not in the checkpoint; it is rebuilt from the current K";
+  if (o_.preconditioner == Precond::Gmg && o_.gmg_lag > 0)
+    return "solver.gmg_lag: the lagged gmg hierarchy is not in the checkpoint; it is rebuilt from the current bonds";
+  return {};
+}
+
 void LinearPcgSolver::thermal_load(const LinearProblem& pb, double c, std::span<double> b) {
   const Grid& g = pb.grid;
   const Stencil& st = pb.stencil;

@@ -124,6 +124,8 @@ class LinearPcgSolver final : public Solver {
   // resumed run's summary counts the whole run (the preconditioner is rebuilt).
   void save(CheckpointWriter& w) const override;
   void load(CheckpointReader& r) override;
+  // amg with amg_lag, gmg with gmg_lag: the lagged hierarchy is not in the checkpoint
+  std::string resume_rebuilds() const override;
   const LinearPcgOptions& options() const { return o_; }
   const LinearPcgStats& stats() const { return st_; }
 

@@ -41,6 +41,7 @@ void register_solver_linear(Registry& reg) {
         g.backtrack = o.backtrack;
         g.fallback_ncg = o.fallback_ncg;
         g.stop_on_failure = o.stop_on_failure;
+        g.resume_rebuilds = cpu->resume_rebuilds();  // the same options, the same answer (gmg_lag)
         s.log.info("solver.linear_pcg: on the GPU (matrix-free K, " + p.string("preconditioner") + ")");
         return std::make_unique<pmb::cuda::CudaLinearPcgSolver>(g);
       }

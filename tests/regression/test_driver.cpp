@@ -156,11 +156,36 @@ TEST_CASE("a resumed linear_pcg run's summary counts the whole run (solver count
     CHECK(resumed.at(key) == full.at(key));
   }
   CHECK(std::stod(full.at("solver.linear_pcg_solves")) > std::stod(before.at("solver.linear_pcg_solves")));
+  CHECK_FALSE(resumed.count("run.resumed_solver_rebuilds"));  // nothing rebuilt: the same run
   // The phase times: the resumed total is at least the first segment's.
   for (const char* key : {"time.solve_seconds", "time.prepare_seconds", "time.failure_seconds"}) {
     INFO(key);
     CHECK(std::stod(resumed.at(key)) >= std::stod(before.at(key)));
   }
+}
+
+// A lagged preconditioner (amg_lag, gmg_lag) keeps a hierarchy built from an earlier K, which the
+// checkpoint does not hold: the resumed run rebuilds it from the current K and goes on on other
+// iterates (session 19: Fig. 5c resumed at step 1300 broke 49,189 bonds against 48,974, paths
+// 0.010 mm apart). It must say so and record it in the summary, once per resume, kept over
+// later resumes; a run without a lag records nothing (the case above).
+TEST_CASE("a resumed run with a lagged amg hierarchy says that it rebuilt it and records it in the summary",
+          "[driver][resume][linear_pcg]") {
+  Log quiet(Log::Quiet);
+  Registry reg;
+  register_builtin_plugins(reg);
+  const std::vector<std::string> amg = {"solver={type: linear_pcg, preconditioner: amg, amg_lag: 20}"};
+  const fs::path b = fresh_dir("amg_lag_resumed");
+  REQUIRE(quench_run(reg, quiet, b, 5, false, amg) == 3);
+  CHECK_FALSE(read_summary_map(b / "q.summary.yaml").count("run.resumed_solver_rebuilds"));
+  REQUIRE(quench_run(reg, quiet, b, 10, true, amg) == 3);  // the first resume, stopped again
+  REQUIRE(quench_run(reg, quiet, b, 0, true, amg) == 0);   // the second
+  const auto m = read_summary_map(b / "q.summary.yaml");
+  REQUIRE(m.count("run.resumed_solver_rebuilds"));
+  const std::string& v = m.at("run.resumed_solver_rebuilds");
+  INFO(v);
+  CHECK(v.find("at step 5: solver.amg_lag: the lagged amg hierarchy is not in the checkpoint") != std::string::npos);
+  CHECK(v.find("; at step 10: solver.amg_lag") != std::string::npos);
 }
 
 // Where and how the same model runs may change across a resume (a GPU run cut by its limit

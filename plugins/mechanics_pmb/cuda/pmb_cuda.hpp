@@ -131,6 +131,8 @@ struct CudaPcgOptions {
   // gmg (the geometric multigrid, gmg_cuda.cuh): linear_pcg's gmg_* keys
   int gmg_aggregate = 3, gmg_smoothing = 1, gmg_cycle = 2, gmg_coarse = 100, gmg_lag = 0;
   double gmg_omega = 0.8, gmg_scale = 1.5;
+  // what a resume rebuilds (the CPU linear_pcg's resume_rebuilds() for the same options)
+  std::string resume_rebuilds;
 };
 
 class CudaLinearPcgSolver final : public Solver {
@@ -144,6 +146,7 @@ class CudaLinearPcgSolver final : public Solver {
   // The counters of statistics() in a checkpoint (as the CPU linear_pcg's).
   void save(CheckpointWriter& w) const override;
   void load(CheckpointReader& r) override;
+  std::string resume_rebuilds() const override { return o_.resume_rebuilds; }
   const CudaPcgOptions& options() const { return o_; }
   long host_syncs() const { return syncs_; }        // of the last solve
 
