@@ -260,27 +260,12 @@ TEST_CASE("linear_pcg gmg: the answer of the direct solve and of amg; matrix_fre
 TEST_CASE("linear_pcg gmg: converges on a cracked plate with polish, lagged hierarchy to the same answer",
           "[linear_pcg][gmg]") {
   auto run = [](int lag, peritherm::linear::LinearPcgStats& st) {
-    const double L = 18e-3;
-    Plate p(L, L / 2, 0.4e-3, 4, 0.0, -L / 4);
-    quench_like(p, L);
     LinearPcgOptions o;
     o.preconditioner = Precond::Gmg;
     o.gmg_lag = lag;
-    o.eps_cg = 1e-10;
     o.fallback_ncg = false;
-    LinearPcgSolver s{o};
-    std::vector<double> u(2 * p.N());
-    p.model->thermal_expansion_guess(u);
-    REQUIRE(s.solve(*p.model, u, problem(p)).converged);
     // a 4 mm crack (K changes, nodes keep their bonds), then a long one across the cold part
-    cut_bonds_crossing(p.g, p.st, p.bonds, 1.0e-3, 1.01e-3, 5.0e-3, 1.21e-3);
-    p.prepare();
-    REQUIRE(s.solve(*p.model, u, problem(p)).converged);
-    cut_bonds_crossing(p.g, p.st, p.bonds, 5.0e-3, 1.21e-3, 9.0e-3, -2.0e-3);
-    p.prepare();
-    const auto rep = s.solve(*p.model, u, problem(p));
-    REQUIRE(rep.converged);
-    st = s.stats();
+    const auto u = solve_through_cuts(o, {kLagCrack, {5.0e-3, 1.21e-3, 9.0e-3, -2.0e-3}}, st);
     std::printf("gmg_lag %d: builds %ld, lagged %ld, PCG iterations %ld (last solve %ld), corrections %ld\n", lag,
                 st.gmg_builds, st.gmg_lagged, st.pcg_iterations, st.last_pcg_iterations, st.corrections);
     return u;

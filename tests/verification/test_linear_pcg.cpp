@@ -225,22 +225,10 @@ TEST_CASE("linear_pcg amg_lag: the previous hierarchy preconditions the cracked 
   // Eq. 13b-converged solution as a fresh hierarchy, to the tight-tolerance
   // bound of the cases above (1e-6 of max|u|).
   auto run = [](int lag, LinearPcgStats& st) {
-    const double L = 18e-3, W = L / 2;
-    Plate p(L, W, 0.4e-3, 4, 0.0, -W / 2);
-    quench_like(p, L);
     LinearPcgOptions o;
     o.preconditioner = Precond::Amg;
     o.amg_lag = lag;
-    o.eps_cg = 1e-10;
-    LinearPcgSolver s{o};
-    std::vector<double> u(2 * p.N());
-    p.model->thermal_expansion_guess(u);
-    REQUIRE(s.solve(*p.model, u, problem(p)).converged);
-    cut_bonds_crossing(p.g, p.st, p.bonds, 1.0e-3, 1.01e-3, 5.0e-3, 1.21e-3);
-    p.prepare();
-    const auto rep = s.solve(*p.model, u, problem(p));
-    REQUIRE(rep.converged);
-    st = s.stats();
+    const auto u = solve_through_cuts(o, {kLagCrack}, st);
     std::printf("amg_lag %d: builds %ld, lagged %ld, PCG iterations %ld (second solve %ld)\n", lag, st.amg_builds,
                 st.amg_lagged, st.pcg_iterations, st.last_pcg_iterations);
     return u;
@@ -264,22 +252,11 @@ TEST_CASE("linear_pcg amg_fine_precision fp32: the same converged answer, iterat
   // above (1e-6 of max|u|) between the two answers; the iterations may differ by rounding only,
   // at most 10 % (the preconditioner's relative change is 1e-7, not a weaker cycle).
   auto run = [](bool fp32, LinearPcgStats& st) {
-    const double L = 18e-3, W = L / 2;
-    Plate p(L, W, 0.4e-3, 4, 0.0, -W / 2);
-    quench_like(p, L);
     LinearPcgOptions o;
-    o.preconditioner = Precond::Amg;
     o.amg_lag = 5;
+    o.preconditioner = Precond::Amg;
     o.amg_fine_fp32 = fp32;
-    o.eps_cg = 1e-10;
-    LinearPcgSolver s{o};
-    std::vector<double> u(2 * p.N());
-    p.model->thermal_expansion_guess(u);
-    REQUIRE(s.solve(*p.model, u, problem(p)).converged);
-    cut_bonds_crossing(p.g, p.st, p.bonds, 1.0e-3, 1.01e-3, 5.0e-3, 1.21e-3);
-    p.prepare();
-    REQUIRE(s.solve(*p.model, u, problem(p)).converged);
-    st = s.stats();
+    const auto u = solve_through_cuts(o, {kLagCrack}, st);
     std::printf("amg fine level %s: PCG iterations %ld\n", fp32 ? "fp32" : "fp64", st.pcg_iterations);
     return u;
   };
