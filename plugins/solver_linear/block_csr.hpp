@@ -51,22 +51,20 @@ class BlockCsr2T {
     rows_ = R;
     outer_.resize(static_cast<std::size_t>(R) + 1);
     outer_[0] = 0;
-    // count the distinct block columns of each block row
-#pragma omp parallel for schedule(static)
+    // count the distinct block columns of each block row, and whether its blocks are symmetric
+    // (one pass over A)
+    bool symmetric = true;
+#pragma omp parallel for schedule(static) reduction(&& : symmetric)
     for (long r = 0; r < R; ++r) {
-      long n = 0, last = -1;
-      for_each_entry(A, r, [&](long c, int, double) {
-        if (c != last) ++n, last = c;
-      });
+      long n = 0;
+      const bool sym = row_symmetric(A, r, &n);  // called for every row: it counts
       outer_[static_cast<std::size_t>(r) + 1] = n;
+      symmetric = symmetric && sym;
     }
     for (long r = 0; r < R; ++r) outer_[r + 1] += outer_[r];
     // resize, not assign: a matrix of the same size reuses the memory (no page faults) and
     // every block is written below
     col_.resize(static_cast<std::size_t>(outer_[R]));
-    bool symmetric = true;
-#pragma omp parallel for schedule(static) reduction(&& : symmetric)
-    for (long r = 0; r < R; ++r) symmetric = symmetric && row_symmetric(A, r);
     stride_ = symmetric ? 3 : 4;
     val_.resize(static_cast<std::size_t>(stride_) * static_cast<std::size_t>(outer_[R]));
 #pragma omp parallel for schedule(static)
@@ -138,20 +136,22 @@ class BlockCsr2T {
     }
   }
 
-  // Every block of block row r has a01 and a10 equal bit for bit (a missing entry is a 0.0).
-  static bool row_symmetric(const SpMat& A, long r) {
+  // Every block of block row r has a01 and a10 equal bit for bit (a missing entry is a 0.0);
+  // `blocks`: also the number of its blocks (distinct block columns).
+  static bool row_symmetric(const SpMat& A, long r, long* blocks = nullptr) {
     bool ok = true;
-    long last = -1;
+    long last = -1, n = 0;
     std::uint64_t a01 = 0, a10 = 0;
     auto bits = [](double v) { return std::bit_cast<std::uint64_t>(v); };
     for_each_entry(A, r, [&](long c, int slot, double v) {
       if (c != last) {
         ok = ok && a01 == a10;
-        last = c, a01 = a10 = bits(0.0);
+        last = c, a01 = a10 = bits(0.0), ++n;
       }
       if (slot == 1) a01 = bits(v);
       if (slot == 2) a10 = bits(v);
     });
+    if (blocks) *blocks = n;
     return ok && a01 == a10;
   }
 

@@ -473,10 +473,7 @@ void CudaPmbModel::prepare(std::span<const double> T, const BondState& bonds, st
 }
 
 DeviceStep* CudaPmbModel::device_step() {
-  if (!step_) {
-    impl_->keep_T = true;  // from the next prepare on, T itself is on the device too
-    step_ = std::make_unique<CudaDeviceStep>(*impl_, grid_, stencil_);
-  }
+  if (!step_) step_ = std::make_unique<CudaDeviceStep>(*impl_, grid_, stencil_);
   return step_.get();
 }
 

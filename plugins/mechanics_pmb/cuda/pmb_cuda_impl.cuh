@@ -327,9 +327,8 @@ struct DeviceMechanics {
   // The temperature itself (K) on the device, exactly the host's: the
   // criteria need T, and the Fast / Fp32 node values are not T (they are
   // computed from it on the device). Copied by every prepare since session 18
-  // (the Ieee node value is T: no second copy); keep_T is kept for the step's
-  // own copy when T was set after a prepare (step_cuda.cu).
-  bool keep_T = false;
+  // (the Ieee node value is T: no second copy); the device step copies it
+  // itself when T was set after a prepare (step_cuda.cu, !T_prepared).
   bool T_prepared = false;  // prepare copied this step's T (or node_d is T)
   Buffer<double> T;
   const double* T_device() const { return arith == Arithmetic::Fp64Ieee ? node_d.get() : T.get(); }

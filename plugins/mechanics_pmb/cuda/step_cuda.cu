@@ -82,12 +82,10 @@ void CudaDeviceStep::begin_round(const RunState& state) {
     d.words_host = b.words().data();
     d.words_version = b.version();
   }
-  // T: copied by this step's prepare (keep_T); a prepare without it (T set
-  // after the step was made) leaves it to here.
+  // T: copied by this step's prepare; without a prepare since T was set, here.
   if (!d.T_prepared) {
     if (!d.T) d.T.allocate(N);
     PT_CUDA(cudaMemcpyAsync(d.T.get(), F.T.data(), sizeof(double) * N, cudaMemcpyHostToDevice, sm));
-    d.keep_T = true;
   }
   // (the copies above and the kernels below are in the model's stream: in order)
   f_.u = d.u_solved.get();
