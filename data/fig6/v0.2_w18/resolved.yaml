@@ -27,6 +27,7 @@ cold_front:
 active_region:
   mode: all
   inactive_beyond: 0.01
+  release_step: 0
   freeze_behind: 0
   freeze_release: verify
 precracks:
@@ -46,7 +47,7 @@ solver:
   type: linear_pcg
   eps_cg: 5e-05
   linear_rtol: 0.5
-  preconditioner: block_jacobi
+  preconditioner: gmg
   operator: assembled
   max_linear_iterations: 2000
   polish: true
@@ -59,13 +60,14 @@ solver:
   amg_filter: 1
   amg_lag: 0
   amg_remap: false
+  amg_fine_precision: fp64
   gmg_aggregate: 3
   gmg_smoothing: 1
   gmg_omega: 0.8
-  gmg_cycle: 2
+  gmg_cycle: 1
   gmg_scale: 1.5
   gmg_coarse: 100
-  gmg_lag: 0
+  gmg_lag: 10
   incremental: true
   reuse: true
   on_failure: stop
