@@ -97,8 +97,10 @@ Schema run_schema() {
   s.add_real("checkpoint_minutes", 10.0, Dimension::None, "also checkpoint every this many minutes of wall time (0: off)").range(0, std::nullopt);
   s.add_bool("resolve", false, "re-solve and re-check until no bond breaks in a step (Sect. 3; paper: off)");
   s.add_int("max_rounds", 20, "cap on re-solve rounds per step").range(1, 100000);
-  s.add_choice("warm_start", "previous", {"previous", "previous_plus_thermal"},
-               "initial guess of each step: previous solution (paper), or plus the step's change of the thermal-expansion guess");
+  s.add_choice("warm_start", "previous", {"previous", "previous_plus_thermal", "extrapolate"},
+               "initial guess of each step: previous solution (paper), or plus the step's change of the "
+               "thermal-expansion guess, or extrapolate = the previous solution plus its last change, 2 u_n - "
+               "u_(n-1) (from step 2 on; nodes fixed now keep theirs)");
   s.add_real("progress_seconds", 10.0, Dimension::None, "interval of progress lines when not on a terminal").positive();
   return s;
 }

@@ -304,8 +304,11 @@ void Simulation::do_step(int k, RunState& state) {
   timed_prepare(state);
 
   // Initial guess: unrestricted thermal expansion at step 0; then the previous
-  // solution (optionally plus the step's change of the expansion guess).
-  const bool plus_thermal = deck_.run.string("warm_start") == "previous_plus_thermal";
+  // solution (optionally plus the step's change of the expansion guess, or
+  // plus the solution's last change: extrapolate, guess_prev_ = u_(n-1)).
+  const std::string& warm = deck_.run.string("warm_start");
+  const bool plus_thermal = warm == "previous_plus_thermal";
+  const bool extrapolate = warm == "extrapolate";
   if (k == 0 || plus_thermal) {
     guess_cur_.assign(2 * N, 0.0);
     model_->thermal_expansion_guess(guess_cur_);
@@ -318,13 +321,19 @@ void Simulation::do_step(int k, RunState& state) {
         fields_.u[n] += guess_cur_[n] - guess_prev_[n];
         fields_.u[n + N] += guess_cur_[n + N] - guess_prev_[n + N];
       }
+  } else if (extrapolate && k >= 2 && guess_prev_.size() == 2 * N) {
+    for (std::size_t n = 0; n < N; ++n)
+      if (!fields_.fixed[n]) {
+        fields_.u[n] += fields_.u[n] - guess_prev_[n];
+        fields_.u[n + N] += fields_.u[n + N] - guess_prev_[n + N];
+      }
   }
   for (int j = 0; j < grid_.ny; ++j)  // inactive nodes (columns i >= i_lim) are held at u = 0; frozen ones keep theirs
     for (int i = region_i_lim_; i < grid_.nx; ++i) {
       const std::size_t n = grid_.index(i, j);
       fields_.u[n] = fields_.u[n + N] = 0.0;
     }
-  if (plus_thermal || k == 0) guess_prev_ = guess_cur_;
+  if (plus_thermal || (k == 0 && !extrapolate)) guess_prev_ = guess_cur_;
 
   StepRecord rec;
   rec.step = k;
@@ -405,6 +414,7 @@ void Simulation::do_step(int k, RunState& state) {
   for (auto& a : analysis_) a->on_step(state);
   const double tu = now_seconds();
   detail_.analysis_plugins += tu - ta;
+  if (extrapolate) guess_prev_ = fields_.u_prev;  // u_(n-1) of the next step's guess
   fields_.u_prev = fields_.u;
   if (device_step_) device_step_->end_step();  // the same on the device
   detail_.u_prev_copy += now_seconds() - tu;

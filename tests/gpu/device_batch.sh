@@ -27,6 +27,10 @@
 # continues it from its checkpoint (`--resume`), and one that completed there is not run again:
 # its results are packed as they are (session 13: a case cut twice, 620 s of device time).
 # FRESH=1 (benchmarks, A/B): every case from step 0, whatever ran before.
+# Host threads: with JOBS > 1 every case gets `--set execution.threads=T` (T = the machine's
+# cores / JOBS, at least 1; THREADS=T to choose) before its own arguments, so that the cases'
+# host phases (pd_heat's CVODE, the failure criteria on the host) do not oversubscribe the cores:
+# session 20's heat pair ran JOBS=2 with 16 threads each on 16 cores, its heat solve 98 % of the wall.
 set -uo pipefail
 [ $# -eq 1 ] && [ -f "$1" ] || { echo "usage: JOBS=N bash tests/gpu/device_batch.sh JOBFILE" >&2; exit 2; }
 JOBFILE=$1
@@ -48,6 +52,13 @@ if [ -n "${BASELINE:-}" ]; then
   APP="$ROOT/$BUILD/$BDIR/peritherm"
 fi
 JOBS=${JOBS:-1}
+THREAD_ARGS=()
+if [ -n "${THREADS:-}" ]; then
+  THREAD_ARGS=(--set execution.threads="$THREADS")
+elif [ "$JOBS" -gt 1 ]; then
+  tpj=$(( $(nproc) / JOBS )); [ "$tpj" -ge 1 ] || tpj=1
+  THREAD_ARGS=(--set execution.threads="$tpj")
+fi
 EST_MARGIN=${EST_MARGIN:-1.15}
 BACKEND=${BACKEND:-cuda}   # BACKEND=cpu: the same batch on a CPU build (for testing this script)
 BATCH_BUDGET=${BATCH_BUDGET:-540}
@@ -101,7 +112,7 @@ run_case() {  # label deck args...
       echo "--- $label: resuming from its checkpoint in $dir (cut in an earlier call on this machine)"
     fi
     echo "--- start $label ($(date +%T), limit ${tmo}s)"
-    timeout -k 10 "$tmo" "$APP" run "$deck" --set execution.backend="$BACKEND" "$@" -o "$dir" "${resume[@]}" > "$WORK/$label.log" 2>&1
+    timeout -k 10 "$tmo" "$APP" run "$deck" --set execution.backend="$BACKEND" "${THREAD_ARGS[@]}" "$@" -o "$dir" "${resume[@]}" > "$WORK/$label.log" 2>&1
     rc=$?
   fi
   echo "$rc" > "$WORK/$label.rc"

@@ -164,6 +164,62 @@ TEST_CASE("a resumed linear_pcg run's summary counts the whole run (solver count
   }
 }
 
+// run.warm_start: extrapolate starts step n+1 from 2 u_n - u_(n-1). The front moves by a fixed
+// increment a step, so the load (and, before bonds break, the solution) moves smoothly: the guess
+// is off by O(increment^2) instead of the previous solution's O(increment), and the solver needs
+// fewer iterations to the same Eq. 13b tolerance. u_(n-1) is kept in the checkpoint (guess_prev),
+// so that a resumed run is the uninterrupted one bit for bit.
+TEST_CASE("warm_start extrapolate: fewer iterations than previous on a smooth load; a resume is bit-identical",
+          "[driver][resume][warm_start]") {
+  Log quiet(Log::Quiet);
+  Registry reg;
+  register_builtin_plugins(reg);
+  auto total_iterations = [](const Simulation& s) {
+    long it = 0;
+    for (const auto& r : s.records()) it += r.iterations;
+    return it;
+  };
+  auto all_converged = [](const Simulation& s) {
+    for (const auto& r : s.records())
+      if (!r.converged) return false;
+    return true;
+  };
+  for (const char* solver : {"solver={type: linear_pcg, preconditioner: block_jacobi}", "solver={type: ncg}"}) {
+    INFO(solver);
+    long its[2] = {0, 0};
+    int w = 0;
+    for (const char* warm : {"run.warm_start=previous", "run.warm_start=extrapolate"}) {
+      // no failure criterion: every step's K is the same and the load moves smoothly
+      Simulation s(load_deck_string(kQuench, "q.yaml", ".", {solver, warm, "failure=[]"}, reg), reg, quiet);
+      RunOptions o;
+      o.output_dir = fresh_dir(std::string("warm_") + std::to_string(w)).string();
+      REQUIRE(s.run(o) == 0);
+      CHECK(all_converged(s));
+      its[w++] = total_iterations(s);
+    }
+    CHECK(its[1] < its[0]);
+  }
+  // The kill-and-resume of the case above with extrapolate, bonds breaking.
+  const std::vector<std::string> ex = {"run.warm_start=extrapolate", "run.steps=32"};
+  const fs::path a = fresh_dir("extrap_full"), b = fresh_dir("extrap_resumed");
+  Simulation full(load_deck_string(kQuench, "q.yaml", ".", ex, reg), reg, quiet);
+  RunOptions oa;
+  oa.output_dir = a.string();
+  REQUIRE(full.run(oa) == 0);
+  REQUIRE(quench_run(reg, quiet, b, 20, false, ex) == 3);
+  Simulation second(load_deck_string(kQuench, "q.yaml", ".", ex, reg), reg, quiet);
+  RunOptions oc;
+  oc.output_dir = b.string();
+  oc.resume = true;
+  REQUIRE(second.run(oc) == 0);
+  CHECK(second.fields().u == full.fields().u);
+  CHECK(std::equal(second.bonds().words().begin(), second.bonds().words().end(), full.bonds().words().begin()));
+  long broken_after = 0;
+  for (const auto& r : full.records()) broken_after += r.step > 20 ? r.bonds_broken : 0;
+  CHECK(broken_after > 0);  // the resumed part breaks bonds (the guess then holds a jump)
+  CHECK(without_wall_time(read_text(b / "q.summary.yaml")) == without_wall_time(read_text(a / "q.summary.yaml")));
+}
+
 // A lagged preconditioner (amg_lag, gmg_lag) keeps a hierarchy built from an earlier K, which the
 // checkpoint does not hold: the resumed run rebuilds it from the current K and goes on on other
 // iterates (session 19: Fig. 5c resumed at step 1300 broke 49,189 bonds against 48,974, paths
