@@ -400,11 +400,48 @@ void PdHeat::rhs_impl(double t, const double* y, double* ydot, bool affine) cons
   // a parallel region per small pass costs more than the pass itself.
   const bool par = static_cast<double>(grid_.size()) * nb > 2e6;
   const int nthreads = threads_ > 0 ? threads_ : omp_get_max_threads();
+  // One node's rhs from its bond sum s (the node's intact bonds, in increasing k).
+  auto finish = [&](long p, int r, int i, int j, double s) {
+    const double Tp = y[p];
+    if (mode_[r] == Mode::Convective) s -= beta_[r] * (affine ? Tp - Tenv_[r] : Tp);
+    if (affine && source_) s += source_(xs_[i], ys_[j], t) * inv_rc;
+    ydot[p] = s;
+  };
+  // Interior nodes whose every bond conducts (simple_) in blocks of kLanes consecutive nodes
+  // along the fast direction (state index p, p + 1, ...): for each bond, kLanes contiguous loads
+  // into kLanes sums kept in registers, so that the loop vectorises across nodes. Every node's sum
+  // takes the same operations in the same order as the one-node loop below (0, + w_k y_k in k
+  // order, - wsum T_p), so the result is the same bit for bit.
+  constexpr int kLanes = 8;
 #pragma omp parallel for schedule(static) if (par) num_threads(nthreads)
   for (int a = 0; a < ns; ++a) {
-    for (int f = 0; f < nf; ++f) {
-      const int i = yfast ? a : f, j = yfast ? f : a;
-      const long p = static_cast<long>(i) * si_ + static_cast<long>(j) * sj_;
+    for (int f = 0; f < nf;) {
+      const int i0 = yfast ? a : f, j0 = yfast ? f : a;
+      const long p0 = static_cast<long>(i0) * si_ + static_cast<long>(j0) * sj_;
+      bool block = f + kLanes <= nf;
+      for (int l = 0; block && l < kLanes; ++l) block = simple_[p0 + l] != 0;
+      if (block) {
+        double acc[kLanes] = {};
+        for (int k = 0; k < nb; ++k) {
+          const double w = bonds[k].w;
+          const double* yk = y + p0 + bonds[k].doff;
+          for (int l = 0; l < kLanes; ++l) acc[l] += w * yk[l];
+        }
+        for (int l = 0; l < kLanes; ++l) {
+          const int i = yfast ? a : f + l, j = yfast ? f + l : a;
+          const int r = region_[i];
+          if (mode_[r] == Mode::Prescribed) {
+            ydot[p0 + l] = 0.0;
+            continue;
+          }
+          finish(p0 + l, r, i, j, acc[l] - wsum_[p0 + l] * y[p0 + l]);
+        }
+        f += kLanes;
+        continue;
+      }
+      const int i = i0, j = j0;
+      const long p = p0;
+      ++f;
       const int r = region_[i];
       if (mode_[r] == Mode::Prescribed) {
         ydot[p] = 0.0;
@@ -430,9 +467,7 @@ void PdHeat::rhs_impl(double t, const double* y, double* ydot, bool affine) cons
         for (int k = 0; k < nb; ++k)
           if (conducts(i, j, bonds[k])) s += bonds[k].w * (y[p + bonds[k].doff] - Tp);
       }
-      if (mode_[r] == Mode::Convective) s -= beta_[r] * (affine ? Tp - Tenv_[r] : Tp);
-      if (affine && source_) s += source_(xs_[i], ys_[j], t) * inv_rc;
-      ydot[p] = s;
+      finish(p, r, i, j, s);
     }
   }
 }
