@@ -4,6 +4,7 @@
 #include <catch2/catch.hpp>
 
 #include <map>
+#include <memory>
 
 #include <filesystem>
 #include <fstream>
@@ -72,6 +73,18 @@ int quench_run(Registry& reg, Log& log, const fs::path& d, int stop_after, bool 
   return s.run(o);
 }
 
+// The small quench run to its end in folder d (or resumed there from its checkpoint), kept for
+// its fields, bonds and records.
+std::unique_ptr<Simulation> quench_to_end(Registry& reg, Log& log, const fs::path& d,
+                                          const std::vector<std::string>& sets = {}, bool resume = false) {
+  auto s = std::make_unique<Simulation>(load_deck_string(kQuench, "q.yaml", ".", sets, reg), reg, log);
+  RunOptions o;
+  o.output_dir = d.string();
+  o.resume = resume;
+  REQUIRE(s->run(o) == 0);
+  return s;
+}
+
 // Replaces the first `from` in the resolved deck stored in checkpoint ck by `to`
 // (a checkpoint as another build, or another deck, would have written it).
 void replace_in_stored_deck(const std::string& ck, const std::string& from, const std::string& to) {
@@ -91,10 +104,8 @@ TEST_CASE("kill and resume gives the same result as an uninterrupted run", "[dri
   register_builtin_plugins(reg);
   const fs::path a = fresh_dir("full"), b = fresh_dir("resumed");
 
-  Simulation full(load_deck_string(kQuench, "q.yaml", ".", {}, reg), reg, quiet);
-  RunOptions oa;
-  oa.output_dir = a.string();
-  REQUIRE(full.run(oa) == 0);
+  const auto full_run = quench_to_end(reg, quiet, a);
+  const Simulation& full = *full_run;
 
   {
     Simulation first(load_deck_string(kQuench, "q.yaml", ".", {}, reg), reg, quiet);
@@ -105,11 +116,8 @@ TEST_CASE("kill and resume gives the same result as an uninterrupted run", "[dri
     CHECK(fs::exists(b / "q.checkpoint.h5"));
     CHECK_FALSE(fs::exists(b / "q.h5"));
   }
-  Simulation second(load_deck_string(kQuench, "q.yaml", ".", {}, reg), reg, quiet);
-  RunOptions oc;
-  oc.output_dir = b.string();
-  oc.resume = true;
-  REQUIRE(second.run(oc) == 0);
+  const auto second_run = quench_to_end(reg, quiet, b, {}, true);
+  const Simulation& second = *second_run;
 
   // Bit-for-bit: same arithmetic in the same order for a fixed thread count.
   CHECK(second.fields().u == full.fields().u);
@@ -190,32 +198,22 @@ TEST_CASE("warm_start extrapolate: fewer iterations than previous on a smooth lo
     int w = 0;
     for (const char* warm : {"run.warm_start=previous", "run.warm_start=extrapolate"}) {
       // no failure criterion: every step's K is the same and the load moves smoothly
-      Simulation s(load_deck_string(kQuench, "q.yaml", ".", {solver, warm, "failure=[]"}, reg), reg, quiet);
-      RunOptions o;
-      o.output_dir = fresh_dir(std::string("warm_") + std::to_string(w)).string();
-      REQUIRE(s.run(o) == 0);
-      CHECK(all_converged(s));
-      its[w++] = total_iterations(s);
+      const auto s = quench_to_end(reg, quiet, fresh_dir("warm_" + std::to_string(w)), {solver, warm, "failure=[]"});
+      CHECK(all_converged(*s));
+      its[w++] = total_iterations(*s);
     }
     CHECK(its[1] < its[0]);
   }
   // The kill-and-resume of the case above with extrapolate, bonds breaking.
   const std::vector<std::string> ex = {"run.warm_start=extrapolate", "run.steps=32"};
   const fs::path a = fresh_dir("extrap_full"), b = fresh_dir("extrap_resumed");
-  Simulation full(load_deck_string(kQuench, "q.yaml", ".", ex, reg), reg, quiet);
-  RunOptions oa;
-  oa.output_dir = a.string();
-  REQUIRE(full.run(oa) == 0);
+  const auto full = quench_to_end(reg, quiet, a, ex);
   REQUIRE(quench_run(reg, quiet, b, 20, false, ex) == 3);
-  Simulation second(load_deck_string(kQuench, "q.yaml", ".", ex, reg), reg, quiet);
-  RunOptions oc;
-  oc.output_dir = b.string();
-  oc.resume = true;
-  REQUIRE(second.run(oc) == 0);
-  CHECK(second.fields().u == full.fields().u);
-  CHECK(std::equal(second.bonds().words().begin(), second.bonds().words().end(), full.bonds().words().begin()));
+  const auto second = quench_to_end(reg, quiet, b, ex, true);
+  CHECK(second->fields().u == full->fields().u);
+  CHECK(std::equal(second->bonds().words().begin(), second->bonds().words().end(), full->bonds().words().begin()));
   long broken_after = 0;
-  for (const auto& r : full.records()) broken_after += r.step > 20 ? r.bonds_broken : 0;
+  for (const auto& r : full->records()) broken_after += r.step > 20 ? r.bonds_broken : 0;
   CHECK(broken_after > 0);  // the resumed part breaks bonds (the guess then holds a jump)
   CHECK(without_wall_time(read_text(b / "q.summary.yaml")) == without_wall_time(read_text(a / "q.summary.yaml")));
 }
