@@ -313,19 +313,17 @@ void Simulation::do_step(int k, RunState& state) {
     guess_cur_.assign(2 * N, 0.0);
     model_->thermal_expansion_guess(guess_cur_);
   }
+  // Both warm starts add the change from guess_prev_ to `ahead` at the free nodes: the expansion
+  // guess's (plus_thermal), or the solution's own (extrapolate, from step 2 on).
+  const std::vector<double>* ahead = plus_thermal ? &guess_cur_ : (extrapolate && k >= 2) ? &fields_.u : nullptr;
   if (k == 0) {
     fields_.u = guess_cur_;
-  } else if (plus_thermal && guess_prev_.size() == 2 * N) {
+  } else if (ahead && guess_prev_.size() == 2 * N) {
+    const std::vector<double>& a = *ahead;
     for (std::size_t n = 0; n < N; ++n)
       if (!fields_.fixed[n]) {
-        fields_.u[n] += guess_cur_[n] - guess_prev_[n];
-        fields_.u[n + N] += guess_cur_[n + N] - guess_prev_[n + N];
-      }
-  } else if (extrapolate && k >= 2 && guess_prev_.size() == 2 * N) {
-    for (std::size_t n = 0; n < N; ++n)
-      if (!fields_.fixed[n]) {
-        fields_.u[n] += fields_.u[n] - guess_prev_[n];
-        fields_.u[n + N] += fields_.u[n + N] - guess_prev_[n + N];
+        fields_.u[n] += a[n] - guess_prev_[n];
+        fields_.u[n + N] += a[n + N] - guess_prev_[n + N];
       }
   }
   for (int j = 0; j < grid_.ny; ++j)  // inactive nodes (columns i >= i_lim) are held at u = 0; frozen ones keep theirs
