@@ -57,6 +57,13 @@ if(PERITHERM_TEST_PYTHON)
   add_test(NAME scripts:gmg_profile COMMAND ${PERITHERM_TEST_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/scripts/test_gmg_profile.py)
   set_tests_properties(scripts:gmg_profile PROPERTIES TIMEOUT 60)
 endif()
+# compare_results (the path / displacement comparison of docs/performance.md) on quick-deck results,
+# also files without displacement (output.fields [damage], as the device batches write them).
+if(PERITHERM_TEST_PYTHON)
+  add_test(NAME scripts:compare_results COMMAND ${PERITHERM_TEST_PYTHON}
+    ${CMAKE_CURRENT_SOURCE_DIR}/scripts/test_compare_results.py $<TARGET_FILE:peritherm_app> $<TARGET_FILE:compare_results>)
+  set_tests_properties(scripts:compare_results PROPERTIES TIMEOUT 300)
+endif()
 # cpu_batch: docs/scripts/cpu_batch.sh (paper cases on the CPU, resumable) with the built peritherm.
 # device_batch: tests/gpu/device_batch.sh with BACKEND=cpu (the estimate skip, cases one after the other).
 # device_batch_resume: a case cut by its limit goes on (--resume) in the next batch on the machine.

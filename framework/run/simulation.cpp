@@ -320,7 +320,10 @@ void Simulation::do_step(int k, RunState& state) {
     fields_.u = guess_cur_;
   } else if (ahead && guess_prev_.size() == 2 * N) {
     const std::vector<double>& a = *ahead;
-    for (std::size_t n = 0; n < N; ++n)
+    // node by node (each node's own two values): threads change nothing but the time
+    const long Nl = static_cast<long>(N);
+#pragma omp parallel for schedule(static) if (Nl > 50000)
+    for (long n = 0; n < Nl; ++n)
       if (!fields_.fixed[n]) {
         fields_.u[n] += a[n] - guess_prev_[n];
         fields_.u[n + N] += a[n + N] - guess_prev_[n + N];
@@ -412,7 +415,8 @@ void Simulation::do_step(int k, RunState& state) {
   for (auto& a : analysis_) a->on_step(state);
   const double tu = now_seconds();
   detail_.analysis_plugins += tu - ta;
-  if (extrapolate) guess_prev_ = fields_.u_prev;  // u_(n-1) of the next step's guess
+  // u_(n-1) of the next step's guess: u_prev's buffer changes hands (no copy), then u_prev = u
+  if (extrapolate) std::swap(guess_prev_, fields_.u_prev);
   fields_.u_prev = fields_.u;
   if (device_step_) device_step_->end_step();  // the same on the device
   detail_.u_prev_copy += now_seconds() - tu;

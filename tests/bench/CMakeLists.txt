@@ -10,3 +10,8 @@ set_target_properties(compare_results PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAK
 add_executable(bench_crack_tip bench_crack_tip.cpp)
 target_link_libraries(bench_crack_tip PRIVATE peritherm peritherm_builtin)
 set_target_properties(bench_crack_tip PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
+# The 2x2-block sparse product of linear_pcg and sa_amg on a PD-stencil matrix (docs/performance.md).
+add_executable(bench_block_csr bench_block_csr.cpp)
+target_link_libraries(bench_block_csr PRIVATE peritherm Eigen3::Eigen)
+target_include_directories(bench_block_csr PRIVATE ${PROJECT_SOURCE_DIR}/plugins/solver_linear)
+set_target_properties(bench_block_csr PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)

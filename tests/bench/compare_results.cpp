@@ -7,7 +7,8 @@
 // Prints one line of key=value pairs (machine-readable, parsed by
 // docs/scripts/work_precision.py):
 //   disp_rel      max over the compared output steps of ||u - u_ref||_2 / ||u_ref||_2
-//                 (all nodes; only when both grids are identical, else "nan")
+//                 (all nodes; only when both grids are identical and both files hold the
+//                 displacement at every compared step, else "nan")
 //   disp_rel_last the same at the last compared step
 //   path_dist     mean distance from the run's /crack/path/main vertices to the
 //                 reference polyline, symmetrised: (d(run->ref) + d(ref->run)) / 2, in m;
@@ -129,7 +130,13 @@ int main(int argc, char** argv) {
     const bool same_grid = ref.attr_int("/grid", "nx") == run.attr_int("/grid", "nx") &&
                            ref.attr_int("/grid", "ny") == run.attr_int("/grid", "ny");
     double disp_max = std::numeric_limits<double>::quiet_NaN(), disp_last = disp_max;
-    if (same_grid && !steps.empty() && steps.size() == ref_steps.size()) {
+    // displacement only where both files wrote it at every compared step (a run with
+    // output.fields [damage] has none): else disp_rel stays nan and the paths are still compared
+    bool have_disp = same_grid && !steps.empty() && steps.size() == ref_steps.size();
+    for (std::size_t i = 0; have_disp && i < steps.size(); ++i)
+      have_disp = run.exists(step_group(steps[i]) + "/displacement") &&
+                  ref.exists(step_group(ref_steps[i]) + "/displacement");
+    if (have_disp) {
       disp_max = 0;
       for (std::size_t i = 0; i < steps.size(); ++i) {
         auto u = run.read_doubles(step_group(steps[i]) + "/displacement");
