@@ -2,7 +2,7 @@
 # Built only when SUNDIALS (>= 6, with an explicit SUNContext) is found.
 if(SUNDIALS_FOUND AND TARGET SUNDIALS::cvode)
   peritherm_add_plugin(NAME thermal_pd_heat
-    SOURCES pd_heat.cpp steady_profile.cpp
+    SOURCES pd_heat.cpp steady_profile.cpp nvector_threads.cpp
     LIBRARIES SUNDIALS::cvode SUNDIALS::nvecserial SUNDIALS::sunlinsolspgmr
               SUNDIALS::sunlinsolband SUNDIALS::sunmatrixband
               peritherm_plugin_thermal_fields)

@@ -1,6 +1,7 @@
 // pd_heat: peridynamic transient heat conduction with SUNDIALS CVODE.
 // See pd_heat.hpp for the model and docs/heat.md for the derivations.
 #include "pd_heat.hpp"
+#include "nvector_threads.hpp"
 
 #include <cvode/cvode.h>
 #include <cvode/cvode_bandpre.h>
@@ -164,6 +165,12 @@ Schema pd_heat_schema() {
             "half-bandwidth of the spgmr_band preconditioner (0 = the stencil reach m)")
       .range(0, std::nullopt);
   s.add_int("max_steps", 100000, "CVODE step limit per mechanics step").range(1, std::nullopt);
+  s.add_choice("vector_sums", "serial", {"serial", "chunked"},
+               "CVODE's vector sums (dot products, norms): serial = SUNDIALS' left-to-right sum on one "
+               "thread (the results of earlier sessions bit for bit); chunked = fixed chunks of 4096 "
+               "elements on the threads, then the chunk sums in order: the same result for any number of "
+               "threads, not the serial sum's bits (rounding level). Element-by-element vector operations "
+               "always run on the threads with the serial bits (docs/heat.md, \"Cost of the coupling\")");
   s.add_choice("coupling", "one_way", {"one_way", "two_way"},
                "one_way: every heat bond conducts, cracks or not (the paper's coupling); two_way: a heat "
                "bond conducts iff its mechanical bond is intact, so a crack is an insulating cut (Bobaru & "
@@ -208,6 +215,7 @@ PdHeat::PdHeat(const Params& p, const Setup& s) : grid_(s.grid), stencil_(s.sten
   krylov_dim_ = static_cast<int>(p.integer("krylov_dim"));
   band_width_ = static_cast<int>(p.integer("band_preconditioner_width"));
   solver_name_ = p.string("linear_solver");
+  chunked_sums_ = p.string("vector_sums") == "chunked";
   restart_every_step_ = p.string("restart") == "every_step";
   speed_ = s.front.speed;
   threads_ = s.threads;
@@ -301,6 +309,8 @@ PdHeat::PdHeat(const Params& p, const Setup& s) : grid_(s.grid), stencil_(s.sten
   cv_ = std::make_unique<Cv>();
   check(SUNContext_Create(nullptr, &cv_->ctx), "SUNContext_Create", t_, "");
   cv_->y = check_ptr(N_VNew_Serial(static_cast<sunindextype>(N), cv_->ctx), "N_VNew_Serial", t_);
+  // CVODE's and SPGMR's vectors are clones of y: they share its threaded operations
+  nvthreads::use_threaded_ops(cv_->y, chunked_sums_ ? nvthreads::Sums::Chunked : nvthreads::Sums::Serial);
   double* y = N_VGetArrayPointer(cv_->y);
   for (std::size_t q = 0; q < N; ++q) y[q] = T_init_;
   for (auto& c : kCounterNames) totals_[c] = 0;

@@ -113,6 +113,7 @@ class PdHeat : public ThermalField {
   int krylov_dim_ = 0, band_width_ = 0;
   bool restart_every_step_ = true;
   std::string solver_name_;
+  bool chunked_sums_ = false;  // vector_sums: chunked (nvector_threads.hpp)
   std::string calibration_;
   double speed_ = 0;
   int threads_ = 0;  // execution.threads (0 = OpenMP default)
