@@ -685,6 +685,7 @@ void Simulation::describe_run() {
   summary_.set("solver.type", deck_.solver.type);
   if (deck_.solver.params.has("preconditioner"))
     summary_.set("solver.preconditioner", deck_.solver.params.string("preconditioner"));
+  summary_.set("run.warm_start", deck_.run.string("warm_start"));  // changes the iterates, so the result
   summary_.set("mechanics.type", deck_.mechanics.type);
   summary_.set("thermal.type", deck_.thermal.type);
   summary_.set("execution.backend", deck_.execution.string("backend"));

@@ -436,6 +436,7 @@ TEST_CASE("the summary has the documented keys", "[driver]") {
   CHECK(s.summary().text("solver.type") == "\"ncg\"");
   CHECK(s.summary().text("execution.backend") == "\"cpu\"");
   CHECK(s.summary().text("execution.device") == "\"cpu\"");
+  CHECK(s.summary().text("run.warm_start") == "\"previous\"");
   CHECK(s.summary().text("material.eq10_modulus") == "\"youngs\"");
   CHECK(s.summary().number("domain.horizon") == Approx(0.8e-3).epsilon(1e-12));
   CHECK(s.summary().number("domain.width") == Approx(4e-3).epsilon(1e-12));
