@@ -171,14 +171,14 @@ struct Simulation::SolveFailure final : FailureHook {
 long Simulation::break_bonds_in_solve(RunState& state) {
   const std::size_t N2 = fields_.u.size();
   for (std::size_t i = 0; i < N2; ++i) fields_.velocity[i] = fields_.u[i] - fields_.u_prev[i];
-  if (!damage_current_) compute_damage(grid_, stencil_, bonds_, fields_.damage);
+  if (!damage_current_) damage_from_bonds();
   damage_current_ = true;
   long broken = 0;
   for (std::size_t ci = 0; ci < failure_.size(); ++ci) {
     const std::size_t b = failure_[ci]->apply(state);
     broken += static_cast<long>(b);
     broken_by_criterion_[ci] += static_cast<long long>(b);
-    if (b) compute_damage(grid_, stencil_, bonds_, fields_.damage);
+    if (b) damage_from_bonds();
   }
   if (broken) model_->prepare(state);  // inside the solve phase: not in detail_.model_prepare
   broken_in_solve_ += broken;
@@ -216,10 +216,19 @@ long Simulation::break_bonds_in_solve_device(RunState& state) {
 
 // After a solve that broke bonds on the device: the device bits and damage
 // into the host's (a new host version, which the device bits then equal).
+// Eq. 11 over every node from the bonds as they are now; remembers the bonds' version, so that a
+// round whose bonds did not change since reuses it (compute_damage's result depends on the bits only)
+void Simulation::damage_from_bonds() {
+  compute_damage(grid_, stencil_, bonds_, fields_.damage);
+  damage_version_ = bonds_.version();
+  damage_valid_ = true;
+}
+
 void Simulation::sync_host_bonds() {
   if (!device_step_ || !host_bonds_stale_) return;
   device_step_->bonds_to_host(bonds_);
   device_step_->damage_to_host(fields_.damage);
+  damage_valid_ = false;  // the device's damage: the host rounds recompute their own
   host_damage_current_ = true;
   host_bonds_stale_ = false;
 }
@@ -389,13 +398,18 @@ void Simulation::do_step(int k, RunState& state) {
       broken = device_round(state);
     } else {
       for (std::size_t i = 0; i < 2 * N; ++i) fields_.velocity[i] = fields_.u[i] - fields_.u_prev[i];
-      compute_damage(grid_, stencil_, bonds_, fields_.damage);
+      // the damage of the bonds as they are (unchanged since the last round's criteria or the
+      // previous step, when no bond broke since: then it is current already)
+      if (!damage_valid_ || damage_version_ != bonds_.version()) damage_from_bonds();
       for (std::size_t ci = 0; ci < failure_.size(); ++ci) {
         auto& c = failure_[ci];
         const std::size_t b = c->apply(state);  // a read-only view and a bond breaker (plugin.hpp)
         broken += static_cast<long>(b);
         broken_by_criterion_[ci] += static_cast<long long>(b);
-        if (b) compute_damage(grid_, stencil_, bonds_, fields_.damage);
+        if (b)
+          damage_from_bonds();
+        else if (damage_valid_)
+          damage_version_ = bonds_.version();  // its breaker gave the bits a new version, none changed
       }
       detail_.failure_criteria += now_seconds() - tf;
     }
@@ -475,6 +489,7 @@ long Simulation::device_round(RunState& state) {
   if (broken) ds.bonds_to_host(bonds_);
   if (broken || !host_damage_current_) {
     ds.damage_to_host(fields_.damage);
+    damage_valid_ = false;
     host_damage_current_ = true;
   }
   detail_.failure_to_host += now_seconds() - t1;
@@ -631,7 +646,7 @@ int Simulation::load_checkpoint() {
   // Fields derived from the state.
   fields_.T.assign(grid_.size(), 0.0);
   thermal_->evaluate(step_info(k), fields_.T);
-  compute_damage(grid_, stencil_, bonds_, fields_.damage);
+  damage_from_bonds();
   host_damage_current_ = true;  // the bits are the checkpoint's on both sides (prepare copies them)
   set_active_region(step_info(k));
   return k;

@@ -84,6 +84,7 @@ class Simulation {
   struct SolveFailure;
   long break_bonds_in_solve(RunState& state);
   long break_bonds_in_solve_device(RunState& state);  // the failure rounds on the device, u the solver's there
+  void damage_from_bonds();  // Eq. 11 from bonds_, its version remembered
   void sync_host_bonds();  // the host's bits and damage from the device after such a solve
   void save_checkpoint(int k, double wall_so_far);
   int load_checkpoint();
@@ -128,6 +129,9 @@ class Simulation {
   bool host_bonds_stale_ = false;     // a solve broke bonds on the device: the host's bits lag (sync_host_bonds)
   long broken_in_solve_ = 0;   // bonds the FailureHook broke during the current solve
   bool damage_current_ = false;  // fields_.damage matches the bonds (for the FailureHook)
+  // the bonds' version of the last damage_from_bonds (the CPU failure rounds skip an unchanged one)
+  std::uint64_t damage_version_ = 0;
+  bool damage_valid_ = false;
   std::vector<std::unique_ptr<Analysis>> analysis_;
   std::vector<StepRecord> records_;
   bool crawl_warned_ = false;
