@@ -113,26 +113,52 @@ class BlockCsr2T {
   bool symmetric_blocks() const { return stride_ == 3; }
 
  private:
-  // y = A x with S values a block, a10 at slot I10 and a11 at I11 of it
+  // y = A x with S values a block, a10 at slot I10 and a11 at I11 of it.
+  // Each thread's rows in two halves walked side by side (row r with row r + half): two
+  // sequential streams of blocks, whose sums (each row's in its own order) do not wait on each
+  // other. Each row adds the same products in the same order as a row-by-row loop: the same bits
+  // (tests "block_csr"). Adjacent rows side by side were slower (docs/performance.md, session 21).
   template <int S, int I10, int I11>
   void product(const double* xv, double* yv) const {
     const long* op = outer_.data();
     const int* cp = col_.data();
     const V* vp = val_.data();
     const long R = rows_;
-#pragma omp parallel for schedule(static) if (R > 2000)
-    for (long r = 0; r < R; ++r) {
-      double s0 = 0, s1 = 0;
-      for (long q = op[r]; q < op[r + 1]; ++q) {
-        const V* v = vp + S * q;
-        const double* xx = xv + 2 * static_cast<long>(cp[q]);
-        s0 += static_cast<double>(v[0]) * xx[0];
-        s0 += static_cast<double>(v[1]) * xx[1];
-        s1 += static_cast<double>(v[I10]) * xx[0];
-        s1 += static_cast<double>(v[I11]) * xx[1];
+    auto add = [&](long q, double& s0, double& s1) {
+      const V* v = vp + S * q;
+      const double* xx = xv + 2 * static_cast<long>(cp[q]);
+      s0 += static_cast<double>(v[0]) * xx[0];
+      s0 += static_cast<double>(v[1]) * xx[1];
+      s1 += static_cast<double>(v[I10]) * xx[0];
+      s1 += static_cast<double>(v[I11]) * xx[1];
+    };
+    auto rows = [&](long lo, long hi) {  // rows lo .. hi - 1
+      const long h = (hi - lo) / 2;
+      for (long r = lo; r < lo + h; ++r) {
+        const long r2 = r + h;
+        double a0 = 0, a1 = 0, b0 = 0, b1 = 0;
+        long qa = op[r], qb = op[r2];
+        const long ea = op[r + 1], eb = op[r2 + 1];
+        const long common = std::min(ea - qa, eb - qb);
+        for (long k = 0; k < common; ++k, ++qa, ++qb) {
+          add(qa, a0, a1);
+          add(qb, b0, b1);
+        }
+        for (; qa < ea; ++qa) add(qa, a0, a1);
+        for (; qb < eb; ++qb) add(qb, b0, b1);
+        yv[2 * r] = a0, yv[2 * r + 1] = a1;
+        yv[2 * r2] = b0, yv[2 * r2 + 1] = b1;
       }
-      yv[2 * r] = s0;
-      yv[2 * r + 1] = s1;
+      for (long r = lo + 2 * h; r < hi; ++r) {  // an odd count: the last row alone
+        double s0 = 0, s1 = 0;
+        for (long q = op[r]; q < op[r + 1]; ++q) add(q, s0, s1);
+        yv[2 * r] = s0, yv[2 * r + 1] = s1;
+      }
+    };
+#pragma omp parallel if (R > 2000)
+    {
+      const long T = omp_get_num_threads(), t = omp_get_thread_num();
+      rows(R * t / T, R * (t + 1) / T);
     }
   }
 
