@@ -165,21 +165,40 @@ struct Simulation::SolveFailure final : FailureHook {
   long break_bonds_on_device() override { return sim.device_step_ ? sim.break_bonds_in_solve_device(state) : -1; }
 };
 
+// The host's failure criteria, in deck order, on the read-only view: the velocity u - u_prev, the
+// damage of the bonds as they are (recomputed only when the bits changed since the last pass), and
+// refreshed after each criterion that broke bonds. The rounds after a solve (do_step) and the
+// criteria inside a solve (break_bonds_in_solve) run this one pass; it returns the bonds broken.
+long Simulation::host_criteria(RunState& state) {
+  const std::size_t N2 = fields_.u.size();
+  for (std::size_t i = 0; i < N2; ++i) fields_.velocity[i] = fields_.u[i] - fields_.u_prev[i];
+  if (!damage_valid_ || damage_version_ != bonds_.version()) damage_from_bonds();
+  long broken = 0;
+  for (std::size_t ci = 0; ci < failure_.size(); ++ci) {
+    const std::size_t b = failure_[ci]->apply(state);  // a read-only view and a bond breaker (plugin.hpp)
+    broken += static_cast<long>(b);
+    broken_by_criterion_[ci] += static_cast<long long>(b);
+    if (b)
+      damage_from_bonds();
+    else
+      damage_version_ = bonds_.version();  // its breaker gave the bits a new version, none changed
+  }
+  return broken;
+}
+
+// Eq. 11 over every node from the bonds as they are now; remembers the bonds' version, so that a
+// pass whose bonds did not change since reuses it (compute_damage's result depends on the bits only)
+void Simulation::damage_from_bonds() {
+  compute_damage(grid_, stencil_, bonds_, fields_.damage);
+  damage_version_ = bonds_.version();
+  damage_valid_ = true;
+}
+
 // The failure criteria inside a solve (a dynamic solver's time loop): the
 // same criteria, in the same order, on the same read-only view as the rounds
 // after the solve (do_step); what they break is counted as theirs.
 long Simulation::break_bonds_in_solve(RunState& state) {
-  const std::size_t N2 = fields_.u.size();
-  for (std::size_t i = 0; i < N2; ++i) fields_.velocity[i] = fields_.u[i] - fields_.u_prev[i];
-  if (!damage_current_) damage_from_bonds();
-  damage_current_ = true;
-  long broken = 0;
-  for (std::size_t ci = 0; ci < failure_.size(); ++ci) {
-    const std::size_t b = failure_[ci]->apply(state);
-    broken += static_cast<long>(b);
-    broken_by_criterion_[ci] += static_cast<long long>(b);
-    if (b) damage_from_bonds();
-  }
+  const long broken = host_criteria(state);
   if (broken) model_->prepare(state);  // inside the solve phase: not in detail_.model_prepare
   broken_in_solve_ += broken;
   return broken;
@@ -216,14 +235,6 @@ long Simulation::break_bonds_in_solve_device(RunState& state) {
 
 // After a solve that broke bonds on the device: the device bits and damage
 // into the host's (a new host version, which the device bits then equal).
-// Eq. 11 over every node from the bonds as they are now; remembers the bonds' version, so that a
-// round whose bonds did not change since reuses it (compute_damage's result depends on the bits only)
-void Simulation::damage_from_bonds() {
-  compute_damage(grid_, stencil_, bonds_, fields_.damage);
-  damage_version_ = bonds_.version();
-  damage_valid_ = true;
-}
-
 void Simulation::sync_host_bonds() {
   if (!device_step_ || !host_bonds_stale_) return;
   device_step_->bonds_to_host(bonds_);
@@ -352,7 +363,6 @@ void Simulation::do_step(int k, RunState& state) {
   auto solve = [&]() {
     lap(times_.prepare);  // the model's prepare and the guess before each solve
     broken_in_solve_ = 0;
-    damage_current_ = false;
     SolveReport r = solver_->solve(*model_, fields_.u, state);
     sync_host_bonds();  // bonds a device time loop broke (FailureHook::break_bonds_on_device)
     lap(times_.solve);  // includes the failure criteria a dynamic solver calls (FailureHook)
@@ -397,20 +407,7 @@ void Simulation::do_step(int k, RunState& state) {
     if (device_step_) {
       broken = device_round(state);
     } else {
-      for (std::size_t i = 0; i < 2 * N; ++i) fields_.velocity[i] = fields_.u[i] - fields_.u_prev[i];
-      // the damage of the bonds as they are (unchanged since the last round's criteria or the
-      // previous step, when no bond broke since: then it is current already)
-      if (!damage_valid_ || damage_version_ != bonds_.version()) damage_from_bonds();
-      for (std::size_t ci = 0; ci < failure_.size(); ++ci) {
-        auto& c = failure_[ci];
-        const std::size_t b = c->apply(state);  // a read-only view and a bond breaker (plugin.hpp)
-        broken += static_cast<long>(b);
-        broken_by_criterion_[ci] += static_cast<long long>(b);
-        if (b)
-          damage_from_bonds();
-        else if (damage_valid_)
-          damage_version_ = bonds_.version();  // its breaker gave the bits a new version, none changed
-      }
+      broken = host_criteria(state);
       detail_.failure_criteria += now_seconds() - tf;
     }
     rec.bonds_broken += broken;

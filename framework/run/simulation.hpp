@@ -82,6 +82,7 @@ class Simulation {
   void do_step(int k, RunState& state);
   // The FailureHook of RunState (plugin.hpp): the failure criteria inside a solve.
   struct SolveFailure;
+  long host_criteria(RunState& state);  // the host's failure criteria, one pass (velocity, damage, criteria)
   long break_bonds_in_solve(RunState& state);
   long break_bonds_in_solve_device(RunState& state);  // the failure rounds on the device, u the solver's there
   void damage_from_bonds();  // Eq. 11 from bonds_, its version remembered
@@ -128,8 +129,7 @@ class Simulation {
   bool host_velocity_stale_ = false;  // fields_.velocity lags the device's (device rounds)
   bool host_bonds_stale_ = false;     // a solve broke bonds on the device: the host's bits lag (sync_host_bonds)
   long broken_in_solve_ = 0;   // bonds the FailureHook broke during the current solve
-  bool damage_current_ = false;  // fields_.damage matches the bonds (for the FailureHook)
-  // the bonds' version of the last damage_from_bonds (the CPU failure rounds skip an unchanged one)
+  // the bonds' version of the last damage_from_bonds (host_criteria skips an unchanged pass)
   std::uint64_t damage_version_ = 0;
   bool damage_valid_ = false;
   std::vector<std::unique_ptr<Analysis>> analysis_;
