@@ -5,6 +5,7 @@
 #include <omp.h>
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <vector>
 
@@ -32,11 +33,18 @@ long length(N_Vector v) { return static_cast<long>(NV_LENGTH_S(v)); }
 
 bool threaded(long n) { return n >= kMinThreaded && omp_get_max_threads() > 1; }
 
-// f(views...) on each thread's part of the vectors vs (the same vector twice gets the same view, so
-// SUNDIALS' in-place branches, which compare the pointers, take the same path as on the whole)
+// f(parts, t) on each thread t's part of the vectors vs (the same vector twice gets the same view, so
+// SUNDIALS' in-place branches, which compare the pointers, take the same path as on the whole); a
+// short vector or one thread: f(vs, 0) on the whole vectors, SUNDIALS' serial call itself
 template <int K, class F>
-void on_parts(N_Vector (&vs)[K], F&& f) {
+void on_parts(N_Vector const (&vs)[K], F&& f) {
   const long n = length(vs[0]);
+  if (!threaded(n)) {
+    N_Vector whole[K];
+    std::copy(vs, vs + K, whole);
+    f(whole, 0);
+    return;
+  }
 #pragma omp parallel
   {
     const long T = omp_get_num_threads(), t = omp_get_thread_num();
@@ -54,85 +62,54 @@ void on_parts(N_Vector (&vs)[K], F&& f) {
         part[a] = views[a].get();
       }
     }
-    if (hi > lo) f(part);
+    if (hi > lo) f(part, static_cast<int>(t));
   }
 }
 
 // ---- element by element: SUNDIALS' serial functions on the parts
 void linear_sum(realtype a, N_Vector x, realtype b, N_Vector y, N_Vector z) {
-  if (!threaded(length(z))) return N_VLinearSum_Serial(a, x, b, y, z);
-  N_Vector vs[3] = {x, y, z};
-  on_parts(vs, [&](N_Vector* p) { N_VLinearSum_Serial(a, p[0], b, p[1], p[2]); });
+  on_parts({x, y, z}, [&](N_Vector* p, int) { N_VLinearSum_Serial(a, p[0], b, p[1], p[2]); });
 }
 void constant(realtype c, N_Vector z) {
-  if (!threaded(length(z))) return N_VConst_Serial(c, z);
-  N_Vector vs[1] = {z};
-  on_parts(vs, [&](N_Vector* p) { N_VConst_Serial(c, p[0]); });
+  on_parts({z}, [&](N_Vector* p, int) { N_VConst_Serial(c, p[0]); });
 }
 template <void (*Op)(N_Vector, N_Vector, N_Vector)>
 void binary(N_Vector x, N_Vector y, N_Vector z) {
-  if (!threaded(length(z))) return Op(x, y, z);
-  N_Vector vs[3] = {x, y, z};
-  on_parts(vs, [&](N_Vector* p) { Op(p[0], p[1], p[2]); });
+  on_parts({x, y, z}, [&](N_Vector* p, int) { Op(p[0], p[1], p[2]); });
 }
 template <void (*Op)(N_Vector, N_Vector)>
 void unary(N_Vector x, N_Vector z) {
-  if (!threaded(length(z))) return Op(x, z);
-  N_Vector vs[2] = {x, z};
-  on_parts(vs, [&](N_Vector* p) { Op(p[0], p[1]); });
+  on_parts({x, z}, [&](N_Vector* p, int) { Op(p[0], p[1]); });
 }
 void scale(realtype c, N_Vector x, N_Vector z) {
-  if (!threaded(length(z))) return N_VScale_Serial(c, x, z);
-  N_Vector vs[2] = {x, z};
-  on_parts(vs, [&](N_Vector* p) { N_VScale_Serial(c, p[0], p[1]); });
+  on_parts({x, z}, [&](N_Vector* p, int) { N_VScale_Serial(c, p[0], p[1]); });
 }
 void add_const(N_Vector x, realtype b, N_Vector z) {
-  if (!threaded(length(z))) return N_VAddConst_Serial(x, b, z);
-  N_Vector vs[2] = {x, z};
-  on_parts(vs, [&](N_Vector* p) { N_VAddConst_Serial(p[0], b, p[1]); });
+  on_parts({x, z}, [&](N_Vector* p, int) { N_VAddConst_Serial(p[0], b, p[1]); });
 }
 void compare(realtype c, N_Vector x, N_Vector z) {
-  if (!threaded(length(z))) return N_VCompare_Serial(c, x, z);
-  N_Vector vs[2] = {x, z};
-  on_parts(vs, [&](N_Vector* p) { N_VCompare_Serial(c, p[0], p[1]); });
+  on_parts({x, z}, [&](N_Vector* p, int) { N_VCompare_Serial(c, p[0], p[1]); });
 }
 // every part computes its inverses; true only if no element was 0 (an order-free "and")
 booleantype inv_test(N_Vector x, N_Vector z) {
-  if (!threaded(length(z))) return N_VInvTest_Serial(x, z);
-  int ok = 1;
-  const long n = length(z);
-#pragma omp parallel reduction(&& : ok)
-  {
-    const long T = omp_get_num_threads(), t = omp_get_thread_num();
-    const long lo = n * t / T, hi = n * (t + 1) / T;
-    View vx, vz;
-    vx.set(x, lo, hi - lo);
-    N_Vector px = vx.get(), pz = px;
-    if (z != x) vz.set(z, lo, hi - lo), pz = vz.get();
-    if (hi > lo) ok = ok && N_VInvTest_Serial(px, pz) == SUNTRUE;
-  }
-  return ok ? SUNTRUE : SUNFALSE;
+  std::atomic<bool> zero{false};
+  on_parts({x, z}, [&](N_Vector* p, int) {
+    if (N_VInvTest_Serial(p[0], p[1]) == SUNFALSE) zero = true;
+  });
+  return zero ? SUNFALSE : SUNTRUE;
 }
 
 // ---- order-free reductions: per part, then the parts in order
 template <realtype (*Op)(N_Vector), bool Max>
 realtype extreme(N_Vector x) {
-  const long n = length(x);
-  if (!threaded(n)) return Op(x);
+  if (!threaded(length(x))) return Op(x);
   const int T = omp_get_max_threads();
   std::vector<realtype> part(T);
   std::vector<char> has(T, 0);
-#pragma omp parallel num_threads(T)
-  {
-    const long Tn = omp_get_num_threads(), t = omp_get_thread_num();
-    const long lo = n * t / Tn, hi = n * (t + 1) / Tn;
-    if (hi > lo) {
-      View v;
-      v.set(x, lo, hi - lo);
-      part[t] = Op(v.get());
-      has[t] = 1;
-    }
-  }
+  on_parts({x}, [&](N_Vector* p, int t) {
+    part[t] = Op(p[0]);
+    has[t] = 1;
+  });
   // the serial loops: max |x_i| from 0 (a NaN never wins), min x_i from x_0 (likewise)
   realtype r = 0;
   bool first = true;
