@@ -10,6 +10,7 @@
 #include <sstream>
 
 #include "core/build_info.hpp"
+#include "core/copy_threads.hpp"
 #include "core/error.hpp"
 #include "core/version.hpp"
 #include "io/checkpoint.hpp"
@@ -309,7 +310,9 @@ void Simulation::do_step(int k, RunState& state) {
   // T > 0 and finite, in one branch-free pass (NaN fails both comparisons);
   // the node-by-node search below runs only to name the node that failed.
   bool T_ok = true;
-  for (std::size_t n = 0; n < N; ++n) T_ok &= (fields_.T[n] > 0.0) & (fields_.T[n] < HUGE_VAL);
+  const long Nt = static_cast<long>(N);
+#pragma omp parallel for schedule(static) reduction(&& : T_ok) if (Nt > 50000)
+  for (long n = 0; n < Nt; ++n) T_ok = T_ok && (fields_.T[n] > 0.0) & (fields_.T[n] < HUGE_VAL);
   for (std::size_t n = 0; !T_ok && n < N; ++n) {
     if (!std::isfinite(fields_.T[n]))
       throw RunError("step " + std::to_string(k) + ": the thermal field gave a non-finite temperature at node " +
@@ -395,8 +398,10 @@ void Simulation::do_step(int k, RunState& state) {
       solve();
     }
   }
-  bool u_ok = true;  // one branch-free pass: |u| < inf fails for NaN and +-inf
-  for (double v : fields_.u) u_ok &= std::fabs(v) < HUGE_VAL;
+  bool u_ok = true;  // one pass (on the threads): |u| < inf fails for NaN and +-inf
+  const long n2 = static_cast<long>(fields_.u.size());
+#pragma omp parallel for schedule(static) reduction(&& : u_ok) if (n2 > 100000)
+  for (long i = 0; i < n2; ++i) u_ok = u_ok && std::fabs(fields_.u[i]) < HUGE_VAL;
   if (!u_ok) throw RunError("step " + std::to_string(k) + ": non-finite displacement after the solve");
 
   const bool resolve = deck_.run.boolean("resolve");
@@ -428,7 +433,8 @@ void Simulation::do_step(int k, RunState& state) {
   detail_.analysis_plugins += tu - ta;
   // u_(n-1) of the next step's guess: u_prev's buffer changes hands (no copy), then u_prev = u
   if (extrapolate) std::swap(guess_prev_, fields_.u_prev);
-  fields_.u_prev = fields_.u;
+  fields_.u_prev.resize(fields_.u.size());
+  copy_on_threads(fields_.u_prev.data(), fields_.u.data(), sizeof(double) * fields_.u.size());
   if (device_step_) device_step_->end_step();  // the same on the device
   detail_.u_prev_copy += now_seconds() - tu;
   lap(times_.analysis);

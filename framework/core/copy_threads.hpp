@@ -1,0 +1,13 @@
+#pragma once
+// A large copy on the host's OpenMP threads (each thread one contiguous part; the same bytes as
+// std::memcpy). One thread of a server host copies at about 10 GB/s, far below its memory's
+// bandwidth: the step cycle's per-step copy u_prev = u took 1.1 ms a step at 405,000 nodes on the
+// GPU machine's host (session 22: 1.82 s of a 31 s run). Below 1 MiB, or with one thread, or inside
+// a parallel region, it is std::memcpy.
+#include <cstddef>
+
+namespace peritherm {
+
+void copy_on_threads(void* dst, const void* src, std::size_t bytes);
+
+}  // namespace peritherm
