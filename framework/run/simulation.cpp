@@ -533,6 +533,9 @@ void Simulation::save_checkpoint(int k, double wall_so_far) {
     std::vector<double> phase;
     PhaseTimes::each(times_, [&](const char*, double s) { phase.push_back(s); });
     w.write("phase_seconds", std::span<const double>(phase));
+    std::vector<double> detail;  // their parts (time.detail.*), likewise
+    PhaseDetail::each(detail_, [&](const char*, double s) { detail.push_back(s); });
+    w.write("phase_detail_seconds", std::span<const double>(detail));
     if (!execution_changes_.empty()) w.write_string("execution_changes", execution_changes_);
     if (!solver_rebuilds_.empty()) w.write_string("solver_rebuilds", solver_rebuilds_);
     CheckpointWriter tw = w.sub("thermal");
@@ -615,6 +618,15 @@ int Simulation::load_checkpoint() {
     PERITHERM_VERIFY(ph.size() == slots.size(), "checkpoint phase_seconds");
     for (std::size_t i = 0; i < slots.size(); ++i) *slots[i] = ph[i];
   }
+  if (r.has("phase_detail_seconds")) {  // checkpoints before session 22: the parts count from the resume
+    const auto ph = r.doubles("phase_detail_seconds");
+    std::vector<double*> slots;
+    PhaseDetail::each(detail_, [&](const char*, double& s) { slots.push_back(&s); });
+    PERITHERM_VERIFY(ph.size() == slots.size(), "checkpoint phase_detail_seconds");
+    for (std::size_t i = 0; i < slots.size(); ++i) *slots[i] = ph[i];
+  } else {
+    detail_from_resume_ = true;
+  }
   auto rec = r.doubles("records");
   records_.clear();
   for (std::size_t i = 0; i + 9 <= rec.size(); i += 9) {
@@ -686,6 +698,8 @@ void Simulation::write_summary(const std::string& status, double wall) {
   PhaseDetail::each(detail_, [&](const char* name, double sec) {
     summary_.set(std::string("time.detail.") + name + "_seconds", sec);
   });
+  if (detail_from_resume_)  // a checkpoint of an older build: say what the parts cover
+    summary_.set("time.detail_scope", "since the resume (the checkpoint kept no time.detail.*)");
   for (const auto& [k, v] : thermal_->statistics())
     summary_.set(k.rfind("thermal.", 0) == 0 ? k : "thermal." + k, v);
   describe_run();

@@ -150,8 +150,9 @@ class Simulation {
   // thermal plugin's evaluate (thermal), the model's prepare calls before the solves (prepare; the
   // re-solve rounds' too, not those inside a dynamic solver's time loop), the failure criteria and
   // the copies of bonds and damage to the host (failure), the analysis plugins and the u_prev
-  // copy (analysis). This process's segment only (not kept in the checkpoint: a resumed run's
-  // time.detail.* count from the resume); summary keys time.detail.NAME_seconds.
+  // copy (analysis). Kept in the checkpoint as the phases are, so that a resumed run's
+  // time.detail.* count the whole run (a checkpoint without them: from the resume, and the summary's
+  // time.detail_scope says so); summary keys time.detail.NAME_seconds.
   struct PhaseDetail {
     double thermal_evaluate = 0, model_prepare = 0, failure_criteria = 0, failure_to_host = 0;
     double analysis_plugins = 0, u_prev_copy = 0;
@@ -162,6 +163,7 @@ class Simulation {
       f("analysis_plugins", t.analysis_plugins), f("u_prev_copy", t.u_prev_copy);
     }
   } detail_;
+  bool detail_from_resume_ = false;  // resumed from a checkpoint without the detail times
   void timed_prepare(RunState& state);  // model_->prepare, its time in detail_.model_prepare
   Summary summary_;
   std::string out_dir_;

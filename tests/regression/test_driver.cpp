@@ -170,6 +170,24 @@ TEST_CASE("a resumed linear_pcg run's summary counts the whole run (solver count
     INFO(key);
     CHECK(std::stod(resumed.at(key)) >= std::stod(before.at(key)));
   }
+  // Their parts (time.detail.*) likewise, cut after 13 of the 16 steps: the resumed segment
+  // (3 steps) is shorter than the first, so parts that counted from the resume only would come
+  // out below the first segment's (they are positive: every step calls them). (Not the counters
+  // above: after a resume at step 13 the solver assembles K once more than the uninterrupted run.)
+  const fs::path c = fresh_dir("pcg_resumed_late");
+  REQUIRE(quench_run(reg, quiet, c, 13, false, pcg) == 3);
+  const auto first = read_summary_map(c / "q.summary.yaml");
+  REQUIRE(quench_run(reg, quiet, c, 0, true, pcg) == 0);
+  const auto late = read_summary_map(c / "q.summary.yaml");
+  for (const char* key : {"time.detail.model_prepare_seconds", "time.detail.thermal_evaluate_seconds",
+                          "time.detail.failure_criteria_seconds", "time.detail.analysis_plugins_seconds",
+                          "time.detail.u_prev_copy_seconds"}) {
+    INFO(key);
+    REQUIRE(first.count(key));
+    CHECK(std::stod(first.at(key)) > 0);
+    CHECK(std::stod(late.at(key)) >= std::stod(first.at(key)));
+  }
+  CHECK_FALSE(late.count("time.detail_scope"));  // the checkpoint kept the parts
 }
 
 // run.warm_start: extrapolate starts step n+1 from 2 u_n - u_(n-1). The front moves by a fixed
