@@ -1,5 +1,5 @@
 #pragma once
-// A large copy on the host's OpenMP threads (each thread one contiguous part; the same bytes as
+// A large copy (and comparison) on the host's OpenMP threads (each thread one contiguous part; the same bytes as
 // std::memcpy). One thread of a server host copies at about 10 GB/s, far below its memory's
 // bandwidth: the step cycle's per-step copy u_prev = u took 1.1 ms a step at 405,000 nodes on the
 // GPU machine's host (session 22: 1.82 s of a 31 s run). Below 1 MiB, or with one thread, or inside
@@ -9,5 +9,8 @@
 namespace peritherm {
 
 void copy_on_threads(void* dst, const void* src, std::size_t bytes);
+// std::memcmp(a, b, bytes) == 0 on the threads (the same parts as copy_on_threads): the crack
+// analysis's per-step test whether the damage changed (CrackAnalysis::on_step).
+bool equal_on_threads(const void* a, const void* b, std::size_t bytes);
 
 }  // namespace peritherm

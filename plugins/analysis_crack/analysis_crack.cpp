@@ -6,6 +6,7 @@
 #include <cstring>
 #include <memory>
 
+#include "core/copy_threads.hpp"
 #include "core/error.hpp"
 #include "core/registry.hpp"
 #include "core/schema.hpp"
@@ -102,13 +103,15 @@ void CrackAnalysis::on_step(const RunState& state) {
   // 0.45 ms at 405k nodes since session 12; the plate-wide union-find before it
   // took 7-9 ms).
   const std::span<const double> D = state.fields.damage;
+  // (the comparison and the copy on the host's threads: 3.2 MB each at 405k nodes)
   const bool same = !last_damage_.empty() && last_damage_.size() == D.size() &&
-                    std::memcmp(last_damage_.data(), D.data(), sizeof(double) * D.size()) == 0;
+                    equal_on_threads(last_damage_.data(), D.data(), sizeof(double) * D.size());
   if (same) {
     ++tip_reuses_;
   } else {
     last_tip_ = tip_finder_(state.grid, D, opt_.threshold);
-    last_damage_.assign(D.begin(), D.end());
+    last_damage_.resize(D.size());
+    copy_on_threads(last_damage_.data(), D.data(), sizeof(double) * D.size());
     ++tip_searches_;
   }
   const Tip& t = last_tip_;

@@ -1,6 +1,6 @@
-// copy_on_threads (core/copy_threads.hpp): the same bytes as std::memcpy for every size around its
-// serial threshold and its part boundaries, on 1, 2, 3 and 5 threads; the bytes around the target
-// untouched.
+// copy_on_threads and equal_on_threads (core/copy_threads.hpp): the same bytes as std::memcpy, the
+// same answer as std::memcmp == 0, for every size around the serial threshold and the part
+// boundaries, on 1, 2, 3 and 5 threads; the bytes around the target untouched.
 #include <catch2/catch.hpp>
 #include <omp.h>
 
@@ -32,6 +32,37 @@ TEST_CASE("copy_on_threads copies exactly the bytes asked for", "[core][threads]
         CHECK(same);
         CHECK(guard);
       }
+  }
+  omp_set_num_threads(saved);
+}
+
+TEST_CASE("equal_on_threads finds one changed byte anywhere, and nothing in equal arrays", "[core][threads]") {
+  const int saved = omp_get_max_threads();
+  const std::size_t MiB = std::size_t(1) << 20;
+  for (int threads : {1, 2, 3, 5}) {
+    omp_set_num_threads(threads);
+    for (std::size_t bytes : {std::size_t(0), std::size_t(1), MiB - 1, MiB, MiB + 65, std::size_t(3240000)}) {
+      std::vector<std::uint8_t> a(bytes + 1), b;
+      for (std::size_t i = 0; i < a.size(); ++i) a[i] = static_cast<std::uint8_t>(i * 7 + 3);
+      b = a;
+      b[bytes] ^= 0xFF;  // past the compared range: must not count
+      INFO("threads " << threads << ", bytes " << bytes);
+      CHECK(equal_on_threads(a.data(), b.data(), bytes));
+      if (bytes == 0) continue;
+      // the first, the last, and bytes at and around the parts' 64-byte boundaries
+      std::vector<std::size_t> at = {0, bytes - 1, bytes / 2};
+      for (int p = 1; p < threads; ++p) {
+        const std::size_t lines = (bytes + 63) / 64, per = (lines + threads - 1) / threads * 64;
+        for (std::size_t q : {p * per - 1, p * per})
+          if (q < bytes) at.push_back(q);
+      }
+      for (std::size_t q : at) {
+        b = a;
+        b[q] ^= 0x01;
+        INFO("changed byte " << q);
+        CHECK_FALSE(equal_on_threads(a.data(), b.data(), bytes));
+      }
+    }
   }
   omp_set_num_threads(saved);
 }
