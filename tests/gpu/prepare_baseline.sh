@@ -42,3 +42,4 @@ du -sh "$C"
 size=$(du -sm "$C" | cut -f1)
 if [ "$size" -ge 64 ]; then echo "build-cuda-carry is ${size} MiB: over the 64 MiB carry limit" >&2; exit 1; fi
 echo "baseline $COMMIT in $B"
+bash "$ROOT/tests/gpu/travel_size.sh" || echo "(the baseline is ready, but a call with this carry would be refused for size)" >&2

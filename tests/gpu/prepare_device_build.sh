@@ -33,3 +33,4 @@ du -sh "$C"
 size=$(du -sm "$C" | cut -f1)
 if [ "$size" -ge 64 ]; then echo "build-cuda-carry is ${size} MiB: over the 64 MiB carry limit" >&2; exit 1; fi
 echo "ready: carry build-cuda-carry; on the GPU machine: bash tests/gpu/device_run.sh [DECK]"
+bash "$ROOT/tests/gpu/travel_size.sh" || echo "(the carry is ready, but a call with it would be refused for size)" >&2
