@@ -2,9 +2,9 @@
 # Branch gpu-staging, or main with data/device/next/gpu_staging.patch applied (written in session 22, not yet
 # run on a GPU): the whole parity test with this branch's
 # binary (the pinned staging of the host <-> device copies), then two rows with it
-# (data/device/next/s22_staging_ab.txt) and the same two with main's 48d5534 (s22_staging_ab_base.txt), each
+# (data/device/next/s22_staging_ab.txt) and the same two with main's HEAD (s22_staging_ab_base.txt), each
 # on what is left of the call. Carry, from a checkout of this branch: tests/gpu/prepare_device_build.sh, then
-# tests/gpu/prepare_baseline.sh 48d5534 (move build-cuda-carry/bin/bench_cuda out: the tree and the carry
+# tests/gpu/prepare_baseline.sh HEAD (move build-cuda-carry/bin/bench_cuda out: tests/gpu/travel_size.sh; the tree and the carry
 # must stay under 64 MiB in disk blocks). Merge into main only when the parity test passes:
 #   CALL_BUDGET=175 timeout 185 bash data/device/next/s22_staging_ab.sh
 set -uo pipefail
