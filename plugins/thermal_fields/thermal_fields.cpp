@@ -36,7 +36,11 @@ class ColumnField : public ThermalField {
     const double shift = moving_ ? step.front : 0.0;
     for (int i = 0; i < grid_.nx; ++i) col_[i] = profile(grid_.x(i) - shift);
     const std::size_t nx = static_cast<std::size_t>(grid_.nx);
-    for (int j = 0; j < grid_.ny; ++j) std::memcpy(T.data() + j * nx, col_.data(), nx * sizeof(double));
+    // every row the same column values: the rows' copies on the threads above 50,000 nodes (3.2 MB a
+    // step at 405,000 nodes; the same bytes)
+    const int ny = grid_.ny;
+#pragma omp parallel for schedule(static) if (static_cast<long>(grid_.size()) > 50000)
+    for (int j = 0; j < ny; ++j) std::memcpy(T.data() + j * nx, col_.data(), nx * sizeof(double));
   }
   // Temperature at local coordinate xl (x - x_front for moving fields, X otherwise).
   virtual double profile(double xl) const = 0;
