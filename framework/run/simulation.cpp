@@ -352,8 +352,11 @@ void Simulation::do_step(int k, RunState& state) {
         fields_.u[n + N] += a[n + N] - guess_prev_[n + N];
       }
   }
-  for (int j = 0; j < grid_.ny; ++j)  // inactive nodes (columns i >= i_lim) are held at u = 0; frozen ones keep theirs
-    for (int i = region_i_lim_; i < grid_.nx; ++i) {
+  // inactive nodes (columns i >= i_lim) are held at u = 0; frozen ones keep theirs (rows on the threads)
+  const int ny = grid_.ny, nx = grid_.nx, i_lim = region_i_lim_;
+#pragma omp parallel for schedule(static) if (static_cast<long>(N) > 50000)
+  for (int j = 0; j < ny; ++j)
+    for (int i = i_lim; i < nx; ++i) {
       const std::size_t n = grid_.index(i, j);
       fields_.u[n] = fields_.u[n + N] = 0.0;
     }
