@@ -10,52 +10,39 @@ namespace peritherm {
 namespace {
 constexpr std::size_t kSerial = std::size_t(1) << 20;
 
-// How many parts of whole 64-byte lines (the last takes the rest) and their size: at most one a
-// thread; 1 below kSerial, with one thread or inside a parallel region.
-int parts_of(std::size_t bytes, std::size_t& per) {
+// f(a, b) -> bool on the parts [a, b) of [0, bytes): whole 64-byte lines (the last takes the rest),
+// at most one a thread, each on its own thread; one part [0, bytes) below kSerial, with one thread or
+// inside a parallel region. True if every part's f was.
+template <class F>
+bool on_parts(std::size_t bytes, F&& f) {
   const int threads = omp_in_parallel() ? 1 : omp_get_max_threads();
-  if (bytes < kSerial || threads <= 1) {
-    per = bytes;
-    return 1;
-  }
+  if (bytes < kSerial || threads <= 1) return f(std::size_t(0), bytes);
   const std::size_t lines = (bytes + 63) / 64;
   const int parts = static_cast<int>(std::min<std::size_t>(static_cast<std::size_t>(threads), lines));
-  per = (lines + parts - 1) / parts * 64;
-  return parts;
+  const std::size_t per = (lines + parts - 1) / parts * 64;
+  bool all = true;
+#pragma omp parallel for schedule(static) num_threads(parts) reduction(&& : all)
+  for (int p = 0; p < parts; ++p) {
+    const std::size_t a = std::min(bytes, static_cast<std::size_t>(p) * per);
+    all = all && f(a, std::min(bytes, a + per));
+  }
+  return all;
 }
 }  // namespace
 
 void copy_on_threads(void* dst, const void* src, std::size_t bytes) {
-  std::size_t per = 0;
-  const int parts = parts_of(bytes, per);
   auto* d = static_cast<unsigned char*>(dst);
   const auto* s = static_cast<const unsigned char*>(src);
-  if (parts == 1) {
-    if (bytes) std::memcpy(d, s, bytes);
-    return;
-  }
-#pragma omp parallel for schedule(static) num_threads(parts)
-  for (int p = 0; p < parts; ++p) {
-    const std::size_t a = std::min(bytes, static_cast<std::size_t>(p) * per);
-    const std::size_t b = std::min(bytes, a + per);
+  on_parts(bytes, [&](std::size_t a, std::size_t b) {
     if (b > a) std::memcpy(d + a, s + a, b - a);
-  }
+    return true;
+  });
 }
 
 bool equal_on_threads(const void* x, const void* y, std::size_t bytes) {
-  std::size_t per = 0;
-  const int parts = parts_of(bytes, per);
   const auto* u = static_cast<const unsigned char*>(x);
   const auto* v = static_cast<const unsigned char*>(y);
-  if (parts == 1) return bytes == 0 || std::memcmp(u, v, bytes) == 0;
-  bool same = true;
-#pragma omp parallel for schedule(static) num_threads(parts) reduction(&& : same)
-  for (int p = 0; p < parts; ++p) {
-    const std::size_t a = std::min(bytes, static_cast<std::size_t>(p) * per);
-    const std::size_t b = std::min(bytes, a + per);
-    same = same && (b <= a || std::memcmp(u + a, v + a, b - a) == 0);
-  }
-  return same;
+  return on_parts(bytes, [&](std::size_t a, std::size_t b) { return b <= a || std::memcmp(u + a, v + a, b - a) == 0; });
 }
 
 }  // namespace peritherm

@@ -307,7 +307,7 @@ void Simulation::do_step(int k, RunState& state) {
   };
   thermal_->evaluate(state.step, fields_.T);
   detail_.thermal_evaluate += now_seconds() - t0;
-  // T > 0 and finite, in one branch-free pass (NaN fails both comparisons);
+  // T > 0 and finite, in one pass on the threads (NaN fails both comparisons);
   // the node-by-node search below runs only to name the node that failed.
   bool T_ok = true;
   const long Nt = static_cast<long>(N);
