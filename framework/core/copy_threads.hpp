@@ -3,7 +3,8 @@
 // std::memcpy). One thread of a server host copies at about 10 GB/s, far below its memory's
 // bandwidth: the step cycle's per-step copy u_prev = u took 1.1 ms a step at 405,000 nodes on the
 // GPU machine's host (session 22: 1.82 s of a 31 s run). Below 1 MiB, or with one thread, or inside
-// a parallel region, it is std::memcpy.
+// a parallel region, it is std::memcpy. The GPU backend's copies through its pinned staging buffer
+// (pmb_cuda_impl.cuh PinnedStaging) use it for their host side.
 #include <cstddef>
 
 namespace peritherm {

@@ -45,6 +45,10 @@ if [ -z "${APP:-}" ]; then
   export LD_LIBRARY_PATH="$ROOT/$BUILD/libs${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH}"
 fi   # APP=...: another executable with its own libraries (the test of this script: the CPU build's,
      # which the carry's older libperitherm.so must not shadow)
+# the data files (thermal profiles) from this checkout: a baseline binary built in /tmp (prepare_baseline.sh)
+# looks for them in its own source tree, which the GPU machine lacks (session 23 call 1: its fig13 case
+# stopped at once, "profile file ... not found")
+export PERITHERM_DATA_DIR=${PERITHERM_DATA_DIR:-$ROOT/data}
 if [ -n "${BASELINE:-}" ]; then
   BDIR=baseline; [ "$BASELINE" != 1 ] && BDIR=$BASELINE   # BASELINE=NAME: prepare_baseline.sh COMMIT NAME
   [ -x "$ROOT/$BUILD/$BDIR/peritherm" ] || { echo "BASELINE=$BASELINE: no $BUILD/$BDIR/peritherm (tests/gpu/prepare_baseline.sh)" >&2; exit 2; }

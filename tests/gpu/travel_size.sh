@@ -10,7 +10,9 @@ ROOT=$(cd "$(dirname "$0")/../.." && pwd)
 cd "$ROOT"
 [ $# -gt 0 ] || set -- build-cuda-carry
 # one du over the whole list (--files0-from: xargs could split it into several du runs, each with its own total)
-tree_kib=$({ git ls-files -z; git ls-files -z --others --exclude-standard; } | du -c -k --files0-from=- 2>/dev/null | tail -1 | cut -f1)
+# (a tracked file deleted from the working tree, as for a call that leaves a large tgz out, does not travel:
+# du skips it and says so, which must not end the script under pipefail)
+tree_kib=$({ git ls-files -z; git ls-files -z --others --exclude-standard; } | { du -c -k --files0-from=- 2>/dev/null || true; } | tail -1 | cut -f1)
 carry_kib=0
 for p in "$@"; do [ -e "$p" ] && carry_kib=$(( carry_kib + $(du -s -k "$p" | cut -f1) )); done
 total=$(( tree_kib + carry_kib ))

@@ -237,7 +237,7 @@ struct CudaNcgSolver::Run {
     init.max_iterations = o.max_iterations, init.max_ls = o.max_line_search, init.n_reset = o.n_reset;
     init.reuse_first_eta = o.reuse_first_eta ? 1 : 0;
     PT_CUDA(cudaMemcpyAsync(I.st.get(), &init, sizeof(NcgState), cudaMemcpyHostToDevice, sm));
-    PT_CUDA(cudaMemcpyAsync(u.get(), u_host.data(), sizeof(double) * n, cudaMemcpyHostToDevice, sm));
+    I.staging.to_device(u.get(), u_host.data(), sizeof(double) * n, sm);
     I.launch_force(u.get(), r[0], nullptr, kDotFF, kInit, kAlways);
     k_d_update<<<vg, vb, 0, sm>>>(d.get(), r[0], N, I.st.get(), I.partials.get(), I.ticket);
     PT_CUDA(cudaGetLastError());
@@ -308,7 +308,7 @@ struct CudaNcgSolver::Run {
   SolveReport conclude() {
     PT_CUDA(cudaStreamSynchronize(sm));
     PT_CUDA(cudaMemcpy(&last, I.st.get(), sizeof(NcgState), cudaMemcpyDeviceToHost));
-    PT_CUDA(cudaMemcpy(u_host.data(), u.get(), sizeof(double) * n, cudaMemcpyDeviceToHost));
+    I.staging.to_host(u_host.data(), u.get(), sizeof(double) * n, sm);
     I.keep_solution(u.get(), u_host.data());  // for the failure rounds on the device (no copy of u back)
     check_ticket(last);
     if (!bounded_out && last.status == ncg::kRunning) fail("the solve ended without a status", last);

@@ -558,7 +558,7 @@ struct CudaLinearPcgSolver::Run {
       setup_gmg();
     else
       setup_rigid();
-    PT_CUDA(cudaMemcpyAsync(B.u.get(), u_host.data(), sizeof(double) * n2, cudaMemcpyHostToDevice, sm));
+    I.staging.to_device(B.u.get(), u_host.data(), sizeof(double) * n2, sm);
     // One graph per slot: ipg iterations (matvec, update, dir), then the state to pinned slot s.
     // gmg: every pointer the graphs use (the solver's buffers, the model's
     // bond bits and stencil, the hierarchy's levels) lives as long as the
@@ -790,8 +790,7 @@ struct CudaLinearPcgSolver::Run {
       }
       res2 = r2;
     }
-    PT_CUDA(cudaMemcpyAsync(u_host.data(), B.u.get(), sizeof(double) * n2, cudaMemcpyDeviceToHost, sm));
-    PT_CUDA(cudaStreamSynchronize(sm));
+    I.staging.to_host(u_host.data(), B.u.get(), sizeof(double) * n2, sm);  // waits for sm
     I.keep_solution(B.u.get(), u_host.data());  // for the failure rounds on the device (no copy of u back)
     return res2;
   }

@@ -15,6 +15,7 @@
 #include <cmath>
 #include <vector>
 
+#include "core/copy_threads.hpp"
 #include "core/error.hpp"
 #include "core/schema.hpp"
 #include "pmb_cuda_impl.cuh"
@@ -24,6 +25,50 @@ namespace peritherm::pmb::cuda {
 void check(cudaError_t e, const char* what) {
   if (e != cudaSuccess)
     throw RunError(std::string("CUDA backend: ") + what + ": " + cudaGetErrorString(e));
+}
+
+namespace {
+constexpr std::size_t kStageMin = std::size_t(1) << 20;  // below: a direct cudaMemcpyAsync
+}
+
+PinnedStaging::~PinnedStaging() {
+  if (done_) {
+    if (pending_) cudaEventSynchronize(done_);  // the DMA from buf_ must end before buf_ is freed
+    cudaEventDestroy(done_);
+  }
+}
+
+void PinnedStaging::reserve(std::size_t bytes) {
+  if (pending_) {
+    PT_CUDA(cudaEventSynchronize(done_));
+    pending_ = false;
+  }
+  if (buf_.size() < bytes) buf_.allocate(bytes);
+}
+
+void PinnedStaging::to_device(void* dev, const void* host, std::size_t bytes, cudaStream_t s) {
+  if (bytes < kStageMin) {
+    PT_CUDA(cudaMemcpyAsync(dev, host, bytes, cudaMemcpyHostToDevice, s));
+    return;
+  }
+  reserve(bytes);
+  copy_on_threads(buf_.get(), host, bytes);
+  PT_CUDA(cudaMemcpyAsync(dev, buf_.get(), bytes, cudaMemcpyHostToDevice, s));
+  if (!done_) PT_CUDA(cudaEventCreateWithFlags(&done_, cudaEventDisableTiming));
+  PT_CUDA(cudaEventRecord(done_, s));
+  pending_ = true;
+}
+
+void PinnedStaging::to_host(void* host, const void* dev, std::size_t bytes, cudaStream_t s) {
+  if (bytes < kStageMin) {
+    PT_CUDA(cudaMemcpyAsync(host, dev, bytes, cudaMemcpyDeviceToHost, s));
+    PT_CUDA(cudaStreamSynchronize(s));
+    return;
+  }
+  reserve(bytes);
+  PT_CUDA(cudaMemcpyAsync(buf_.get(), dev, bytes, cudaMemcpyDeviceToHost, s));
+  PT_CUDA(cudaStreamSynchronize(s));
+  copy_on_threads(host, buf_.get(), bytes);
 }
 
 bool device_available(std::string* why) {
@@ -330,17 +375,17 @@ void DeviceMechanics::prepare(const double* T_host, const std::uint32_t* words_h
   // version of these host bits (the failure rounds on the device changed
   // them and refreshed the host from them: DeviceStep::bonds_to_host).
   if (bonds_version == 0 || this->words_host != words_host || words_version != bonds_version) {
-    PT_CUDA(cudaMemcpyAsync(words.get(), words_host, sizeof(std::uint32_t) * nwords, cudaMemcpyHostToDevice, stream));
+    staging.to_device(words.get(), words_host, sizeof(std::uint32_t) * nwords, stream);
     this->words_host = words_host;
     words_version = bonds_version;
   }
   PT_CUDA(cudaMemcpyAsync(fixed.get(), fixed_host, N, cudaMemcpyHostToDevice, stream));
   // T to the device (for Ieee the node value is T itself), then the node values from it
   if (arith == Arithmetic::Fp64Ieee) {
-    PT_CUDA(cudaMemcpyAsync(node_d.get(), T_host, sizeof(double) * N, cudaMemcpyHostToDevice, stream));
+    staging.to_device(node_d.get(), T_host, sizeof(double) * N, stream);
   } else {
     if (!T) T.allocate(N);
-    PT_CUDA(cudaMemcpyAsync(T.get(), T_host, sizeof(double) * N, cudaMemcpyHostToDevice, stream));
+    staging.to_device(T.get(), T_host, sizeof(double) * N, stream);
     const int nb = std::min((N + 255) / 256, kVecBlocksMax);
     if (arith == Arithmetic::Fp64)
       k_node_thermal<pmb::bond::Fast><<<nb, 256, 0, stream>>>(N, T.get(), thermal, node_d.get());

@@ -76,6 +76,32 @@ class Buffer {
 template <class T>
 using PinnedBuffer = Buffer<T, Memory::Pinned>;
 
+// Copies between large host arrays in pageable memory (the host's std::vector fields: u, T, the
+// bond bits, the damage) and the device through one pinned buffer: the DMA runs at the pinned rate
+// and the host side is a copy on the host's threads (core/copy_threads.hpp). From pageable memory
+// the driver stages each copy itself, on one thread (session 22, 405,000 nodes: the failure round's
+// bond bits and damage came back at about 9 GB/s). The same bytes arrive; only the route differs.
+// Copies under 1 MiB go directly. Not thread-safe: one per DeviceMechanics, used in its stream's order.
+class PinnedStaging {
+ public:
+  PinnedStaging() = default;
+  ~PinnedStaging();
+  PinnedStaging(const PinnedStaging&) = delete;
+  PinnedStaging& operator=(const PinnedStaging&) = delete;
+  // host -> device, queued in stream s like a cudaMemcpyAsync (kernels queued after it in s see
+  // the data). Returns once the host data is in the staging buffer; the buffer's next use waits
+  // for this DMA.
+  void to_device(void* dev, const void* host, std::size_t bytes, cudaStream_t s);
+  // device -> host: waits for s (all work queued in it), then the data is in `host`.
+  void to_host(void* host, const void* dev, std::size_t bytes, cudaStream_t s);
+
+ private:
+  void reserve(std::size_t bytes);  // waits for the buffer's last DMA, grows it if needed
+  Buffer<unsigned char, Memory::Pinned> buf_;
+  cudaEvent_t done_ = nullptr;  // recorded after each to_device's DMA
+  bool pending_ = false;
+};
+
 // A CUDA stream owned like a buffer.
 class Stream {
  public:
@@ -297,6 +323,8 @@ struct DeviceMechanics {
   // device staging for the host-vector API
   Buffer<double> du, dF, dd;
   pmb::cuda::Stream stream;
+  // the large host <-> device copies of the step cycle (T, bits, u, damage) go through it
+  pmb::cuda::PinnedStaging staging;
   bool prepared = false;
   int block = 256;
   // Threads per node of the force pass (G = 1, 2, 4): G lanes split a node's

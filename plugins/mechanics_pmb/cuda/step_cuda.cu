@@ -65,27 +65,26 @@ void CudaDeviceStep::begin_round(const RunState& state) {
   // u: where the last GPU solve left it (it wrote the same into the host's
   // array), else from the host (a CPU solver on the cuda model).
   if (d.u_solved_for != F.u.data()) {
-    PT_CUDA(cudaMemcpyAsync(d.u_solved.get(), F.u.data(), sizeof(double) * 2 * N, cudaMemcpyHostToDevice, sm));
+    d.staging.to_device(d.u_solved.get(), F.u.data(), sizeof(double) * 2 * N, sm);
     d.u_solved_for = F.u.data();
   }
   // u_prev: kept from end_step, else (the first step, a resume) from the host
   if (!u_prev_valid_) {
-    PT_CUDA(cudaMemcpyAsync(u_prev_.get(), F.u_prev.data(), sizeof(double) * 2 * N, cudaMemcpyHostToDevice, sm));
+    d.staging.to_device(u_prev_.get(), F.u_prev.data(), sizeof(double) * 2 * N, sm);
     u_prev_valid_ = true;
   }
   // The bond bits: the device holds the current ones unless the host changed
   // its bits since the device's copy (BondState::version).
   const BondState& b = state.bonds;
   if (d.words_host != b.words().data() || d.words_version != b.version()) {
-    PT_CUDA(cudaMemcpyAsync(d.words.get(), b.words().data(), sizeof(std::uint32_t) * b.words().size(),
-                            cudaMemcpyHostToDevice, sm));
+    d.staging.to_device(d.words.get(), b.words().data(), sizeof(std::uint32_t) * b.words().size(), sm);
     d.words_host = b.words().data();
     d.words_version = b.version();
   }
   // T: copied by this step's prepare; without a prepare since T was set, here.
   if (!d.T_prepared) {
     if (!d.T) d.T.allocate(N);
-    PT_CUDA(cudaMemcpyAsync(d.T.get(), F.T.data(), sizeof(double) * N, cudaMemcpyHostToDevice, sm));
+    d.staging.to_device(d.T.get(), F.T.data(), sizeof(double) * N, sm);
   }
   // (the copies above and the kernels below are in the model's stream: in order)
   f_.u = d.u_solved.get();
@@ -111,23 +110,20 @@ void CudaDeviceStep::update_damage() {
 void CudaDeviceStep::bonds_to_host(BondState& bonds) {
   DeviceMechanics& d = dev_;
   PERITHERM_VERIFY(bonds.words().size() == std::size_t(d.N) * d.W, "pmb (cuda): bond state does not match the grid");
-  PT_CUDA(cudaStreamSynchronize(d.stream));
   std::span<std::uint32_t> w = bonds.words_mut();  // a new host version ...
-  PT_CUDA(cudaMemcpy(w.data(), d.words.get(), sizeof(std::uint32_t) * w.size(), cudaMemcpyDeviceToHost));
+  d.staging.to_host(w.data(), d.words.get(), sizeof(std::uint32_t) * w.size(), d.stream);  // waits for the stream
   d.words_host = w.data();  // ... which the device bits are
   d.words_version = bonds.version();
 }
 
 void CudaDeviceStep::damage_to_host(std::span<double> damage) {
   PERITHERM_VERIFY(damage.size() == std::size_t(dev_.N), "pmb (cuda): damage array size");
-  PT_CUDA(cudaStreamSynchronize(dev_.stream));
-  PT_CUDA(cudaMemcpy(damage.data(), damage_.get(), sizeof(double) * damage.size(), cudaMemcpyDeviceToHost));
+  dev_.staging.to_host(damage.data(), damage_.get(), sizeof(double) * damage.size(), dev_.stream);
 }
 
 void CudaDeviceStep::velocity_to_host(std::span<double> velocity) {
   PERITHERM_VERIFY(velocity.size() == 2 * std::size_t(dev_.N), "pmb (cuda): velocity array size");
-  PT_CUDA(cudaStreamSynchronize(dev_.stream));
-  PT_CUDA(cudaMemcpy(velocity.data(), v_.get(), sizeof(double) * velocity.size(), cudaMemcpyDeviceToHost));
+  dev_.staging.to_host(velocity.data(), v_.get(), sizeof(double) * velocity.size(), dev_.stream);
 }
 
 void CudaDeviceStep::end_step() {
