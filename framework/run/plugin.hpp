@@ -226,9 +226,13 @@ class DeviceStep {
   virtual void begin_round(const RunState& state) = 0;
   // The damage again, after a criterion broke bonds on the device.
   virtual void update_damage() = 0;
-  // The device bits into the host state (which is then current on both sides).
+  // The device bits into the host state (which is then current on both sides); only the words
+  // that changed travel where the host's bits are still the version the device had at the last
+  // exchange (BondState::version).
   virtual void bonds_to_host(BondState& bonds) = 0;
-  virtual void damage_to_host(std::span<double> damage) = 0;
+  // The device damage into `damage`. host_current: the caller knows that `damage` holds what the
+  // last damage_to_host wrote there, unchanged since (then only the changed entries may travel).
+  virtual void damage_to_host(std::span<double> damage, bool host_current) = 0;
   virtual void velocity_to_host(std::span<double> velocity) = 0;
   // The step is done: its u becomes the next step's u_prev on the device.
   virtual void end_step() = 0;

@@ -193,6 +193,7 @@ void Simulation::damage_from_bonds() {
   compute_damage(grid_, stencil_, bonds_, fields_.damage);
   damage_version_ = bonds_.version();
   damage_valid_ = true;
+  damage_from_device_ = false;
 }
 
 // The failure criteria inside a solve (a dynamic solver's time loop): the
@@ -239,9 +240,10 @@ long Simulation::break_bonds_in_solve_device(RunState& state) {
 void Simulation::sync_host_bonds() {
   if (!device_step_ || !host_bonds_stale_) return;
   device_step_->bonds_to_host(bonds_);
-  device_step_->damage_to_host(fields_.damage);
+  device_step_->damage_to_host(fields_.damage, damage_from_device_);
   damage_valid_ = false;  // the device's damage: the host rounds recompute their own
   host_damage_current_ = true;
+  damage_from_device_ = true;
   host_bonds_stale_ = false;
 }
 
@@ -494,9 +496,10 @@ long Simulation::device_round(RunState& state) {
   detail_.failure_criteria += t1 - t0;  // the kernels' launches, and their counts' synchronisations
   if (broken) ds.bonds_to_host(bonds_);
   if (broken || !host_damage_current_) {
-    ds.damage_to_host(fields_.damage);
+    ds.damage_to_host(fields_.damage, damage_from_device_);
     damage_valid_ = false;
     host_damage_current_ = true;
+    damage_from_device_ = true;
   }
   detail_.failure_to_host += now_seconds() - t1;
   host_velocity_stale_ = true;

@@ -126,6 +126,9 @@ class Simulation {
   DeviceStep* device_step_ = nullptr;
   std::vector<std::unique_ptr<DeviceFailure>> device_failure_;
   bool host_damage_current_ = false;  // fields_.damage is the device's (device rounds)
+  // fields_.damage is what the last DeviceStep::damage_to_host wrote, unchanged since (the next
+  // one may send the changed entries alone); damage_from_bonds writes it on the host
+  bool damage_from_device_ = false;
   bool host_velocity_stale_ = false;  // fields_.velocity lags the device's (device rounds)
   bool host_bonds_stale_ = false;     // a solve broke bonds on the device: the host's bits lag (sync_host_bonds)
   long broken_in_solve_ = 0;   // bonds the FailureHook broke during the current solve

@@ -8,6 +8,7 @@
 #include <cstdio>
 #include <limits>
 #include <numeric>
+#include <omp.h>
 #include <string>
 
 #include "core/error.hpp"
@@ -80,25 +81,46 @@ struct UnionFind {
   void unite(int a, int b) { p[find(a)] = find(b); }
 };
 
+// The damaged nodes (D >= thr) in index order, into `out`: the plate split into contiguous parts of
+// its nodes, one a thread, each part's nodes in order, the parts joined in order (the per-step tip
+// search's one pass over the plate, 405,000 doubles; the rest of the search is over the damaged nodes).
+void damaged_in_order(const Grid& g, std::span<const double> D, double thr, std::vector<int>& out) {
+  out.clear();
+  const int threads = omp_in_parallel() ? 1 : omp_get_max_threads();
+  if (threads <= 1 || g.size() < 100000) {
+    for (std::size_t n = 0; n < g.size(); ++n)
+      if (D[n] >= thr) out.push_back(static_cast<int>(n));
+    return;
+  }
+  std::vector<std::vector<int>> part(threads);
+#pragma omp parallel for schedule(static) num_threads(threads)
+  for (int p = 0; p < threads; ++p) {
+    const std::size_t a = g.size() * static_cast<std::size_t>(p) / threads;
+    const std::size_t b = g.size() * static_cast<std::size_t>(p + 1) / threads;
+    for (std::size_t n = a; n < b; ++n)
+      if (D[n] >= thr) part[p].push_back(static_cast<int>(n));
+  }
+  for (const auto& v : part) out.insert(out.end(), v.begin(), v.end());
+}
+
 // Walks the nodes with D >= thr in index order (j, then i): visit(n) first,
 // then link(n, q) for each damaged 8-neighbour q already visited ((i-1, j),
 // (i-1, j-1), (i, j-1), (i+1, j-1), in that order); returns how many nodes are
 // damaged.
+// `damaged`: a buffer for the list of damaged nodes.
 template <class Visit, class Link>
-std::size_t connect_damaged(const Grid& g, std::span<const double> D, double thr, Visit&& visit, Link&& link) {
-  std::size_t damaged = 0;
-  for (int j = 0; j < g.ny; ++j)
-    for (int i = 0; i < g.nx; ++i) {
-      const int n = static_cast<int>(g.index(i, j));
-      if (D[n] < thr) continue;
-      ++damaged;
-      visit(n);
-      const int nb[4][2] = {{i - 1, j}, {i - 1, j - 1}, {i, j - 1}, {i + 1, j - 1}};
-      for (const auto& q : nb)
-        if (q[0] >= 0 && q[0] < g.nx && q[1] >= 0 && D[g.index(q[0], q[1])] >= thr)
-          link(n, static_cast<int>(g.index(q[0], q[1])));
-    }
-  return damaged;
+std::size_t connect_damaged(const Grid& g, std::span<const double> D, double thr, Visit&& visit, Link&& link,
+                            std::vector<int>& damaged) {
+  damaged_in_order(g, D, thr, damaged);
+  for (const int n : damaged) {
+    const int i = static_cast<int>(static_cast<std::size_t>(n) % g.nx), j = static_cast<int>(static_cast<std::size_t>(n) / g.nx);
+    visit(n);
+    const int nb[4][2] = {{i - 1, j}, {i - 1, j - 1}, {i, j - 1}, {i + 1, j - 1}};
+    for (const auto& q : nb)
+      if (q[0] >= 0 && q[0] < g.nx && q[1] >= 0 && D[g.index(q[0], q[1])] >= thr)
+        link(n, static_cast<int>(g.index(q[0], q[1])));
+  }
+  return damaged.size();
 }
 
 double median(std::vector<double> v) {
@@ -137,7 +159,7 @@ Tip TipFinder::operator()(const Grid& g, std::span<const double> D, double thr) 
         parent_.push_back(id_[n]);
         node_.push_back(n);
       },
-      [&](int n, int q) { parent_[find_root(parent_, id_[n])] = find_root(parent_, id_[q]); });
+      [&](int n, int q) { parent_[find_root(parent_, id_[n])] = find_root(parent_, id_[q]); }, damaged_);
   const int nd = static_cast<int>(node_.size());
   if (nd > 0) {
     count_.assign(nd, 0);
@@ -335,7 +357,8 @@ CrackPath analyse_damage(const Grid& g, std::span<const double> D, const CrackOp
   // 7 (first half). Nodes: 8-connected sets of damaged nodes over the whole plate.
   const std::size_t N = g.size();
   UnionFind nodes(N);
-  out.damaged_nodes += connect_damaged(g, D, thr, [](int) {}, [&](int n, int q) { nodes.unite(n, q); });
+  std::vector<int> damaged;
+  out.damaged_nodes += connect_damaged(g, D, thr, [](int) {}, [&](int n, int q) { nodes.unite(n, q); }, damaged);
   auto node_of = [&](const Cluster& c) { return static_cast<int>(g.index(c.column, c.j_lo)); };
 
   // 2. links (c -> later column), 3. pieces; a link also joins the crack systems

@@ -176,6 +176,7 @@ class TipFinder {
  private:
   std::vector<int> id_;  // number of each damaged node in index order (stale elsewhere, never read there)
   std::vector<int> node_, parent_, count_;  // per damaged node: its index, union-find parent, set size
+  std::vector<int> damaged_;                // the damaged nodes in index order (the walk's list)
 };
 
 Oscillation measure_oscillation(std::span<const double> x, std::span<const double> y, double a_thr);

@@ -726,7 +726,7 @@ TEST_CASE("cuda failure rounds on the device break exactly the CPU criteria's bo
         if (b[c]) ds->update_damage();
       }
       ds->bonds_to_host(q.bonds);
-      ds->damage_to_host(q.fields.damage);
+      ds->damage_to_host(q.fields.damage, true);  // after the first round only the changed words travel
       ds->velocity_to_host(vel);
       INFO("step " << step << " round " << round);
       CHECK(b[0] == h.broken[0]);
@@ -745,6 +745,18 @@ TEST_CASE("cuda failure rounds on the device break exactly the CPU criteria's bo
               "to the CPU criteria\n", rounds, total[0], total[1]);
   REQUIRE(total[0] > 0);  // both criteria exercised
   REQUIRE(total[1] > 0);
+}
+
+// The failure rounds' copies back to the host send only the words that changed (bond bits, damage:
+// ChangedCopy): exact, each round's host array must equal the device's, with the changed words alone
+// sent up to a sixteenth of the array and the whole array above it or when the host's is not current.
+// A small array (direct copies) and one over 1 MiB (the pinned staging), of no power-of-two length.
+TEST_CASE("cuda changed-words copy to the host is exact", "[cuda][parity]") {
+  if (!have_device()) return;
+  for (const std::size_t n : {std::size_t(1000), (std::size_t(1) << 19) + 3}) {
+    INFO("n = " << n);
+    CHECK(pmb::cuda::changed_copy_check(n, 7) == "");
+  }
 }
 
 // weak_nodes (not in the paper): the device's per-node decision (law::weak_node

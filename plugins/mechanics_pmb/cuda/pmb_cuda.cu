@@ -71,6 +71,115 @@ void PinnedStaging::to_host(void* host, const void* dev, std::size_t bytes, cuda
   copy_on_threads(host, buf_.get(), bytes);
 }
 
+namespace {
+// The words of cur that differ from shadow: shadow takes them, and the first cap go into the list
+// (idx, val); count ends as the number of changed words (more than cap: the list is incomplete).
+__global__ void __launch_bounds__(256) k_changed_words(const std::uint32_t* cur, std::uint32_t* shadow,
+                                                       long long n, unsigned int cap, unsigned int* count,
+                                                       std::uint32_t* idx, std::uint32_t* val) {
+  for (long long i = blockIdx.x * 256LL + threadIdx.x; i < n; i += 256LL * gridDim.x) {
+    const std::uint32_t c = cur[i];
+    if (c == shadow[i]) continue;
+    shadow[i] = c;
+    const unsigned int p = atomicAdd(count, 1u);
+    if (p < cap) idx[p] = static_cast<std::uint32_t>(i), val[p] = c;
+  }
+}
+}  // namespace
+
+void ChangedCopy::whole(void* host, const void* dev, std::size_t bytes, cudaStream_t s, PinnedStaging& staging) {
+  staging.to_host(host, dev, bytes, s);
+  host_sent(host, dev, bytes, s);
+  PT_CUDA(cudaStreamSynchronize(s));  // to_host returns with its work done (the shadow's copy included)
+  last_ = bytes / 4;
+  ++whole_;
+}
+
+void ChangedCopy::host_sent(const void* host, const void* dev, std::size_t bytes, cudaStream_t s) {
+  PERITHERM_VERIFY(bytes % 4 == 0 && bytes / 4 < (std::size_t(1) << 32), "ChangedCopy: not a 32-bit word array");
+  const std::size_t n = bytes / 4;
+  if (shadow_.size() != n) shadow_.allocate(n);
+  PT_CUDA(cudaMemcpyAsync(shadow_.get(), dev, bytes, cudaMemcpyDeviceToDevice, s));
+  host_ = host, n_ = n;
+}
+
+void ChangedCopy::to_host(void* host, const void* dev, std::size_t bytes, bool host_current, cudaStream_t s,
+                          PinnedStaging& staging) {
+  const std::size_t n = bytes / 4;
+  if (!host_current || host != host_ || n != n_ || bytes % 4 != 0) return whole(host, dev, bytes, s, staging);
+  const unsigned int cap = static_cast<unsigned int>(std::max<std::size_t>(n / 16, 1));
+  if (idx_.size() < cap) {
+    idx_.allocate(cap), val_.allocate(cap);
+    idx_h_.allocate(cap), val_h_.allocate(cap);
+  }
+  if (!count_) count_.allocate(1), count_h_.allocate(1);
+  PT_CUDA(cudaMemsetAsync(count_.get(), 0, sizeof(unsigned int), s));
+  const int nb = static_cast<int>(std::min<long long>((static_cast<long long>(n) + 255) / 256, 4 * 132 * 4));
+  k_changed_words<<<nb, 256, 0, s>>>(static_cast<const std::uint32_t*>(dev), shadow_.get(), static_cast<long long>(n),
+                                     cap, count_.get(), idx_.get(), val_.get());
+  PT_CUDA(cudaGetLastError());
+  PT_CUDA(cudaMemcpyAsync(count_h_.get(), count_.get(), sizeof(unsigned int), cudaMemcpyDeviceToHost, s));
+  PT_CUDA(cudaStreamSynchronize(s));
+  const unsigned int c = count_h_[0];
+  if (c > cap) {  // the shadow is dev already: the whole array to the host
+    staging.to_host(host, dev, bytes, s);
+    last_ = n;
+    ++whole_;
+    return;
+  }
+  if (c) {
+    PT_CUDA(cudaMemcpyAsync(idx_h_.get(), idx_.get(), sizeof(std::uint32_t) * c, cudaMemcpyDeviceToHost, s));
+    PT_CUDA(cudaMemcpyAsync(val_h_.get(), val_.get(), sizeof(std::uint32_t) * c, cudaMemcpyDeviceToHost, s));
+    PT_CUDA(cudaStreamSynchronize(s));
+    std::uint32_t* h = static_cast<std::uint32_t*>(host);
+    for (unsigned int k = 0; k < c; ++k) h[idx_h_[k]] = val_h_[k];
+  }
+  last_ = c;
+}
+
+std::string changed_copy_check(std::size_t n, unsigned seed) {
+  std::vector<std::uint32_t> truth(n), host(n, 0);
+  std::uint64_t x = 0x9E3779B97F4A7C15ull ^ seed;
+  auto next = [&x] {  // xorshift64*
+    x ^= x >> 12, x ^= x << 25, x ^= x >> 27;
+    return static_cast<std::uint32_t>((x * 0x2545F4914F6CDD1Dull) >> 32);
+  };
+  for (auto& w : truth) w = next();
+  Stream stream;
+  PinnedStaging staging;
+  ChangedCopy copy;
+  Buffer<std::uint32_t> dev = Buffer<std::uint32_t>::from_host(truth.data(), n);
+  const std::size_t cap = std::max<std::size_t>(n / 16, 1);
+  struct Round {
+    std::size_t change;
+    bool current;
+  };
+  const Round rounds[] = {{0, true}, {0, true}, {1, true}, {7, true}, {cap, true}, {cap + 1, true},
+                          {n / 2, true}, {3, false}, {5, true}};
+  std::string err;
+  std::vector<std::size_t> perm(n);
+  for (std::size_t i = 0; i < n; ++i) perm[i] = i;
+  int r = 0;
+  for (const Round& rd : rounds) {
+    // rd.change distinct words changed (a partial Fisher-Yates shuffle picks them), each by a nonzero xor
+    for (std::size_t k = 0; k < rd.change && r > 0; ++k) {
+      std::swap(perm[k], perm[k + next() % (n - k)]);
+      truth[perm[k]] ^= 1u << (k % 32);
+    }
+    // in the copy's stream, as the failure round's kernels change the bits and damage (a copy in another
+    // stream, unordered with the shadow's update, could be overtaken by it)
+    PT_CUDA(cudaMemcpyAsync(dev.get(), truth.data(), sizeof(std::uint32_t) * n, cudaMemcpyHostToDevice, stream));
+    copy.to_host(host.data(), dev.get(), sizeof(std::uint32_t) * n, rd.current && r > 0, stream, staging);
+    const std::size_t want = r == 0 || !rd.current || rd.change > cap ? n : rd.change;
+    if (host != truth) err += "round " + std::to_string(r) + ": the host differs from the device; ";
+    if (copy.last_words() != want)
+      err += "round " + std::to_string(r) + ": " + std::to_string(copy.last_words()) + " words sent, expected " +
+             std::to_string(want) + "; ";
+    ++r;
+  }
+  return err;
+}
+
 bool device_available(std::string* why) {
   int n = 0;
   const cudaError_t e = cudaGetDeviceCount(&n);
@@ -363,6 +472,25 @@ __global__ void __launch_bounds__(256) k_node_thermal(int N, const double* T, pm
     out[n] = P::node_thermal(T[n], t);
 }
 
+void DeviceMechanics::words_from_host(const std::uint32_t* host, std::size_t nwords, std::uint64_t version) {
+  PERITHERM_VERIFY(nwords == std::size_t(N) * W, "pmb (cuda): bond state does not match the grid");
+  staging.to_device(words.get(), host, sizeof(std::uint32_t) * nwords, stream);
+  words_back.host_sent(host, words.get(), sizeof(std::uint32_t) * nwords, stream);
+  words_host = host;
+  words_version = version;
+}
+
+void DeviceMechanics::words_to_host(BondState& bonds) {
+  PERITHERM_VERIFY(bonds.words().size() == std::size_t(N) * W, "pmb (cuda): bond state does not match the grid");
+  // the host's bits are the device's of the last exchange when they are still that version (words_back
+  // then holds them as well: words_from_host and this are the only exchanges)
+  const bool current = words_host == bonds.words().data() && words_version == bonds.version();
+  std::span<std::uint32_t> w = bonds.words_mut();  // a new host version ...
+  words_back.to_host(w.data(), words.get(), sizeof(std::uint32_t) * w.size(), current, stream, staging);
+  words_host = w.data();  // ... which the device bits are
+  words_version = bonds.version();
+}
+
 void DeviceMechanics::prepare(const double* T_host, const std::uint32_t* words_host, std::size_t nwords,
                               const std::uint8_t* fixed_host, double T_ref, std::uint64_t bonds_version) {
   PERITHERM_VERIFY(nwords == std::size_t(N) * W, "pmb (cuda): bond state does not match the grid");
@@ -374,11 +502,8 @@ void DeviceMechanics::prepare(const double* T_host, const std::uint32_t* words_h
   // The device bits are copied from the host unless they already are this
   // version of these host bits (the failure rounds on the device changed
   // them and refreshed the host from them: DeviceStep::bonds_to_host).
-  if (bonds_version == 0 || this->words_host != words_host || words_version != bonds_version) {
-    staging.to_device(words.get(), words_host, sizeof(std::uint32_t) * nwords, stream);
-    this->words_host = words_host;
-    words_version = bonds_version;
-  }
+  if (bonds_version == 0 || this->words_host != words_host || words_version != bonds_version)
+    words_from_host(words_host, nwords, bonds_version);
   PT_CUDA(cudaMemcpyAsync(fixed.get(), fixed_host, N, cudaMemcpyHostToDevice, stream));
   // T to the device (for Ieee the node value is T itself), then the node values from it
   if (arith == Arithmetic::Fp64Ieee) {

@@ -28,6 +28,12 @@ namespace peritherm::pmb::cuda {
 bool device_available(std::string* why = nullptr);
 // "NVIDIA H100 80GB HBM3, 132 SMs, sm_90" (empty when no device).
 std::string device_name();
+// The parity test's check of the changed-words copy to the host (pmb_cuda_impl.cuh, ChangedCopy) on an
+// array of n random words: rounds that change 0, 1, 7, a sixteenth, a sixteenth + 1 and half of the words
+// on the device, and a round whose host array is not current; the host must equal the device after each,
+// with only the changed words sent up to a sixteenth, all of them above. Empty when every round holds,
+// else what failed.
+std::string changed_copy_check(std::size_t n, unsigned seed);
 
 // Arithmetic of the force kernel.
 //   Fp64     FP64, fused multiply-adds, 1/|xi+eta| from a refined hardware

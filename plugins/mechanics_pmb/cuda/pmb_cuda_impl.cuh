@@ -102,6 +102,42 @@ class PinnedStaging {
   bool pending_ = false;
 };
 
+// A device array copied back to a host array that already holds its previous copy: only the 32-bit
+// words that changed since then travel (session 23: at 405,000 nodes the failure round's bond bits,
+// 6.5 MB, and damage, 3.2 MB, came back whole in every step that broke bonds, for the few hundred
+// words of the bonds that broke). The device keeps a copy of what the host holds (the shadow); a kernel
+// compares the array with it, updates it and lists the changed words (index and value), and the host
+// writes those into its array. The same bytes arrive as with a whole copy, in whatever order the list
+// has them (each word once). A whole copy instead when the host's array is not the last one this
+// object wrote (host_current false, another array or size: the first copy, a resume, the host changed
+// it itself) or when more than a sixteenth of the words changed. One per array, in its stream's order:
+// whatever changes the device array must be queued in the same stream (or done before to_host is called).
+class ChangedCopy {
+ public:
+  ChangedCopy() = default;
+  ChangedCopy(const ChangedCopy&) = delete;
+  ChangedCopy& operator=(const ChangedCopy&) = delete;
+  // dev[0, bytes) into host (bytes a multiple of 4); waits for s. host_current: the caller knows that
+  // host holds exactly what this object's last to_host (or host_sent) left there.
+  void to_host(void* host, const void* dev, std::size_t bytes, bool host_current, cudaStream_t s,
+               PinnedStaging& staging);
+  // The host array was just copied to dev (queued in s): it is what the host holds.
+  void host_sent(const void* host, const void* dev, std::size_t bytes, cudaStream_t s);
+  // Words that travelled in the last to_host (all of them for a whole copy), and how many did over its life.
+  std::size_t last_words() const { return last_; }
+  std::size_t whole_copies() const { return whole_; }
+
+ private:
+  void whole(void* host, const void* dev, std::size_t bytes, cudaStream_t s, PinnedStaging& staging);
+  Buffer<std::uint32_t> shadow_, idx_, val_;
+  Buffer<unsigned int> count_;
+  Buffer<std::uint32_t, Memory::Pinned> idx_h_, val_h_;
+  Buffer<unsigned int, Memory::Pinned> count_h_;
+  const void* host_ = nullptr;  // the host array the shadow mirrors (null: none)
+  std::size_t n_ = 0;           // its length in words
+  std::size_t last_ = 0, whole_ = 0;
+};
+
 // A CUDA stream owned like a buffer.
 class Stream {
  public:
@@ -325,6 +361,12 @@ struct DeviceMechanics {
   pmb::cuda::Stream stream;
   // the large host <-> device copies of the step cycle (T, bits, u, damage) go through it
   pmb::cuda::PinnedStaging staging;
+  // The host's bits into the device's (queued in the stream), which then are that version of them.
+  void words_from_host(const std::uint32_t* host, std::size_t nwords, std::uint64_t version);
+  // The device's bits into the host's BondState (a new host version, which the device bits then are):
+  // only the words that changed since the host's were the device's (words_back), else all of them.
+  void words_to_host(BondState& bonds);
+  pmb::cuda::ChangedCopy words_back;
   bool prepared = false;
   int block = 256;
   // Threads per node of the force pass (G = 1, 2, 4): G lanes split a node's
@@ -416,7 +458,7 @@ class CudaDeviceStep final : public DeviceStep {
   void begin_round(const RunState& state) override;
   void update_damage() override;
   void bonds_to_host(BondState& bonds) override;
-  void damage_to_host(std::span<double> damage) override;
+  void damage_to_host(std::span<double> damage, bool host_current) override;
   void velocity_to_host(std::span<double> velocity) override;
   void end_step() override;
   void host_fields_changed() override;
@@ -428,6 +470,7 @@ class CudaDeviceStep final : public DeviceStep {
   pmb::cuda::Buffer<int> di_, dj_;  // K force offsets (Eq. 11)
   pmb::cuda::Buffer<double> vf_;    // their HHB volume factors
   pmb::cuda::Buffer<double> u_prev_, v_, damage_;
+  pmb::cuda::ChangedCopy damage_back_;  // damage_ to the host: the changed words only
   bool u_prev_valid_ = false;  // u_prev_ holds the previous step's u (end_step)
   bool round_begun_ = false;
   DeviceFields f_;

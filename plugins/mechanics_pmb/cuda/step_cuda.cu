@@ -76,11 +76,8 @@ void CudaDeviceStep::begin_round(const RunState& state) {
   // The bond bits: the device holds the current ones unless the host changed
   // its bits since the device's copy (BondState::version).
   const BondState& b = state.bonds;
-  if (d.words_host != b.words().data() || d.words_version != b.version()) {
-    d.staging.to_device(d.words.get(), b.words().data(), sizeof(std::uint32_t) * b.words().size(), sm);
-    d.words_host = b.words().data();
-    d.words_version = b.version();
-  }
+  if (d.words_host != b.words().data() || d.words_version != b.version())
+    d.words_from_host(b.words().data(), b.words().size(), b.version());
   // T: copied by this step's prepare; without a prepare since T was set, here.
   if (!d.T_prepared) {
     if (!d.T) d.T.allocate(N);
@@ -107,18 +104,12 @@ void CudaDeviceStep::update_damage() {
   PT_CUDA(cudaGetLastError());
 }
 
-void CudaDeviceStep::bonds_to_host(BondState& bonds) {
-  DeviceMechanics& d = dev_;
-  PERITHERM_VERIFY(bonds.words().size() == std::size_t(d.N) * d.W, "pmb (cuda): bond state does not match the grid");
-  std::span<std::uint32_t> w = bonds.words_mut();  // a new host version ...
-  d.staging.to_host(w.data(), d.words.get(), sizeof(std::uint32_t) * w.size(), d.stream);  // waits for the stream
-  d.words_host = w.data();  // ... which the device bits are
-  d.words_version = bonds.version();
-}
+void CudaDeviceStep::bonds_to_host(BondState& bonds) { dev_.words_to_host(bonds); }
 
-void CudaDeviceStep::damage_to_host(std::span<double> damage) {
+void CudaDeviceStep::damage_to_host(std::span<double> damage, bool host_current) {
   PERITHERM_VERIFY(damage.size() == std::size_t(dev_.N), "pmb (cuda): damage array size");
-  dev_.staging.to_host(damage.data(), damage_.get(), sizeof(double) * damage.size(), dev_.stream);
+  damage_back_.to_host(damage.data(), damage_.get(), sizeof(double) * damage.size(), host_current, dev_.stream,
+                       dev_.staging);
 }
 
 void CudaDeviceStep::velocity_to_host(std::span<double> velocity) {
