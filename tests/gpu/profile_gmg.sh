@@ -16,7 +16,9 @@ export LD_LIBRARY_PATH="$(pwd)/$BUILD/libs${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH}"
 export PERITHERM_DATA_DIR=${PERITHERM_DATA_DIR:-$(pwd)/data}
 OUT=${OUT:-./device-out}; mkdir -p "$OUT"
 STEPS=${STEPS:-30} CYCLE=${CYCLE:-2} SKIP=${SKIP:-3000} LAUNCHES=${LAUNCHES:-700}
-RUN=("$BUILD/bin/peritherm" run inputs/paper/fig6_phase_diagram.yaml --set cold_front.speed=0.2mm/s
+# --set execution.backend=cuda: the deck has no execution section (backend cpu), and without it session 23's
+# two runs of this script ran on the host's CPU: ncu "No kernels were profiled", the run as fast as without ncu
+RUN=("$BUILD/bin/peritherm" run inputs/paper/fig6_phase_diagram.yaml --set execution.backend=cuda --set cold_front.speed=0.2mm/s
      --set domain.width=15mm --set solver.type=linear_pcg --set solver.preconditioner=gmg
      --set solver.gmg_cycle="$CYCLE" --set run.steps="$STEPS" --set run.output_every=0
      --set output.fields=[damage] --set run.checkpoint_every=0)
