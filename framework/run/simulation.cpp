@@ -484,10 +484,13 @@ void Simulation::warn_if_crawling(int k) {
 // (the model's prepare, checkpoints, output and the CPU model's energy read
 // them) and needs the damage for the per-step crack analysis: both come back
 // only in a round where bonds broke (the damage also once at the start, when
-// the host's is not the device's yet). The velocity comes back only when the
+// the host's is not the device's yet), and then only the words that changed
+// (session 23; the whole arrays when the host's are not the last copy's:
+// damage_from_device_, BondState::version). The velocity comes back only when the
 // host asks for it (sync_host_velocity: output, checkpoint, end of the run).
 // Remaining (issue 15, item 2): the crack analysis's per-step tip and counts
-// on the device, so that the damage need not come back either.
+// on the device (the host's crack analysis takes about 0.8 ms a step at 405,000
+// nodes on the GPU machine's host, session 23).
 long Simulation::device_round(RunState& state) {
   DeviceStep& ds = *device_step_;
   const double t0 = now_seconds();
