@@ -3,6 +3,7 @@
 #include <omp.h>
 
 #include <algorithm>
+#include <cmath>
 #include <cstring>
 
 namespace peritherm {
@@ -43,6 +44,14 @@ bool equal_on_threads(const void* x, const void* y, std::size_t bytes) {
   const auto* u = static_cast<const unsigned char*>(x);
   const auto* v = static_cast<const unsigned char*>(y);
   return on_parts(bytes, [&](std::size_t a, std::size_t b) { return b <= a || std::memcmp(u + a, v + a, b - a) == 0; });
+}
+
+bool finite_on_threads(const double* x, std::size_t n) {
+  return on_parts(sizeof(double) * n, [&](std::size_t a, std::size_t b) {
+    bool ok = true;  // one branch-free pass over the part (the parts are whole doubles: 64-byte lines)
+    for (std::size_t i = a / sizeof(double); i < b / sizeof(double); ++i) ok &= std::fabs(x[i]) < HUGE_VAL;
+    return ok;
+  });
 }
 
 }  // namespace peritherm

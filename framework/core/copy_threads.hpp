@@ -13,5 +13,8 @@ void copy_on_threads(void* dst, const void* src, std::size_t bytes);
 // std::memcmp(a, b, bytes) == 0 on the threads (the same parts as copy_on_threads): the crack
 // analysis's per-step test whether the damage changed (CrackAnalysis::on_step).
 bool equal_on_threads(const void* a, const void* b, std::size_t bytes);
+// Every x[i] finite (|x| < inf: false for NaN and +-inf) on the threads, the same parts: the step
+// cycle's checks of u after each solve (Simulation::do_step) and of T in pmb's prepare.
+bool finite_on_threads(const double* x, std::size_t n);
 
 }  // namespace peritherm

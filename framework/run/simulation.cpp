@@ -403,11 +403,8 @@ void Simulation::do_step(int k, RunState& state) {
       solve();
     }
   }
-  bool u_ok = true;  // one pass (on the threads): |u| < inf fails for NaN and +-inf
-  const long n2 = static_cast<long>(fields_.u.size());
-#pragma omp parallel for schedule(static) reduction(&& : u_ok) if (n2 > 100000)
-  for (long i = 0; i < n2; ++i) u_ok = u_ok && std::fabs(fields_.u[i]) < HUGE_VAL;
-  if (!u_ok) throw RunError("step " + std::to_string(k) + ": non-finite displacement after the solve");
+  if (!finite_on_threads(fields_.u.data(), fields_.u.size()))  // one pass on the threads
+    throw RunError("step " + std::to_string(k) + ": non-finite displacement after the solve");
 
   const bool resolve = deck_.run.boolean("resolve");
   const int max_rounds = static_cast<int>(deck_.run.integer("max_rounds"));

@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include "core/copy_threads.hpp"
 #include "core/error.hpp"
 #include "core/schema.hpp"
 
@@ -64,14 +65,10 @@ void PmbModel::prepare(std::span<const double> T, const BondState& bonds, std::s
   PERITHERM_VERIFY(fixed.empty() || fixed.size() == N, "pmb: fixed mask has the wrong size");
   PERITHERM_VERIFY(bonds.words().size() == N * static_cast<std::size_t>(bonds.words_per_node()),
                    "pmb: bond state does not match the grid");
-  // one pass on the threads (|T| < inf fails for NaN and +-inf), then the first bad node for the message
-  // (the serial pass with its throw: 0.51 ms at 405,000 nodes on the 2-core VM, session 23, in every
-  // prepare of the cuda model as well, which runs this one before each solve)
-  bool T_ok = true;
-  const long Nl = static_cast<long>(N);
-#pragma omp parallel for schedule(static) reduction(&& : T_ok) if (Nl > 100000) \
-    num_threads(threads_ > 0 ? threads_ : omp_get_max_threads())
-  for (long n = 0; n < Nl; ++n) T_ok = T_ok && std::fabs(T[n]) < HUGE_VAL;
+  // one pass on the threads, then the first bad node for the message (the serial pass with its throw:
+  // 0.51 ms at 405,000 nodes on the 2-core VM, session 23, in every prepare of the cuda model as well,
+  // which runs this one before each solve)
+  const bool T_ok = finite_on_threads(T.data(), N);
   for (std::size_t n = 0; !T_ok && n < N; ++n)
     PERITHERM_VERIFY(std::isfinite(T[n]), "pmb: temperature is not finite at node " + std::to_string(n));
   T_ = T.data();

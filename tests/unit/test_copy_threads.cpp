@@ -1,9 +1,11 @@
-// copy_on_threads and equal_on_threads (core/copy_threads.hpp): the same bytes as std::memcpy, the
-// same answer as std::memcmp == 0, for every size around the serial threshold and the part
-// boundaries, on 1, 2, 3 and 5 threads; the bytes around the target untouched.
+// copy_on_threads, equal_on_threads and finite_on_threads (core/copy_threads.hpp): the same bytes as
+// std::memcpy, the same answer as std::memcmp == 0 and as a serial std::isfinite pass, for every size
+// around the serial threshold and the part boundaries, on 1, 2, 3 and 5 threads; the bytes around the
+// target untouched.
 #include <catch2/catch.hpp>
 #include <omp.h>
 
+#include <cmath>
 #include <cstdint>
 #include <vector>
 
@@ -62,6 +64,41 @@ TEST_CASE("equal_on_threads finds one changed byte anywhere, and nothing in equa
         INFO("changed byte " << q);
         CHECK_FALSE(equal_on_threads(a.data(), b.data(), bytes));
       }
+    }
+  }
+  omp_set_num_threads(saved);
+}
+
+TEST_CASE("finite_on_threads finds one NaN or infinity anywhere, and nothing in a finite array", "[core][threads]") {
+  const int saved = omp_get_max_threads();
+  const std::size_t kSerialDoubles = (std::size_t(1) << 20) / sizeof(double);
+  const double bad[] = {std::nan(""), HUGE_VAL, -HUGE_VAL};
+  for (int threads : {1, 2, 3, 5}) {
+    omp_set_num_threads(threads);
+    for (std::size_t n : {std::size_t(0), std::size_t(1), kSerialDoubles - 1, kSerialDoubles, kSerialDoubles + 9,
+                          std::size_t(810000)}) {
+      std::vector<double> x(n + 1);
+      for (std::size_t i = 0; i < n; ++i) x[i] = 1e300 * ((i % 7) - 3.0);  // large, finite, both signs
+      x[n] = std::nan("");  // past the checked range: must not count
+      INFO("threads " << threads << ", n " << n);
+      CHECK(finite_on_threads(x.data(), n));
+      if (n == 0) continue;
+      // the first, the last, the middle, and the doubles at and around the parts' boundaries
+      std::vector<std::size_t> at = {0, n - 1, n / 2};
+      const std::size_t bytes = sizeof(double) * n, lines = (bytes + 63) / 64;
+      for (int p = 1; p < threads; ++p) {
+        const std::size_t per = (lines + threads - 1) / threads * 64 / sizeof(double);
+        for (std::size_t q : {p * per - 1, p * per})
+          if (q < n) at.push_back(q);
+      }
+      for (std::size_t q : at)
+        for (double b : bad) {
+          const double keep = x[q];
+          x[q] = b;
+          INFO("bad value " << b << " at " << q);
+          CHECK_FALSE(finite_on_threads(x.data(), n));
+          x[q] = keep;
+        }
     }
   }
   omp_set_num_threads(saved);

@@ -78,20 +78,21 @@ TEST_CASE("pmb thermal-expansion guess follows T(x) from the fixed region", "[pm
     if (p.fixed[n]) REQUIRE((u[n] == 0 && u[n + p.N()] == 0));
 }
 
-// prepare() rejects a non-finite temperature and names the first such node. Over 100,000 nodes the check
-// runs on the threads (one reduction, then a serial search for the node): a plate of 525 x 225 nodes with
-// +inf at node 50,000 and NaN at node 117,000 must name node 50000, one with NaN alone node 117000, and a
-// finite field must pass. (Also on a small plate, whose check is serial.)
+// prepare() rejects a non-finite temperature and names the first such node. From 1 MiB of T (131,072
+// nodes) the check runs on the threads (finite_on_threads, then a serial search for the node): a plate of
+// 525 x 270 nodes with +inf at node 50,000 and NaN at node 140,000 must name node 50000, one with NaN alone
+// node 140000, and a finite field must pass. (Also on a small plate, whose check is serial.)
 TEST_CASE("pmb prepare: a non-finite temperature is named at its first node, on the threads too", "[pmb]") {
-  Plate big(70e-3, 30e-3, 0.4e-3, 3, 0.0, -15e-3, 2);
-  REQUIRE(big.N() > 117000);
+  Plate big(70e-3, 36e-3, 0.4e-3, 3, 0.0, -18e-3, 2);
+  REQUIRE(big.N() > 140000);
+  REQUIRE(sizeof(double) * big.N() > (std::size_t(1) << 20));  // above the threads' threshold
   big.prepare();  // finite: no error
   big.T[50000] = HUGE_VAL;
-  big.T[117000] = std::nan("");
+  big.T[140000] = std::nan("");
   CHECK_THROWS_WITH(big.prepare(), Catch::Contains("not finite at node 50000"));
   big.T[50000] = big.T_ref;
-  CHECK_THROWS_WITH(big.prepare(), Catch::Contains("not finite at node 117000"));
-  big.T[117000] = big.T_ref;
+  CHECK_THROWS_WITH(big.prepare(), Catch::Contains("not finite at node 140000"));
+  big.T[140000] = big.T_ref;
   CHECK_NOTHROW(big.prepare());
   Plate small(4e-3, 2e-3, 0.4e-3, 3, 0.0, -1e-3);
   small.T[7] = -HUGE_VAL;
