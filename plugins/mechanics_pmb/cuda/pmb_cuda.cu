@@ -92,7 +92,6 @@ void ChangedCopy::whole(void* host, const void* dev, std::size_t bytes, cudaStre
   host_sent(host, dev, bytes, s);
   PT_CUDA(cudaStreamSynchronize(s));  // to_host returns with its work done (the shadow's copy included)
   last_ = bytes / 4;
-  ++whole_;
 }
 
 void ChangedCopy::host_sent(const void* host, const void* dev, std::size_t bytes, cudaStream_t s) {
@@ -100,13 +99,14 @@ void ChangedCopy::host_sent(const void* host, const void* dev, std::size_t bytes
   const std::size_t n = bytes / 4;
   if (shadow_.size() != n) shadow_.allocate(n);
   PT_CUDA(cudaMemcpyAsync(shadow_.get(), dev, bytes, cudaMemcpyDeviceToDevice, s));
-  host_ = host, n_ = n;
+  host_ = host;
 }
 
 void ChangedCopy::to_host(void* host, const void* dev, std::size_t bytes, bool host_current, cudaStream_t s,
                           PinnedStaging& staging) {
   const std::size_t n = bytes / 4;
-  if (!host_current || host != host_ || n != n_ || bytes % 4 != 0) return whole(host, dev, bytes, s, staging);
+  if (!host_current || host != host_ || n == 0 || n != shadow_.size() || bytes % 4 != 0)
+    return whole(host, dev, bytes, s, staging);
   const unsigned int cap = static_cast<unsigned int>(std::max<std::size_t>(n / 16, 1));
   if (idx_.size() < cap) {
     idx_.allocate(cap), val_.allocate(cap);
@@ -124,7 +124,6 @@ void ChangedCopy::to_host(void* host, const void* dev, std::size_t bytes, bool h
   if (c > cap) {  // the shadow is dev already: the whole array to the host
     staging.to_host(host, dev, bytes, s);
     last_ = n;
-    ++whole_;
     return;
   }
   if (c) {

@@ -123,9 +123,8 @@ class ChangedCopy {
                PinnedStaging& staging);
   // The host array was just copied to dev (queued in s): it is what the host holds.
   void host_sent(const void* host, const void* dev, std::size_t bytes, cudaStream_t s);
-  // Words that travelled in the last to_host (all of them for a whole copy), and how many did over its life.
+  // Words that travelled in the last to_host (all of them for a whole copy).
   std::size_t last_words() const { return last_; }
-  std::size_t whole_copies() const { return whole_; }
 
  private:
   void whole(void* host, const void* dev, std::size_t bytes, cudaStream_t s, PinnedStaging& staging);
@@ -133,9 +132,8 @@ class ChangedCopy {
   Buffer<unsigned int> count_;
   Buffer<std::uint32_t, Memory::Pinned> idx_h_, val_h_;
   Buffer<unsigned int, Memory::Pinned> count_h_;
-  const void* host_ = nullptr;  // the host array the shadow mirrors (null: none)
-  std::size_t n_ = 0;           // its length in words
-  std::size_t last_ = 0, whole_ = 0;
+  const void* host_ = nullptr;  // the host array the shadow mirrors (null: none); its length: shadow_'s
+  std::size_t last_ = 0;
 };
 
 // A CUDA stream owned like a buffer.
