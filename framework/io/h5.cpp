@@ -20,6 +20,7 @@
 #include <filesystem>
 #include <mutex>
 #include <numeric>
+#include <type_traits>
 
 #include "core/error.hpp"
 
@@ -38,8 +39,15 @@ void silence_hdf5() {
     // (H5File); nothing is left for an exit-time close to do.
     H5dont_atexit();
     H5open();
-    H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
   });
+  // A thread-safe HDF5 keeps an error stack, and its automatic printing, per
+  // thread: each thread that opens a file switches it off for itself
+  // (CheckpointSaver writes on a thread of its own).
+  thread_local bool silenced = false;
+  if (!silenced) {
+    H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
+    silenced = true;
+  }
 }
 
 // The innermost (most specific) description on the current HDF5 error stack.
@@ -768,6 +776,38 @@ bool H5File::abandon() noexcept {
   H5Eclear2(H5E_DEFAULT);
   broken_ = true;  // stays: the file on disk is the last flush's, not this object's last change
   return ok;
+}
+
+bool hdf5_threadsafe() {
+  silence_hdf5();
+  hbool_t ts = 0;
+  return H5is_library_threadsafe(&ts) >= 0 && ts;
+}
+
+void CheckpointImage::write_to(H5File& f) const {
+  for (const Entry& e : entries_)
+    std::visit(
+        [&](const auto& d) {
+          if constexpr (std::is_same_v<std::decay_t<decltype(d)>, std::string>)
+            f.write_string(e.path, d);
+          else
+            f.write(e.path, std::span(d.data(), d.size()));
+        },
+        e.data);
+}
+
+std::size_t CheckpointImage::bytes() const {
+  std::size_t b = 0;
+  for (const Entry& e : entries_)
+    std::visit(
+        [&](const auto& d) {
+          if constexpr (std::is_same_v<std::decay_t<decltype(d)>, std::string>)
+            b += d.size();
+          else
+            b += sizeof(d[0]) * d.size();
+        },
+        e.data);
+  return b;
 }
 
 void write_counters(CheckpointWriter& w, const std::vector<std::pair<std::string, double>>& counters) {

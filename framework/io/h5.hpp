@@ -7,6 +7,7 @@
 #include <span>
 #include <string>
 #include <utility>
+#include <variant>
 #include <vector>
 
 namespace peritherm {
@@ -110,18 +111,66 @@ class H5File {
 
 // Checkpoints: everything needed to resume a run bit-for-bit, in one HDF5
 // file under a prefix group.
-class CheckpointWriter {
+// Whether the HDF5 library is built thread-safe (one lock around every call), so that
+// files may be written from two threads at once (Debian's libhdf5 is).
+bool hdf5_threadsafe();
+
+// A checkpoint's datasets in memory, in the order they were written (CheckpointWriter's
+// image mode): filled on the run's thread, written into a file later, on another thread
+// (CheckpointSaver, io/checkpoint.hpp), so that the run does not wait for the disk.
+class CheckpointImage {
  public:
-  CheckpointWriter(H5File& f, std::string prefix) : f_(f), prefix_(std::move(prefix)) {}
-  void write(const std::string& name, std::span<const double> v) { f_.write(prefix_ + "/" + name, v); }
-  void write(const std::string& name, std::span<const std::uint32_t> v) { f_.write(prefix_ + "/" + name, v); }
-  void write(const std::string& name, std::span<const std::uint8_t> v) { f_.write(prefix_ + "/" + name, v); }
-  void write(const std::string& name, std::span<const std::int64_t> v) { f_.write(prefix_ + "/" + name, v); }
-  void write_string(const std::string& name, const std::string& s) { f_.write_string(prefix_ + "/" + name, s); }
-  CheckpointWriter sub(const std::string& name) { return CheckpointWriter(f_, prefix_ + "/" + name); }
+  template <class T>
+  void add(std::string path, std::span<const T> v) {
+    entries_.push_back({std::move(path), std::vector<T>(v.begin(), v.end())});
+  }
+  void add_string(std::string path, std::string s) { entries_.push_back({std::move(path), std::move(s)}); }
+  void write_to(H5File& f) const;  // every dataset, in order
+  std::size_t bytes() const;
+  std::size_t size() const { return entries_.size(); }
 
  private:
-  H5File& f_;
+  struct Entry {
+    std::string path;
+    std::variant<std::vector<double>, std::vector<std::uint32_t>, std::vector<std::uint8_t>,
+                 std::vector<std::int64_t>, std::string>
+        data;
+  };
+  std::vector<Entry> entries_;
+};
+
+// Writes a plugin's state under its prefix group: straight into an open file, or into a
+// CheckpointImage (what Simulation's checkpoints use).
+class CheckpointWriter {
+ public:
+  CheckpointWriter(H5File& f, std::string prefix) : f_(&f), prefix_(std::move(prefix)) {}
+  CheckpointWriter(CheckpointImage& img, std::string prefix) : img_(&img), prefix_(std::move(prefix)) {}
+  void write(const std::string& name, std::span<const double> v) { put(name, v); }
+  void write(const std::string& name, std::span<const std::uint32_t> v) { put(name, v); }
+  void write(const std::string& name, std::span<const std::uint8_t> v) { put(name, v); }
+  void write(const std::string& name, std::span<const std::int64_t> v) { put(name, v); }
+  void write_string(const std::string& name, const std::string& s) {
+    if (img_)
+      img_->add_string(prefix_ + "/" + name, s);
+    else
+      f_->write_string(prefix_ + "/" + name, s);
+  }
+  CheckpointWriter sub(const std::string& name) {
+    CheckpointWriter w(*this);
+    w.prefix_ = prefix_ + "/" + name;
+    return w;
+  }
+
+ private:
+  template <class T>
+  void put(const std::string& name, std::span<const T> v) {
+    if (img_)
+      img_->add(prefix_ + "/" + name, v);
+    else
+      f_->write(prefix_ + "/" + name, v);
+  }
+  H5File* f_ = nullptr;
+  CheckpointImage* img_ = nullptr;
   std::string prefix_;
 };
 

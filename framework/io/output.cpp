@@ -351,8 +351,13 @@ std::string OutputWriter::xdmf_text(const std::string& h5_name) const {
 }
 
 void OutputWriter::write_xdmf(const std::string& h5_path) {
-  // The sidecar sits beside the HDF5 file and names it relative to itself.
-  write_text_atomic(xdmf_path(), xdmf_text(std::filesystem::path(h5_path).filename().string()));
+  // The sidecar sits beside the HDF5 file and names it relative to itself. It lists the output
+  // steps only: a flush with no new step (each checkpoint flushes) leaves it as it is, which saves
+  // an atomic write with its two fsyncs.
+  std::string text = xdmf_text(std::filesystem::path(h5_path).filename().string());
+  if (text == xdmf_written_ && std::filesystem::exists(xdmf_path())) return;
+  write_text_atomic(xdmf_path(), text);
+  xdmf_written_ = std::move(text);
 }
 
 std::string OutputWriter::describe_partial() const {

@@ -107,6 +107,7 @@ class OutputWriter {
   bool finalized_ = false;
   bool stencil_written_ = false;
   std::map<int, std::map<std::string, double>> stats_;  // step -> name -> value
+  std::string xdmf_written_;  // the sidecar's text as flush() last wrote it (unchanged: not written again)
   std::chrono::steady_clock::time_point last_flush_{};
 };
 

@@ -38,7 +38,7 @@ std::string fmt(double v, int prec = 4) {
 }  // namespace
 
 Simulation::Simulation(Deck deck, Registry& reg, Log& log)
-    : deck_(std::move(deck)), reg_(reg), log_(log) {
+    : deck_(std::move(deck)), reg_(reg), log_(log), t_constructed_(now_seconds()) {
   const Params& d = deck_.domain;
   const double horizon = d.real("horizon");
   const int m = static_cast<int>(d.integer("m"));
@@ -515,7 +515,9 @@ void Simulation::sync_host_velocity() {
 void Simulation::save_checkpoint(int k, double wall_so_far) {
   sync_host_velocity();
   const std::string path = output_path(".checkpoint.h5");
-  write_checkpoint_file(path, [&](CheckpointWriter& w) {
+  // The first checkpoint of a run (or of a resumed segment) is written before the run goes on, so that
+  // a folder that cannot take one stops the run at its start, naming why; the later ones on a thread.
+  checkpoints_.save(path, k, checkpoints_.written_step() >= 0, [&](CheckpointWriter& w) {
     std::vector<std::int64_t> meta = {k, static_cast<std::int64_t>(grid_.size()), steps_};
     w.write("meta", std::span<const std::int64_t>(meta));
     w.write_string("deck", deck_.resolved_yaml());
@@ -553,6 +555,10 @@ void Simulation::save_checkpoint(int k, double wall_so_far) {
       analysis_[i]->save(aw);
     }
   });
+}
+
+void Simulation::checkpoint_written() {
+  if (checkpoints_.written_step() >= 0) last_checkpoint_ = checkpoints_.written_step();
 }
 
 int Simulation::load_checkpoint() {
@@ -704,6 +710,9 @@ void Simulation::write_summary(const std::string& status, double wall) {
   PhaseDetail::each(detail_, [&](const char* name, double sec) {
     summary_.set(std::string("time.detail.") + name + "_seconds", sec);
   });
+  // outside the steps (this segment's): from the set-up's start to the first step, and the analysis at the end
+  summary_.set("time.setup_seconds", setup_seconds_);
+  summary_.set("time.final_analysis_seconds", final_analysis_seconds_);
   if (detail_from_resume_)  // a checkpoint of an older build: say what the parts cover
     summary_.set("time.detail_scope", "since the resume (the checkpoint kept no time.detail.*)");
   for (const auto& [k, v] : thermal_->statistics())
@@ -760,6 +769,11 @@ int Simulation::run(const RunOptions& opt) {
   struct Unlock {  // on every way out: the results file closed first, then the lock
     Simulation& s;
     ~Unlock() {
+      try {
+        s.checkpoints_.wait();  // a write in flight ends before the folder's lock goes
+      } catch (...) {
+        // the run already failed on its way out (InputError); the old checkpoint stays
+      }
       s.output_.reset();
       s.lock_.release();
     }
@@ -767,6 +781,7 @@ int Simulation::run(const RunOptions& opt) {
   for (const auto& w : deck_.warnings) log_.warn(w);
 
   const double t_start = now_seconds();
+  setup_seconds_ = t_start - t_constructed_;
   int first = 0;
   RunState state{grid_, stencil_, material_, bonds_, fields_, step_info(0), T_ref_, log_};
   SolveFailure in_solve(*this, state);
@@ -832,11 +847,20 @@ int Simulation::run(const RunOptions& opt) {
       const bool stop_here = (opt.stop_after && k == *opt.stop_after) || interrupted;
       if ((ck_every > 0 && k % ck_every == 0) || (ck_minutes > 0 && now_seconds() - last_ck > 60 * ck_minutes) ||
           stop_here) {
+        // The results are flushed before a checkpoint written in the background, whose write would
+        // hold HDF5's lock (one around the library) while the flush waited for it, and after the
+        // first one of a segment, written in the foreground (save_checkpoint). Either order keeps
+        // what --resume needs: it drops results after the checkpoint's step.
+        const bool background = checkpoints_.written_step() >= 0;
+        if (background && output_) output_->flush();
         save_checkpoint(k, wall_before_ + (now_seconds() - t_start));
-        last_checkpoint_ = k;
-        if (output_) output_->flush();
+        if (stop_here) checkpoints_.wait();  // on disk before the run says so
+        if (!background && output_) output_->flush();
+        checkpoint_written();
         last_ck = now_seconds();
         times_.checkpoint += last_ck - t_ck;
+      } else if (!checkpoints_.poll()) {  // a finished write: its error now, not at the next one
+        checkpoint_written();
       }
       progress.update(k, "iters " + std::to_string(r.iterations) + " broken " + std::to_string(r.bonds_broken));
       if (stop_here && k < steps_) {
@@ -864,17 +888,25 @@ int Simulation::run(const RunOptions& opt) {
     }
     throw;
   }
+  try {
+    checkpoints_.wait();
+    checkpoint_written();
+  } catch (const RunError& e) {
+    failed(e.what());
+  }
   const double wall = wall_before_ + (now_seconds() - t_start);
   try {
     sync_host_velocity();  // the final state whole on the host
   } catch (const RunError& e) {
     failed(e.what());
   }
+  const double t_fin = now_seconds();
   try {
     for (auto& a : analysis_) a->finish(state, summary_);
   } catch (const RunError& e) {
     failed(e.what());
   }
+  final_analysis_seconds_ = now_seconds() - t_fin;
   write_summary(status, wall);
   if (output_) {
     try {

@@ -22,6 +22,7 @@
 #include "core/registry.hpp"
 #include "input/deck.hpp"
 #include "run/plugin.hpp"
+#include "io/checkpoint.hpp"
 #include "io/dir_lock.hpp"
 
 namespace peritherm {
@@ -172,12 +173,17 @@ class Simulation {
   std::string out_dir_;
   DirLock lock_;  // held for the whole run(); declared before output_ so it outlives it
   std::unique_ptr<OutputWriter> output_;
+  CheckpointSaver checkpoints_;  // writes while the run goes on; waited for before the lock goes
+  double t_constructed_ = 0;           // when the constructor began (the set-up's start)
+  double setup_seconds_ = 0;           // set-up to the first step (this segment): time.setup_seconds
+  double final_analysis_seconds_ = 0;  // the analysis plugins' finish: time.final_analysis_seconds
   double wall_before_ = 0;  // wall seconds of earlier (resumed) segments
   std::string execution_changes_;  // execution settings changed at resumes, all segments ("a: x -> y; ...")
   std::string solver_rebuilds_;    // what the solver rebuilt at resumes (Solver::resume_rebuilds), all segments
   int steps_ = 0;
   int last_done_ = -1;
-  int last_checkpoint_ = -1;  // step of the newest checkpoint of this run (or the one resumed from)
+  int last_checkpoint_ = -1;  // step of the newest checkpoint on disk of this run (or the one resumed from)
+  void checkpoint_written();  // last_checkpoint_ from checkpoints_ (after a poll or wait)
 };
 
 }  // namespace peritherm

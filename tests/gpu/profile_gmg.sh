@@ -4,7 +4,8 @@
 # 0.114 ms for block-Jacobi, and could not say which level or kernel holds it).
 #   bash tests/gpu/profile_gmg.sh           # writes $OUT/gmg_ncu.csv, $OUT/gmg_nsys.txt (where the tools exist)
 # Then on the workstation: /usr/bin/python3 docs/scripts/gmg_profile.py OUT/gmg_ncu.csv
-# The run: Fig. 6 v 0.2, w 15 mm (405,000 nodes), the first STEPS steps (default 30; the crack starts
+# The run: Fig. 6 v 0.2, w 15 mm (405,000 nodes; DECK=fig5c: Fig. 5c, 67,500), gmg_lag 10 and the extrapolated
+# warm start as the table's rows (since session 24), the first STEPS steps (default 30; the crack starts
 # later, so these are the elastic solves), gmg with CYCLE (2 = W, default; 1 = V).
 # ncu: one kernel at a time (--graph-profiling node: the kernels inside the PCG's CUDA graphs), the
 # duration and grid size of LAUNCHES kernels (default 700: about two W-cycle iterations and a half)
@@ -18,10 +19,17 @@ OUT=${OUT:-./device-out}; mkdir -p "$OUT"
 STEPS=${STEPS:-30} CYCLE=${CYCLE:-2} SKIP=${SKIP:-3000} LAUNCHES=${LAUNCHES:-700}
 # --set execution.backend=cuda: the deck has no execution section (backend cpu), and without it session 23's
 # two runs of this script ran on the host's CPU: ncu "No kernels were profiled", the run as fast as without ncu
-RUN=("$BUILD/bin/peritherm" run inputs/paper/fig6_phase_diagram.yaml --set execution.backend=cuda --set cold_front.speed=0.2mm/s
-     --set domain.width=15mm --set solver.type=linear_pcg --set solver.preconditioner=gmg
-     --set solver.gmg_cycle="$CYCLE" --set run.steps="$STEPS" --set run.output_every=0
-     --set output.fields=[damage] --set run.checkpoint_every=0)
+# DECK=fig5c (session 24): Fig. 5c's 67,500 nodes (inputs/paper/fig5c_tgap181.yaml) instead, where the
+# iteration costs 0.20 ms for a sixth of the nodes (0.55 ms at 405,000)
+if [ "${DECK:-fig6}" = fig5c ]; then
+  RUN=("$BUILD/bin/peritherm" run inputs/paper/fig5c_tgap181.yaml --set execution.backend=cuda)
+else
+  RUN=("$BUILD/bin/peritherm" run inputs/paper/fig6_phase_diagram.yaml --set execution.backend=cuda
+       --set cold_front.speed=0.2mm/s --set domain.width=15mm)
+fi
+RUN+=(--set solver.type=linear_pcg --set solver.preconditioner=gmg
+     --set solver.gmg_cycle="$CYCLE" --set solver.gmg_lag=10 --set run.warm_start=extrapolate --set run.steps="$STEPS"
+     --set run.output_every=0 --set output.fields=[damage] --set run.checkpoint_every=0)
 NCU=$(command -v ncu || ls /usr/local/cuda/bin/ncu 2>/dev/null)
 if [ -n "$NCU" ]; then
   "$NCU" --version > "$OUT/gmg_ncu_version.txt" 2>&1

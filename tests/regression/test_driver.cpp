@@ -450,6 +450,10 @@ TEST_CASE("the summary has the documented keys", "[driver]") {
   CHECK(t("time.detail.failure_to_host_seconds") == 0);  // the CPU backend copies nothing
   CHECK(t("time.detail.analysis_plugins_seconds") + t("time.detail.u_prev_copy_seconds") <=
         t("time.analysis_seconds") + eps);
+  // outside the steps: the set-up before the first and the analysis at the end, both before the
+  // summary, and the set-up outside run.wall_seconds (which starts at the first step)
+  CHECK(t("time.setup_seconds") > 0);
+  CHECK(t("time.final_analysis_seconds") > 0);  // this deck has the crack analysis
   // self-describing: a kept summary alone says what it measured and with what
   CHECK(s.summary().text("solver.type") == "\"ncg\"");
   CHECK(s.summary().text("execution.backend") == "\"cpu\"");

@@ -3,11 +3,13 @@
 // checkpoints and atomic text files.
 #include <catch2/catch.hpp>
 
+#include <chrono>
 #include <cmath>
 #include <cstdint>
 #include <filesystem>
 #include <fstream>
 #include <limits>
+#include <thread>
 
 #include "core/error.hpp"
 #include "io/atomic_file.hpp"
@@ -264,5 +266,86 @@ TEST_CASE("write_text_atomic replaces a file in one step", "[io][text]") {
     FAIL("expected RunError");
   } catch (const RunError& e) {
     CHECK(std::string(e.what()).find("s.yaml") != std::string::npos);
+  }
+}
+
+TEST_CASE("CheckpointSaver writes in the background what the run held at save(), and reports a failed write",
+          "[io][checkpoint]") {
+  TempDir dir("ckpt_saver");
+  const std::string path = dir / "run.checkpoint.h5";
+  if (!hdf5_threadsafe()) WARN("this HDF5 is not thread-safe: CheckpointSaver writes in save() itself");
+  std::vector<double> u(300000);  // 2.4 MB: the write outlasts save()'s return on most machines
+  for (std::size_t i = 0; i < u.size(); ++i) u[i] = 0.5 * static_cast<double>(i);
+  const std::vector<double> u0 = u;
+  {
+    CheckpointSaver s;
+    CHECK(s.written_step() == -1);
+    s.save(path, 7, true, [&](CheckpointWriter& w) {
+      w.write("u", std::span<const double>(u));
+      w.sub("solver").write("it", std::vector<std::int64_t>{42});
+      w.write_string("deck", "a: 1\n");
+    });
+    // the run goes on at once and changes its state: the file still gets the state at save()
+    for (double& x : u) x = -1;
+    s.wait();
+    CHECK(s.written_step() == 7);
+    CHECK_FALSE(std::filesystem::exists(path + ".tmp"));
+    {
+      H5File f = open_checkpoint(path);
+      CheckpointReader r(f, "");
+      CHECK(r.doubles("u") == u0);
+      CHECK(r.sub("solver").i64("it") == std::vector<std::int64_t>{42});
+      CHECK(r.string("deck") == "a: 1\n");
+    }
+    // saves one after the other: each waits for the one before; the last one is on disk
+    for (int k = 8; k <= 12; ++k)
+      s.save(path, k, true, [&](CheckpointWriter& w) { w.write("k", std::vector<std::int64_t>{k}); });
+    for (int i = 0; i < 2000 && s.poll(); ++i) std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    CHECK_FALSE(s.poll());
+    CHECK(s.written_step() == 12);
+    H5File f = open_checkpoint(path);
+    CHECK(CheckpointReader(f, "").i64("k") == std::vector<std::int64_t>{12});
+    CHECK_FALSE(CheckpointReader(f, "").has("u"));
+  }
+  // A write that fails (its folder is gone): a RunError naming the temporary from
+  // wait(), nothing printed by HDF5 on the writer's thread, no .tmp, and the step
+  // of the newest checkpoint on disk unchanged.
+  {
+    CheckpointSaver s;
+    s.save(dir / "ck2.h5", 1, false, [](CheckpointWriter& w) { w.write("k", std::vector<std::int64_t>{1}); });
+    CHECK(s.written_step() == 1);  // written in save() itself
+    std::string msg;
+    const std::string err = io_test::capture_stderr([&] {
+      s.save(dir / "gone/ck.h5", 2, true, [](CheckpointWriter& w) { w.write("k", std::vector<std::int64_t>{2}); });
+      try {
+        s.wait();
+      } catch (const RunError& e) {
+        msg = e.what();
+      }
+    });
+    CHECK(msg.find("gone/ck.h5.tmp") != std::string::npos);
+    CHECK(err.empty());
+    CHECK(s.written_step() == 1);
+    CHECK_FALSE(std::filesystem::exists(dir / "gone"));
+    s.wait();  // the error was taken: nothing more to wait for
+    CHECK(s.written_step() == 1);
+  }
+  // The same failure from poll(), which the run calls after every step.
+  {
+    CheckpointSaver s;
+    s.save(dir / "gone/ck.h5", 3, true, [](CheckpointWriter& w) { w.write("k", std::vector<std::int64_t>{3}); });
+    bool thrown = false;
+    try {
+      for (int i = 0; i < 2000 && s.poll(); ++i) std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    } catch (const RunError&) {
+      thrown = true;
+    }
+    CHECK(thrown);
+    CHECK(s.written_step() == -1);
+    // in the foreground the error comes out of save() itself
+    CHECK_THROWS_AS(
+        s.save(dir / "gone/ck.h5", 4, false, [](CheckpointWriter& w) { w.write("k", std::vector<std::int64_t>{4}); }),
+        RunError);
+    CHECK_FALSE(s.poll());
   }
 }

@@ -161,9 +161,9 @@ class DeviceCriticalStretch final : public DeviceFailure {
 // The largest finite |v| (non-negative doubles order as their bit patterns)
 __global__ void k_speed_max(const double* v, int N, unsigned long long* vmax_bits) {
   const int n = blockIdx.x * blockDim.x + threadIdx.x;
-  if (n >= N) return;
-  const double a = law::bridging_speed(v[n], v[N + n]);
-  if (hd::finite(a)) atomicMax(vmax_bits, static_cast<unsigned long long>(__double_as_longlong(a)));
+  const double a = n < N ? law::bridging_speed(v[n], v[N + n]) : 0.0;  // no early return: the block's max
+  pmb::cuda::block_max_bits(hd::finite(a) ? static_cast<unsigned long long>(__double_as_longlong(a)) : 0ull,
+                            vmax_bits);
 }
 
 // Eq. 16a per node, with the floor from the largest |v|

@@ -38,6 +38,7 @@
 #include <sstream>
 #include <vector>
 
+#include "core/copy_threads.hpp"
 #include "core/error.hpp"
 #include "core/log.hpp"
 #include "core/schema.hpp"
@@ -341,13 +342,12 @@ SolveReport CudaNcgSolver::solve(MechanicsModel& model, std::span<double> u_host
   PERITHERM_VERIFY(u_host.size() == model.dofs(), "ncg (cuda): u has the wrong size");
   syncs_ = 0;
   Run run(o_, model, *dev, u_host, step, log, syncs_);
-  for (double v : u_host)
-    if (!std::isfinite(v)) {
-      NcgState S{};
-      S.status = ncg::kNonFinite;
-      S.cg.dnew = NAN;
-      return run.finish(S);
-    }
+  if (!finite_on_threads(u_host.data(), u_host.size())) {  // one pass on the threads
+    NcgState S{};
+    S.status = ncg::kNonFinite;
+    S.cg.dnew = NAN;
+    return run.finish(S);
+  }
   run.start();      // lines 4-9
   run.pipeline();   // lines 9-33, one graph per iteration
   return run.conclude();

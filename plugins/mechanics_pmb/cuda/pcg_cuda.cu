@@ -33,6 +33,7 @@
 #include <sstream>
 #include <vector>
 
+#include "core/copy_threads.hpp"
 #include "core/error.hpp"
 #include "core/log.hpp"
 #include "io/h5.hpp"
@@ -74,10 +75,9 @@ __device__ __forceinline__ std::uint32_t bond_word(const PcgArgs& a, int n, int 
 // the largest diagonal entry of a node with bonds into st->dmax_bits.
 __global__ void __launch_bounds__(256) k_diag(PcgArgs a, double* dg, std::uint8_t* has_bonds) {
   const int n = blockIdx.x * blockDim.x + threadIdx.x;
-  if (n >= a.N) return;
   double xx = 0, xy = 0, yy = 0;
   bool any = false;
-  if (!a.fixed[n]) {
+  if (n < a.N && !a.fixed[n]) {
     for (int q = 0; q < a.nw; ++q) {
       std::uint32_t w = bond_word(a, n, q);
       while (w) {
@@ -88,9 +88,9 @@ __global__ void __launch_bounds__(256) k_diag(PcgArgs a, double* dg, std::uint8_
       }
     }
   }
-  dg[3 * n] = xx, dg[3 * n + 1] = xy, dg[3 * n + 2] = yy;
-  has_bonds[n] = any;
-  if (any) atomicMax(&a.st->dmax_bits, static_cast<unsigned long long>(__double_as_longlong(fmax(xx, yy))));
+  if (n < a.N) dg[3 * n] = xx, dg[3 * n + 1] = xy, dg[3 * n + 2] = yy, has_bonds[n] = any;
+  // no early return above: every thread of the block takes part in the block's max
+  block_max_bits(any ? static_cast<unsigned long long>(__double_as_longlong(fmax(xx, yy))) : 0ull, &a.st->dmax_bits);
 }
 
 // Dof mask and the preconditioner's inverse blocks (linear_pcg.cpp's setup:
@@ -818,8 +818,7 @@ SolveReport CudaLinearPcgSolver::solve(MechanicsModel& model, std::span<double> 
   syncs_ = 0;
   ++solves_;
   Run run(*this, model, *dev, *b_, u_host, step, log);
-  for (double v : u_host)
-    if (!std::isfinite(v)) return run.finish("non_finite", NAN);
+  if (!finite_on_threads(u_host.data(), u_host.size())) return run.finish("non_finite", NAN);  // 0.31 ms serial at 405k
   run.setup();
   std::string why;
   const double res2 = run.corrections(why);

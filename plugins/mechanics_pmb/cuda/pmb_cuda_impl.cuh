@@ -186,6 +186,23 @@ enum ForceMode : int { kNoDot = 0, kDotD = 1, kDotFF_FS = 2, kDotFF = 3 };
 enum Epilogue : int { kStore = 0, kEtaPrev = 1, kLsRound = 2, kEndIteration = 3, kInit = 4 };
 
 #ifdef __CUDACC__
+// The largest of the block's bit patterns v into *dst by one atomicMax a block (a non-negative double
+// orders as its bits; 0 = +0.0 adds nothing). The max is exact in any order. Session 24's profile: a
+// per-thread atomicMax on one address over 405,000 threads took 300-320 us (k_diag, k_speed_max), the
+// atomics serialised at the one L2 address. Every thread of the block must call this (it synchronises).
+__device__ __forceinline__ void block_max_bits(unsigned long long v, unsigned long long* dst) {
+  __shared__ unsigned long long s[32];
+  for (int o = 16; o > 0; o >>= 1) v = max(v, __shfl_xor_sync(0xffffffffu, v, o));
+  const int lane = threadIdx.x & 31, wid = threadIdx.x >> 5, nwarp = (blockDim.x + 31) >> 5;
+  if (lane == 0) s[wid] = v;
+  __syncthreads();
+  if (threadIdx.x == 0) {
+    unsigned long long m = 0;
+    for (int i = 0; i < nwarp; ++i) m = max(m, s[i]);
+    if (m) atomicMax(dst, m);
+  }
+}
+
 // Block sum of (p0, p1); the last block to finish then sums the per-block
 // partials in block order (deterministic, threadFenceReduction pattern), and
 // its thread 0 calls done(x, y) and resets the ticket. Every thread of the
