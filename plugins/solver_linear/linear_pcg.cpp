@@ -205,6 +205,12 @@ Schema linear_pcg_schema() {
   s.add_int("gmg_coarse", 100,
             "gmg: the hierarchy stops at this many nodes (3 unknowns each), solved there by a dense inverse")
       .range(1, 400);
+  s.add_int("gmg_tail", 128,
+            "gmg, cuda backend: the levels of at most this many nodes (down to the coarsest) run their part "
+            "of each cycle in one block of threads, one kernel instead of five a level (the same numbers; "
+            "one block is slower than a kernel per step for a level of 850 nodes, faster for 102 and 12: "
+            "docs/performance.md, session 24); 0: off. The CPU ignores it")
+      .range(0, 1024);
   s.add_int("gmg_lag", 0,
             "gmg: how many setups (bonds broke or the unknowns changed) may keep the coarse levels; level 0 "
             "(K, its blocks and the mask) always follows the bonds, so the cycle stays symmetric positive "
@@ -251,6 +257,7 @@ LinearPcgSolver::LinearPcgSolver(const Params& p, const Setup&) {
   o_.gmg_scale = p.real("gmg_scale");
   o_.gmg_coarse = static_cast<int>(p.integer("gmg_coarse"));
   o_.gmg_lag = static_cast<int>(p.integer("gmg_lag"));
+  o_.gmg_tail = static_cast<int>(p.integer("gmg_tail"));
   o_.fallback_ncg = p.string("fallback") == "ncg";
   o_.stop_on_failure = p.string("on_failure") == "stop";
   if (o_.op == Operator::MatrixFree &&

@@ -67,6 +67,7 @@ struct LinearPcgOptions {
   double gmg_scale = 1.5;              // gmg: coarse-correction scale (> 0)
   int gmg_coarse = 100;                // gmg: nodes of the coarsest level (dense inverse)
   int gmg_lag = 0;                     // gmg: setups (bonds broke) that keep the coarse levels
+  int gmg_tail = 128;                  // gmg, cuda only: levels of <= this many nodes in one block
   bool stop_on_failure = true;
   double divergence_factor = 1e6;      // |F| > factor max(|F_0|, tol): diverged
 };

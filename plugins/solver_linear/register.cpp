@@ -35,7 +35,7 @@ void register_solver_linear(Registry& reg) {
                                                                          : pmb::cuda::CudaPcgOptions::BlockJacobi;
         g.gmg_aggregate = o.gmg_aggregate, g.gmg_smoothing = o.gmg_smoothing, g.gmg_cycle = o.gmg_cycle;
         g.gmg_coarse = o.gmg_coarse, g.gmg_lag = o.gmg_lag, g.gmg_omega = o.gmg_omega;
-        g.gmg_scale = o.gmg_scale;
+        g.gmg_scale = o.gmg_scale, g.gmg_tail = o.gmg_tail;
         g.max_linear_iterations = o.max_linear_iterations;
         g.max_corrections = o.max_corrections;
         g.backtrack = o.backtrack;

@@ -499,6 +499,48 @@ TEST_CASE("cuda linear_pcg gmg matches the CPU twin", "[cuda][parity][gmg]") {
   }
 }
 
+// The one-block tail of the GPU multigrid (session 24, gmg_tail: the smallest levels' part of the cycle
+// in one kernel, k_tail in gmg_cuda.cu) runs the same steps in the same order with the same node
+// functions as the kernel-per-step cycle: the same PCG, bit for bit. The quench plate with
+// gmg_coarse: 10 has levels of 4050, 450, 50 and 8 nodes: gmg_tail 60 puts the last two in the tail
+// (the dense solve and one level above it), 1024 the last three (then the W-cycle's second coarse
+// correction runs inside the tail too); 0 is the cycle without it.
+TEST_CASE("cuda gmg's one-block tail gives the kernel-per-step cycle's numbers bit for bit", "[cuda][parity][gmg]") {
+  if (!have_device()) return;
+  const auto* es = registry().find(PluginKind::Solver, "linear_pcg");
+  for (int cycle : {1, 2}) {
+    std::vector<double> u0;
+    long it0 = -1;
+    for (int tail : {0, 60, 1024}) {
+      Quench qg;
+      auto setup = qg.setup("cuda");
+      auto gm = registry().find(PluginKind::Mechanics, "pmb")->mechanics(params(PluginKind::Mechanics, "pmb", "{}"), setup);
+      const std::string d = "{preconditioner: gmg, gmg_coarse: 10, gmg_cycle: " + std::to_string(cycle) +
+                            ", gmg_tail: " + std::to_string(tail) + ", eps_cg: 1e-8}";
+      auto gs = es->solver(params(PluginKind::Solver, "linear_pcg", d), setup);
+      REQUIRE(dynamic_cast<pmb::cuda::CudaLinearPcgSolver*>(gs.get()) != nullptr);
+      gm->prepare(qg.state(0));
+      std::vector<double> u(2 * qg.N());
+      gm->thermal_expansion_guess(u);
+      const auto r = gs->solve(*gm, u, qg.state(0));
+      const auto st = gs->statistics();
+      std::printf("gmg cycle %d, gmg_tail %d: %.0f levels, %.0f in the tail, %ld PCG iterations, %s\n", cycle, tail,
+                  st.at("gmg_levels"), st.at("gmg_tail_levels"), r.iterations, r.status.c_str());
+      REQUIRE(r.converged);
+      CHECK(st.at("gmg_levels") == 4);
+      CHECK(st.at("gmg_tail_levels") == (tail == 0 ? 0 : tail == 60 ? 2 : 3));
+      if (tail == 0) {
+        u0 = u, it0 = r.iterations;
+        continue;
+      }
+      CHECK(r.iterations == it0);
+      std::size_t differ = 0;
+      for (std::size_t i = 0; i < u.size(); ++i) differ += std::memcmp(&u[i], &u0[i], sizeof(double)) != 0;
+      CHECK(differ == 0);
+    }
+  }
+}
+
 // The quench plate with no fixed node (what active_region.mode: all gives) on both backends:
 // the CPU model, the GPU model and the linear_pcg solver of deck d on each.
 struct FloatingPair {

@@ -103,24 +103,42 @@ __global__ void k_prolong0(const int* active, long long N, int a, int nx, int ny
   if (n >= N) return;
   prolong_fine(n, a, nx, ny, P0, mask, xc, cnx, alpha, x);
 }
+// A coarse node's first smoothing step from x = 0 (x = om D^-1 b) and a later one (y = x + om D^-1 (b - A x)):
+// the per-level kernels and the tail (k_tail) call these, a thread per node.
+__device__ __forceinline__ void firstc_node(long long p, const double* inv, double om, const double* b, double* x) {
+  const double* v = inv + 9 * p;
+  for (int t = 0; t < 3; ++t)
+    x[3 * p + t] = om * (v[3 * t] * b[3 * p] + v[3 * t + 1] * b[3 * p + 1] + v[3 * t + 2] * b[3 * p + 2]);
+}
+__device__ __forceinline__ void sweepc_node(const CoarseOp& c, long long p, const double* inv, double om,
+                                            const double* x, const double* b, double* y) {
+  double r[3];
+  coarse_residual(c, p, x, b, r);
+  const double* v = inv + 9 * p;
+  for (int t = 0; t < 3; ++t) y[3 * p + t] = x[3 * p + t] + om * (v[3 * t] * r[0] + v[3 * t + 1] * r[1] + v[3 * t + 2] * r[2]);
+}
+// x = Ainv b, row `row` by one warp (the lanes' partial sums added in a fixed order)
+__device__ __forceinline__ void dense_row(int row, int n, const double* Ainv, const double* b, double* x) {
+  const int lane = threadIdx.x & 31;
+  double v = 0;
+  for (int j = lane; j < n; j += 32) v += Ainv[static_cast<long long>(row) * n + j] * b[j];
+  for (int o = 16; o > 0; o >>= 1) v += __shfl_down_sync(0xffffffffu, v, o);
+  if (lane == 0) x[row] = v;
+}
+
 __global__ void k_firstc(const int* active, long long nodes, const double* inv, double om, const double* b,
                          double* x) {
   if (skip(active)) return;
   const long long p = blockIdx.x * static_cast<long long>(blockDim.x) + threadIdx.x;
   if (p >= nodes) return;
-  const double* v = inv + 9 * p;
-  for (int t = 0; t < 3; ++t)
-    x[3 * p + t] = om * (v[3 * t] * b[3 * p] + v[3 * t + 1] * b[3 * p + 1] + v[3 * t + 2] * b[3 * p + 2]);
+  firstc_node(p, inv, om, b, x);
 }
 __global__ void k_sweepc(const int* active, CoarseOp c, const double* inv, double om, const double* x,
                          const double* b, double* y) {
   if (skip(active)) return;
   const long long p = blockIdx.x * static_cast<long long>(blockDim.x) + threadIdx.x;
   if (p >= static_cast<long long>(c.nx) * c.ny) return;
-  double r[3];
-  coarse_residual(c, p, x, b, r);
-  const double* v = inv + 9 * p;
-  for (int t = 0; t < 3; ++t) y[3 * p + t] = x[3 * p + t] + om * (v[3 * t] * r[0] + v[3 * t + 1] * r[1] + v[3 * t + 2] * r[2]);
+  sweepc_node(c, p, inv, om, x, b, y);
 }
 __global__ void k_residc(const int* active, CoarseOp c, const double* x, const double* b, double* r) {
   if (skip(active)) return;
@@ -142,15 +160,12 @@ __global__ void k_prolongc(const int* active, long long nodes, int a, int nxl, c
   if (p >= nodes) return;
   prolong_coarse(p, a, nxl, Pl, xc, cnx, alpha, x);
 }
-// x = Ainv b, one warp per row (the lanes' partial sums added in a fixed order)
+// x = Ainv b, one warp per row
 __global__ void k_dense(const int* active, int n, const double* Ainv, const double* b, double* x) {
   if (skip(active)) return;
-  const int row = (blockIdx.x * blockDim.x + threadIdx.x) / 32, lane = threadIdx.x & 31;
+  const int row = (blockIdx.x * blockDim.x + threadIdx.x) / 32;
   if (row >= n) return;
-  double v = 0;
-  for (int j = lane; j < n; j += 32) v += Ainv[static_cast<long long>(row) * n + j] * b[j];
-  for (int o = 16; o > 0; o >>= 1) v += __shfl_down_sync(0xffffffffu, v, o);
-  if (lane == 0) x[row] = v;
+  dense_row(row, n, Ainv, b, x);
 }
 __global__ void k_copy(const int* active, long long n, const double* a, double* b) {
   if (skip(active)) return;
@@ -161,6 +176,65 @@ __global__ void k_axpy1(const int* active, long long n, const double* a, double*
   if (skip(active)) return;
   const long long i = blockIdx.x * static_cast<long long>(blockDim.x) + threadIdx.x;
   if (i < n) b[i] += a[i];
+}
+
+// --- the cycle's tail in one block (session 24) ---
+// The levels of at most tail_nodes nodes, the coarsest included, cost a launch each per kernel (five a
+// level) for a few hundred nodes: at 67,500 nodes (Fig. 5c) the two smallest levels and the dense solve
+// took 69 of the 187 us of a V-cycle PCG iteration (ncu, H100, session 24 call 3). k_tail runs their
+// part of the cycle as one kernel: CudaGmg's constructor writes the steps that CudaGmg::cycle would
+// launch for them, in the same order and on the same buffers (emit_tail), as a list of TailOps; the
+// block's threads run each step as a loop over the level's nodes calling the same node functions,
+// with a __syncthreads between steps: the same numbers, bit for bit (parity test "cuda gmg's one-block
+// tail ..."). A list, not a recursion: a recursive device cycle needed 528 + 336 bytes of stack a level
+// (ptxas), past the 1 kB default, and overran it (illegal address, session 24 call 4). Only the smallest
+// levels gain (calls 5-6, Fig. 5c on an H100): one SM reads the 850-node level's 1.5 MB operator slower
+// than the four blocks of its own kernels did (tail_nodes 1024: +0.4 s), while the 102- and 12-node
+// levels cost launches only (tail_nodes 128, the default: -0.33 s).
+constexpr int kTailThreads = 1024;
+
+__global__ void __launch_bounds__(kTailThreads) k_tail(const int* active, const TailOp* ops, int nops, int a,
+                                                       double om, double scale, const double* coarse_inv) {
+  if (skip(active)) return;  // block-uniform
+  for (int i = 0; i < nops; ++i) {
+    const TailOp o = ops[i];
+    const long long nodes = static_cast<long long>(o.nx) * o.ny;
+    const CoarseOp co{o.nx, o.ny, o.r, o.A};
+    switch (o.kind) {
+      case TailOp::First:
+        for (long long p = threadIdx.x; p < nodes; p += blockDim.x) firstc_node(p, o.inv, om, o.b, o.out);
+        break;
+      case TailOp::Sweep:
+        for (long long p = threadIdx.x; p < nodes; p += blockDim.x) sweepc_node(co, p, o.inv, om, o.in, o.b, o.out);
+        break;
+      case TailOp::Resid:
+        for (long long p = threadIdx.x; p < nodes; p += blockDim.x) coarse_residual(co, p, o.in, o.b, o.out + 3 * p);
+        break;
+      case TailOp::Restrict: {
+        const long long nc = static_cast<long long>(o.cnx) * o.cny;
+        for (long long J = threadIdx.x; J < nc; J += blockDim.x)
+          restrict_coarse(static_cast<int>(J % o.cnx), static_cast<int>(J / o.cnx), a, o.nx, o.ny, o.P, o.in,
+                          o.out + 3 * J);
+        break;
+      }
+      case TailOp::Prolong:
+        for (long long p = threadIdx.x; p < nodes; p += blockDim.x)
+          prolong_coarse(p, a, o.nx, o.P, o.in, o.cnx, scale, o.out);
+        break;
+      case TailOp::Dense: {
+        const int n = static_cast<int>(3 * nodes);
+        for (int row = threadIdx.x / 32; row < n; row += blockDim.x / 32) dense_row(row, n, coarse_inv, o.b, o.out);
+        break;
+      }
+      case TailOp::Copy:
+        for (long long k = threadIdx.x; k < 3 * nodes; k += blockDim.x) o.out[k] = o.in[k];
+        break;
+      case TailOp::Axpy:
+        for (long long k = threadIdx.x; k < 3 * nodes; k += blockDim.x) o.out[k] += o.in[k];
+        break;
+    }
+    __syncthreads();
+  }
 }
 
 }  // namespace
@@ -192,6 +266,69 @@ CudaGmg::CudaGmg(const DeviceMechanics& dev, GmgDeviceOptions o) : dev_(dev), o_
     V.inv.allocate(9 * nodes);
     for (Buffer<double>* b : {&V.b, &V.x, &V.y, &V.r, &V.w}) b->allocate(3 * nodes);
   }
+  // the tail: the levels from the first of at most tail_nodes nodes to the coarsest (never level 0)
+  tail_first_ = L;
+  if (o_.tail_nodes > 0)
+    for (int l = L - 1; l >= 1 && static_cast<long long>(shape_[l].nx) * shape_[l].ny <= o_.tail_nodes; --l)
+      tail_first_ = l;
+  if (tail_first_ < L) {
+    std::vector<TailOp> ops;
+    tail_result_ = emit_tail(tail_first_, ops);  // where cycle(tail_first_) would leave x
+    tail_ops_ = Buffer<TailOp>::from_host(ops.data(), ops.size());
+  }
+}
+
+// The steps cycle(l) launches for a level l >= 1 and those below it, as TailOps (k_tail): the same
+// sequence, buffers and pointer swaps; returns where x ends.
+double* CudaGmg::emit_tail(int l, std::vector<TailOp>& ops) {
+  const int last = levels() - 1;
+  const LevelShape& sh = shape_[l];
+  Level& V = lv_[l];
+  double* x = V.x.get();
+  double* y = V.y.get();
+  const double* b = V.b.get();
+  TailOp lvl;
+  lvl.nx = sh.nx, lvl.ny = sh.ny, lvl.r = sh.r, lvl.A = V.A.get(), lvl.inv = V.inv.get(), lvl.P = V.P.get();
+  auto op = [&](TailOp::Kind k, const double* in, const double* rhs, double* out) {
+    TailOp o = lvl;
+    o.kind = k, o.in = in, o.b = rhs, o.out = out;
+    ops.push_back(o);
+    return o;
+  };
+  if (l == last) {
+    op(TailOp::Dense, nullptr, b, x);
+    return x;
+  }
+  const LevelShape& cs = shape_[l + 1];
+  Level& C = lv_[l + 1];
+  lvl.cnx = cs.nx, lvl.cny = cs.ny;
+  auto sweep = [&]() {
+    op(TailOp::Sweep, x, b, y);
+    std::swap(x, y);
+  };
+  op(TailOp::First, nullptr, b, x);
+  for (int k = 1; k < o_.smoothing; ++k) sweep();
+  op(TailOp::Resid, x, b, V.r.get());
+  op(TailOp::Restrict, V.r.get(), nullptr, C.b.get());
+  double* xc = emit_tail(l + 1, ops);
+  if (o_.cycle == 2 && l + 1 < last) {  // W: the second coarse correction, as cycle()
+    TailOp c;  // steps on level l + 1's vectors
+    c.nx = cs.nx, c.ny = cs.ny, c.r = cs.r, c.A = C.A.get(), c.inv = C.inv.get(), c.P = C.P.get();
+    auto cop = [&](TailOp::Kind k, const double* in, const double* rhs, double* out) {
+      TailOp o = c;
+      o.kind = k, o.in = in, o.b = rhs, o.out = out;
+      ops.push_back(o);
+    };
+    cop(TailOp::Copy, xc, nullptr, C.w.get());
+    cop(TailOp::Resid, xc, C.b.get(), C.r.get());
+    cop(TailOp::Copy, C.r.get(), nullptr, C.b.get());
+    const double* x2 = emit_tail(l + 1, ops);
+    cop(TailOp::Axpy, x2, nullptr, C.w.get());
+    xc = C.w.get();
+  }
+  op(TailOp::Prolong, xc, nullptr, x);
+  for (int k = 0; k < o_.smoothing; ++k) sweep();
+  return x;
 }
 
 FineOp CudaGmg::fine_op() const {
@@ -255,6 +392,12 @@ double* CudaGmg::cycle(int l, const double* b0, double* x0, double* y0, const in
   double* x = l == 0 ? x0 : V.x.get();
   double* y = l == 0 ? y0 : V.y.get();
   const double* b = l == 0 ? b0 : V.b.get();
+  if (l == tail_first_) {  // this level and those below it in one block (k_tail)
+    k_tail<<<1, kTailThreads, 0, s>>>(act, tail_ops_.get(), static_cast<int>(tail_ops_.size()), a, om, o_.scale,
+                                      coarse_inv_.get());
+    PT_CUDA(cudaGetLastError());
+    return tail_result_;
+  }
   if (l == last) {
     const int n = static_cast<int>(3 * nodes);
     k_dense<<<(32 * n + kB - 1) / kB, kB, 0, s>>>(act, n, coarse_inv_.get(), b, x);

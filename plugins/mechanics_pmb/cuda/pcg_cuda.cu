@@ -443,6 +443,8 @@ std::map<std::string, double> CudaLinearPcgSolver::statistics() const {
     m["gmg_levels"] = double(gmg_levels_);
     m["linear_precond_seconds"] = precond_seconds_;
     m["gmg_coarse_inverses"] = b_ && b_->gmg ? double(b_->gmg->coarse_inverses()) : 0.0;
+    // the levels in the one-block tail (gmg_tail; 0: none)
+    m["gmg_tail_levels"] = b_ && b_->gmg ? double(b_->gmg->levels() - b_->gmg->tail_first()) : 0.0;
   }
   return m;
 }
@@ -604,7 +606,7 @@ struct CudaLinearPcgSolver::Run {
     if (!B.gmg) {
       B.gmg = std::make_unique<CudaGmg>(I, GmgDeviceOptions{S.o_.gmg_aggregate, S.o_.gmg_smoothing, S.o_.gmg_cycle,
                                                             S.o_.gmg_coarse, S.o_.gmg_lag, S.o_.gmg_omega,
-                                                            S.o_.gmg_scale});
+                                                            S.o_.gmg_scale, S.o_.gmg_tail});
       B.gmg_words.allocate(nw);
       B.gmg_fixed.allocate(N);
       B.gmg_mask.allocate(2 * std::size_t(N));

@@ -137,6 +137,7 @@ struct CudaPcgOptions {
   // gmg (the geometric multigrid, gmg_cuda.cuh): linear_pcg's gmg_* keys
   int gmg_aggregate = 3, gmg_smoothing = 1, gmg_cycle = 2, gmg_coarse = 100, gmg_lag = 0;
   double gmg_omega = 0.8, gmg_scale = 1.5;
+  int gmg_tail = 128;  // GmgDeviceOptions::tail_nodes
   // what a resume rebuilds (the CPU linear_pcg's resume_rebuilds() for the same options)
   std::string resume_rebuilds;
 };
