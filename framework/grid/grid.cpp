@@ -72,6 +72,7 @@ void BondState::touch() {
 BondState::BondState(const Grid& g, const Stencil& s) : grid_(&g), stencil_(&s), w_(s.words_per_node()) {
   touch();
   bits_.assign(g.size() * w_, 0u);
+#pragma omp parallel for schedule(static)  // each node writes its own words only
   for (int j = 0; j < g.ny; ++j)
     for (int i = 0; i < g.nx; ++i) {
       const std::size_t n = g.index(i, j);
@@ -125,8 +126,7 @@ void compute_damage(const Grid& g, const Stencil& s, const BondState& b, std::sp
 // bonds to its own side instead of being left with only bonds along the crack
 // (which would leave it a loose, singular mode). A crack end point counts when
 // it lies on the bond segment itself, not merely on the bond's extended line.
-static bool segments_cross(double px, double py, double qx, double qy, double ax, double ay, double bx,
-                           double by) {
+bool bond_crosses_segment(double px, double py, double qx, double qy, double ax, double ay, double bx, double by) {
   auto orient = [](double ax, double ay, double bx, double by, double cx, double cy) {
     return (bx - ax) * (cy - ay) - (by - ay) * (cx - ax);
   };
@@ -147,15 +147,29 @@ static bool segments_cross(double px, double py, double qx, double qy, double ax
 
 std::size_t cut_bonds_crossing(const Grid& g, const Stencil& s, BondState& b, double ax, double ay,
                                double bx, double by) {
+  // A crossing point lies on both segments, so a node whose bond crosses lies within its bond's
+  // length of the pre-crack's bounding box. The nodes outside that box (widened by the longest bond,
+  // plus a margin far above the crossing test's tolerance of 1e-9 relative) are skipped: the same
+  // bonds break, in the same order (increasing n, then k). Session 24: the whole-grid scan took
+  // 0.9 s of the 1.2-1.5 s set-up at 405,000 nodes.
+  double reach = 0;
+  for (const auto& o : s.offsets) reach = std::max(reach, o.length);
+  reach = reach * (1 + 1e-6) + 2 * g.dx;
+  const int i0 = std::max(0, static_cast<int>(std::floor((std::min(ax, bx) - reach - g.x0) / g.dx)));
+  const int i1 = std::min(g.nx - 1, static_cast<int>(std::ceil((std::max(ax, bx) + reach - g.x0) / g.dx)));
+  const int j0 = std::max(0, static_cast<int>(std::floor((std::min(ay, by) - reach - g.y0) / g.dx)));
+  const int j1 = std::min(g.ny - 1, static_cast<int>(std::ceil((std::max(ay, by) + reach - g.y0) / g.dx)));
   std::size_t cut = 0;
-  for (std::size_t n = 0; n < g.size(); ++n) {
-    const double px = g.xn(n), py = g.yn(n);
-    for (int k = 0; k < s.size(); ++k) {
-      if (!b.intact(n, k)) continue;
-      const auto& o = s.offsets[k];
-      if (segments_cross(px, py, px + o.xi_x, py + o.xi_y, ax, ay, bx, by)) cut += b.break_bond(n, k);
+  for (int j = j0; j <= j1; ++j)
+    for (int i = i0; i <= i1; ++i) {
+      const std::size_t n = g.index(i, j);
+      const double px = g.xn(n), py = g.yn(n);
+      for (int k = 0; k < s.size(); ++k) {
+        if (!b.intact(n, k)) continue;
+        const auto& o = s.offsets[k];
+        if (bond_crosses_segment(px, py, px + o.xi_x, py + o.xi_y, ax, ay, bx, by)) cut += b.break_bond(n, k);
+      }
     }
-  }
   return cut;
 }
 

@@ -131,8 +131,12 @@ PERITHERM_HD inline double node_damage(int i, int j, int nx, int ny, int K, cons
   return all > 0 ? hd::sub_rn(1.0, hd::div_rn(alive, all)) : 0.0;
 }
 
+// Does bond p-q cross the pre-crack a-b? (grid.cpp says how a node on the line counts)
+bool bond_crosses_segment(double px, double py, double qx, double qy, double ax, double ay, double bx, double by);
+
 // A straight pre-crack: every bond whose segment crosses it starts broken.
-// Returns the number of bonds broken.
+// Returns the number of bonds broken. Only nodes within the longest bond of
+// the pre-crack's bounding box are tested (the others cannot reach it).
 std::size_t cut_bonds_crossing(const Grid& g, const Stencil& s, BondState& b, double ax, double ay,
                                double bx, double by);
 

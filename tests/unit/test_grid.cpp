@@ -1,7 +1,10 @@
 // Grid, stencil, bond bits and pre-cracks.
 #include <catch2/catch.hpp>
 
+#include <array>
+#include <cstdint>
 #include <cmath>
+#include <vector>
 
 #include "grid/grid.hpp"
 
@@ -96,4 +99,44 @@ TEST_CASE("damage of Eq. 11 counts the HHB weights of existing bonds", "[grid][d
   for (int k = 0; k < s.force_count; ++k) b.break_bond(n, k);
   compute_damage(g, s, b, D);
   CHECK(D[n] == Approx(1.0).margin(1e-15));
+}
+
+// cut_bonds_crossing tests only the nodes within the longest bond of the pre-crack's bounding box
+// (session 24: the whole-grid scan took 0.9 s at 405,000 nodes). The same bonds must break as when
+// every bond of every node is tested with the same crossing test, for cracks of every direction, through
+// node centres and along grid lines, partly or wholly outside the plate, and of zero length.
+TEST_CASE("a pre-crack cuts the bonds the whole-grid test finds", "[grid][precrack]") {
+  const Grid g = Grid::rectangle(4e-3, 2e-3, 0.4e-3 / 6, 0.0, -1.0e-3);
+  const Stencil s = Stencil::build(0.4e-3, 6);
+  const double c = g.x(20), r = g.y(15);  // a node centre
+  const std::vector<std::array<double, 4>> cracks = {
+      {0.0, 0.0, 1.0e-3, 0.0},                  // the paper's notch along the centre line
+      {c, r, c + 1.3e-3, r + 1.3e-3},           // 45 degrees through node centres
+      {c, r, c, r + 0.9e-3},                    // vertical through node centres
+      {g.x(3) + 0.5 * g.dx, -1.2e-3, g.x(3) + 0.5 * g.dx, 1.2e-3},  // along a grid line, through the plate
+      {-1e-3, -0.3e-3, 2.2e-3, 0.45e-3},        // slanted, starting outside
+      {3.5e-3, 0.5e-3, 6.0e-3, 3.0e-3},         // ending outside
+      {-3e-3, 3e-3, -1e-3, 5e-3},               // wholly outside
+      {c, r, c, r},                             // a point on a node
+      {1.234e-3, 0.321e-3, 1.234e-3 + 1e-9, 0.321e-3 + 2e-9},  // nearly a point
+  };
+  for (const auto& k : cracks) {
+    INFO("crack (" << k[0] << ", " << k[1] << ") - (" << k[2] << ", " << k[3] << ")");
+    BondState fast(g, s), ref(g, s);
+    const std::size_t n_fast = cut_bonds_crossing(g, s, fast, k[0], k[1], k[2], k[3]);
+    std::size_t n_ref = 0;
+    for (std::size_t n = 0; n < g.size(); ++n)
+      for (int q = 0; q < s.size(); ++q) {
+        if (!ref.intact(n, q)) continue;
+        const auto& o = s.offsets[q];
+        if (bond_crosses_segment(g.xn(n), g.yn(n), g.xn(n) + o.xi_x, g.yn(n) + o.xi_y, k[0], k[1], k[2], k[3]))
+          n_ref += ref.break_bond(n, q);
+      }
+    CHECK(n_fast == n_ref);
+    CHECK(std::vector<std::uint32_t>(fast.words().begin(), fast.words().end()) ==
+          std::vector<std::uint32_t>(ref.words().begin(), ref.words().end()));
+  }
+  // the notch cuts something (else the comparison above would be empty)
+  BondState b(g, s);
+  CHECK(cut_bonds_crossing(g, s, b, 0.0, 0.0, 1.0e-3, 0.0) > 0);
 }
