@@ -2,6 +2,7 @@
 
 #include <chrono>
 #include <cstdio>
+#include <system_error>
 
 #include "core/error.hpp"
 #include "core/version.hpp"
@@ -70,7 +71,13 @@ void CheckpointSaver::save(const std::string& path, int step, bool background,
     written_step_ = step;
     return;
   }
-  pending_ = std::async(std::launch::async, [path, img] { write_checkpoint_image(path, *img); });
+  try {
+    pending_ = std::async(std::launch::async, [path, img] { write_checkpoint_image(path, *img); });
+  } catch (const std::system_error&) {  // no thread to be had (resource limits): write it here
+    write_checkpoint_image(path, *img);
+    written_step_ = step;
+    return;
+  }
   pending_step_ = step;
 }
 
