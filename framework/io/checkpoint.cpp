@@ -66,19 +66,17 @@ void CheckpointSaver::save(const std::string& path, int step, bool background,
   auto img = std::make_shared<CheckpointImage>();
   CheckpointWriter w(*img, "");
   fill(w);
-  if (!background || !hdf5_threadsafe()) {
-    write_checkpoint_image(path, *img);
-    written_step_ = step;
-    return;
+  if (background && hdf5_threadsafe()) {
+    try {
+      pending_ = std::async(std::launch::async, [path, img] { write_checkpoint_image(path, *img); });
+      pending_step_ = step;
+      return;
+    } catch (const std::system_error&) {
+      // no thread to be had (resource limits): written here, below
+    }
   }
-  try {
-    pending_ = std::async(std::launch::async, [path, img] { write_checkpoint_image(path, *img); });
-  } catch (const std::system_error&) {  // no thread to be had (resource limits): write it here
-    write_checkpoint_image(path, *img);
-    written_step_ = step;
-    return;
-  }
-  pending_step_ = step;
+  write_checkpoint_image(path, *img);
+  written_step_ = step;
 }
 
 H5File open_checkpoint(const std::string& path) {

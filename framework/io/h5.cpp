@@ -796,20 +796,6 @@ void CheckpointImage::write_to(H5File& f) const {
         e.data);
 }
 
-std::size_t CheckpointImage::bytes() const {
-  std::size_t b = 0;
-  for (const Entry& e : entries_)
-    std::visit(
-        [&](const auto& d) {
-          if constexpr (std::is_same_v<std::decay_t<decltype(d)>, std::string>)
-            b += d.size();
-          else
-            b += sizeof(d[0]) * d.size();
-        },
-        e.data);
-  return b;
-}
-
 void write_counters(CheckpointWriter& w, const std::vector<std::pair<std::string, double>>& counters) {
   std::string names;
   std::vector<double> values;

@@ -109,12 +109,12 @@ class H5File {
   std::size_t count_of(const std::string& dset) const;
 };
 
-// Checkpoints: everything needed to resume a run bit-for-bit, in one HDF5
-// file under a prefix group.
 // Whether the HDF5 library is built thread-safe (one lock around every call), so that
 // files may be written from two threads at once (Debian's libhdf5 is).
 bool hdf5_threadsafe();
 
+// Checkpoints: everything needed to resume a run bit-for-bit, in one HDF5
+// file under a prefix group.
 // A checkpoint's datasets in memory, in the order they were written (CheckpointWriter's
 // image mode): filled on the run's thread, written into a file later, on another thread
 // (CheckpointSaver, io/checkpoint.hpp), so that the run does not wait for the disk.
@@ -126,8 +126,6 @@ class CheckpointImage {
   }
   void add_string(std::string path, std::string s) { entries_.push_back({std::move(path), std::move(s)}); }
   void write_to(H5File& f) const;  // every dataset, in order
-  std::size_t bytes() const;
-  std::size_t size() const { return entries_.size(); }
 
  private:
   struct Entry {

@@ -512,12 +512,10 @@ void Simulation::sync_host_velocity() {
   host_velocity_stale_ = false;
 }
 
-void Simulation::save_checkpoint(int k, double wall_so_far) {
+void Simulation::save_checkpoint(int k, double wall_so_far, bool background) {
   sync_host_velocity();
   const std::string path = output_path(".checkpoint.h5");
-  // The first checkpoint of a run (or of a resumed segment) is written before the run goes on, so that
-  // a folder that cannot take one stops the run at its start, naming why; the later ones on a thread.
-  checkpoints_.save(path, k, checkpoints_.written_step() >= 0, [&](CheckpointWriter& w) {
+  checkpoints_.save(path, k, background, [&](CheckpointWriter& w) {
     std::vector<std::int64_t> meta = {k, static_cast<std::int64_t>(grid_.size()), steps_};
     w.write("meta", std::span<const std::int64_t>(meta));
     w.write_string("deck", deck_.resolved_yaml());
@@ -847,13 +845,15 @@ int Simulation::run(const RunOptions& opt) {
       const bool stop_here = (opt.stop_after && k == *opt.stop_after) || interrupted;
       if ((ck_every > 0 && k % ck_every == 0) || (ck_minutes > 0 && now_seconds() - last_ck > 60 * ck_minutes) ||
           stop_here) {
-        // The results are flushed before a checkpoint written in the background, whose write would
-        // hold HDF5's lock (one around the library) while the flush waited for it, and after the
-        // first one of a segment, written in the foreground (save_checkpoint). Either order keeps
-        // what --resume needs: it drops results after the checkpoint's step.
+        // The first checkpoint of a run (or of a resumed segment) is written before the run goes on,
+        // so that a folder that cannot take one stops the run at its start, naming why; the later
+        // ones on a thread. The results are flushed before a checkpoint written in the background,
+        // whose write would hold HDF5's lock (one around the library) while the flush waited for it,
+        // and after the first one. Either order keeps what --resume needs: it drops results after
+        // the checkpoint's step.
         const bool background = checkpoints_.written_step() >= 0;
         if (background && output_) output_->flush();
-        save_checkpoint(k, wall_before_ + (now_seconds() - t_start));
+        save_checkpoint(k, wall_before_ + (now_seconds() - t_start), background);
         if (stop_here) checkpoints_.wait();  // on disk before the run says so
         if (!background && output_) output_->flush();
         checkpoint_written();

@@ -88,7 +88,7 @@ class Simulation {
   long break_bonds_in_solve_device(RunState& state);  // the failure rounds on the device, u the solver's there
   void damage_from_bonds();  // Eq. 11 from bonds_, its version remembered
   void sync_host_bonds();  // the host's bits and damage from the device after such a solve
-  void save_checkpoint(int k, double wall_so_far);
+  void save_checkpoint(int k, double wall_so_far, bool background);  // background: CheckpointSaver::save
   int load_checkpoint();
   void write_summary(const std::string& status, double wall);
   long count_weak_nodes() const;  // lambda_min below 0.01 of an intact node's (grid/weak_nodes.hpp)
