@@ -282,26 +282,25 @@ CudaGmg::CudaGmg(const DeviceMechanics& dev, GmgDeviceOptions o) : dev_(dev), o_
 // sequence, buffers and pointer swaps; returns where x ends.
 double* CudaGmg::emit_tail(int l, std::vector<TailOp>& ops) {
   const int last = levels() - 1;
-  const LevelShape& sh = shape_[l];
   Level& V = lv_[l];
   double* x = V.x.get();
   double* y = V.y.get();
   const double* b = V.b.get();
-  TailOp lvl;
-  lvl.nx = sh.nx, lvl.ny = sh.ny, lvl.r = sh.r, lvl.A = V.A.get(), lvl.inv = V.inv.get(), lvl.P = V.P.get();
-  auto op = [&](TailOp::Kind k, const double* in, const double* rhs, double* out) {
-    TailOp o = lvl;
-    o.kind = k, o.in = in, o.b = rhs, o.out = out;
+  // a step on level m's shape and operators (cnx, cny: the next level's, for restrict and prolong)
+  auto step = [&](int m, TailOp::Kind k, const double* in, const double* rhs, double* out) {
+    TailOp o;
+    o.kind = k, o.nx = shape_[m].nx, o.ny = shape_[m].ny, o.r = shape_[m].r;
+    if (m < last) o.cnx = shape_[m + 1].nx, o.cny = shape_[m + 1].ny;
+    o.A = lv_[m].A.get(), o.inv = lv_[m].inv.get(), o.P = lv_[m].P.get();
+    o.in = in, o.b = rhs, o.out = out;
     ops.push_back(o);
-    return o;
   };
+  auto op = [&](TailOp::Kind k, const double* in, const double* rhs, double* out) { step(l, k, in, rhs, out); };
   if (l == last) {
     op(TailOp::Dense, nullptr, b, x);
     return x;
   }
-  const LevelShape& cs = shape_[l + 1];
   Level& C = lv_[l + 1];
-  lvl.cnx = cs.nx, lvl.cny = cs.ny;
   auto sweep = [&]() {
     op(TailOp::Sweep, x, b, y);
     std::swap(x, y);
@@ -311,19 +310,12 @@ double* CudaGmg::emit_tail(int l, std::vector<TailOp>& ops) {
   op(TailOp::Resid, x, b, V.r.get());
   op(TailOp::Restrict, V.r.get(), nullptr, C.b.get());
   double* xc = emit_tail(l + 1, ops);
-  if (o_.cycle == 2 && l + 1 < last) {  // W: the second coarse correction, as cycle()
-    TailOp c;  // steps on level l + 1's vectors
-    c.nx = cs.nx, c.ny = cs.ny, c.r = cs.r, c.A = C.A.get(), c.inv = C.inv.get(), c.P = C.P.get();
-    auto cop = [&](TailOp::Kind k, const double* in, const double* rhs, double* out) {
-      TailOp o = c;
-      o.kind = k, o.in = in, o.b = rhs, o.out = out;
-      ops.push_back(o);
-    };
-    cop(TailOp::Copy, xc, nullptr, C.w.get());
-    cop(TailOp::Resid, xc, C.b.get(), C.r.get());
-    cop(TailOp::Copy, C.r.get(), nullptr, C.b.get());
+  if (o_.cycle == 2 && l + 1 < last) {  // W: the second coarse correction, as cycle(), on level l + 1
+    step(l + 1, TailOp::Copy, xc, nullptr, C.w.get());
+    step(l + 1, TailOp::Resid, xc, C.b.get(), C.r.get());
+    step(l + 1, TailOp::Copy, C.r.get(), nullptr, C.b.get());
     const double* x2 = emit_tail(l + 1, ops);
-    cop(TailOp::Axpy, x2, nullptr, C.w.get());
+    step(l + 1, TailOp::Axpy, x2, nullptr, C.w.get());
     xc = C.w.get();
   }
   op(TailOp::Prolong, xc, nullptr, x);
