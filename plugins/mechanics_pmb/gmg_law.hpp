@@ -301,7 +301,8 @@ PERITHERM_HD inline void inverse3(const double* A, double* out) {
 
 // --- the cycle's node operations ---
 // (K x)_n over the intact bonds (x 0 on masked dofs), then r = b - K x on the
-// node's unmasked dofs (0 on masked ones).
+// node's unmasked dofs (0 on masked ones). (Two lanes a node, a row each, gave
+// the same numbers on the GPU and were slower: docs/performance.md, session 25.)
 PERITHERM_HD inline void fine_residual(const FineOp& f, long long n, const double* x, const double* b, double& rx,
                                        double& ry) {
   const long long N = static_cast<long long>(f.nx) * f.ny;
@@ -321,10 +322,12 @@ PERITHERM_HD inline void fine_residual(const FineOp& f, long long n, const doubl
   rx = f.mask[n] ? b[n] - qx : 0.0;
   ry = f.mask[n + N] ? b[n + N] - qy : 0.0;
 }
-// r = b - A x at a level >= 1 node
-PERITHERM_HD inline void coarse_residual(const CoarseOp& c, long long p, const double* x, const double* b, double* r) {
+// Row t (0, 1, 2) of r = b - A x at a level >= 1 node. The three rows are
+// independent sums in the same order: the CPU twin computes them one after
+// the other (coarse_residual), the GPU on three lanes (cuda/gmg_cuda.cu).
+PERITHERM_HD inline double coarse_residual_row(const CoarseOp& c, long long p, int t, const double* x, const double* b) {
   const int i = static_cast<int>(p % c.nx), j = static_cast<int>(p / c.nx), nb = blocks_of(c.r), w = 2 * c.r + 1;
-  double s[3] = {b[3 * p], b[3 * p + 1], b[3 * p + 2]};
+  double s = b[3 * p + t];
   for (int oj = -c.r; oj <= c.r; ++oj) {
     const int qj = j + oj;
     if (qj < 0 || qj >= c.ny) continue;
@@ -332,41 +335,82 @@ PERITHERM_HD inline void coarse_residual(const CoarseOp& c, long long p, const d
       const int qi = i + oi;
       if (qi < 0 || qi >= c.nx) continue;
       const long long q = static_cast<long long>(qj) * c.nx + qi;
-      const double* A = c.A + 9 * (p * nb + (oj + c.r) * w + (oi + c.r));
-      for (int t = 0; t < 3; ++t) s[t] -= A[3 * t] * x[3 * q] + A[3 * t + 1] * x[3 * q + 1] + A[3 * t + 2] * x[3 * q + 2];
+      const double* A = c.A + 9 * (p * nb + (oj + c.r) * w + (oi + c.r)) + 3 * t;
+      s -= A[0] * x[3 * q] + A[1] * x[3 * q + 1] + A[2] * x[3 * q + 2];
     }
   }
-  r[0] = s[0], r[1] = s[1], r[2] = s[2];
+  return s;
 }
+PERITHERM_HD inline void coarse_residual(const CoarseOp& c, long long p, const double* x, const double* b, double* r) {
+  for (int t = 0; t < 3; ++t) r[t] = coarse_residual_row(c, p, t, x, b);
+}
+
+// The smoother, damped block Jacobi, at one node: its first step from x = 0,
+// x = omega D^-1 b, and a later one, y = x + omega D^-1 r with r = b - A x.
+// Level 0: D^-1 as (xx, xy, yy) (inverse2), the [x | y] layout; levels >= 1:
+// D^-1 3 x 3 (inverse3), row t of the node's three dofs (b, r: its 3 values).
+PERITHERM_HD inline void fine_first(const double* v, double om, double bx, double by, double& x, double& y) {
+  x = om * (v[0] * bx + v[1] * by), y = om * (v[1] * bx + v[2] * by);
+}
+PERITHERM_HD inline void fine_smooth(const double* v, double om, double rx, double ry, double xx, double xy, double& yx,
+                                     double& yy) {
+  yx = xx + om * (v[0] * rx + v[1] * ry), yy = xy + om * (v[1] * rx + v[2] * ry);
+}
+PERITHERM_HD inline double coarse_first_row(const double* v, int t, double om, const double* b) {
+  return om * (v[3 * t] * b[0] + v[3 * t + 1] * b[1] + v[3 * t + 2] * b[2]);
+}
+PERITHERM_HD inline double coarse_smooth_row(const double* v, int t, double om, double x, double r0, double r1,
+                                             double r2) {
+  return x + om * (v[3 * t] * r0 + v[3 * t + 1] * r1 + v[3 * t + 2] * r2);
+}
+// a whole level >= 1 node: y_p = x_p + omega D_p^-1 (b - A x)_p (inv: 9 per node)
+PERITHERM_HD inline void coarse_sweep(const CoarseOp& c, long long p, const double* inv, double om, const double* x,
+                                      const double* b, double* y) {
+  double r[3];
+  coarse_residual(c, p, x, b, r);
+  for (int t = 0; t < 3; ++t) y[3 * p + t] = coarse_smooth_row(inv + 9 * p, t, om, x[3 * p + t], r[0], r[1], r[2]);
+}
+PERITHERM_HD inline void coarse_first(long long p, const double* inv, double om, const double* b, double* x) {
+  for (int t = 0; t < 3; ++t) x[3 * p + t] = coarse_first_row(inv + 9 * p, t, om, b + 3 * p);
+}
+
 // Restriction to aggregate (Ji, Jj) of level l + 1: rc = sum_p P_p^T r_p.
 // Level 0: r in [x | y] layout, P0 6 per node; level >= 1: r 3 per node, Pl 9.
-PERITHERM_HD inline void restrict_fine(int Ji, int Jj, int a, int nx, int ny, const double* P0, const double* r,
-                                       double* rc) {
+// component d of rc (a lane each on the GPU)
+PERITHERM_HD inline double restrict_fine_row(int Ji, int Jj, int a, int nx, int ny, const double* P0, const double* r,
+                                             int d) {
   const long long N = static_cast<long long>(nx) * ny;
-  double s0 = 0, s1 = 0, s2 = 0;
+  double s = 0;
   for (int pj = 0; pj < a; ++pj)
     for (int pi = 0; pi < a; ++pi) {
       const int i = a * Ji + pi, j = a * Jj + pj;
       if (i >= nx || j >= ny) continue;
       const long long n = static_cast<long long>(j) * nx + i;
-      const double* P = P0 + 6 * n;
-      const double rx = r[n], ry = r[n + N];
-      s0 += P[0] * rx + P[3] * ry, s1 += P[1] * rx + P[4] * ry, s2 += P[2] * rx + P[5] * ry;
+      s += P0[6 * n + d] * r[n] + P0[6 * n + 3 + d] * r[n + N];
     }
-  rc[0] = s0, rc[1] = s1, rc[2] = s2;
+  return s;
 }
-PERITHERM_HD inline void restrict_coarse(int Ji, int Jj, int a, int nxl, int nyl, const double* Pl, const double* r,
-                                         double* rc) {
-  double s[3] = {0, 0, 0};
+PERITHERM_HD inline void restrict_fine(int Ji, int Jj, int a, int nx, int ny, const double* P0, const double* r,
+                                       double* rc) {
+  for (int d = 0; d < 3; ++d) rc[d] = restrict_fine_row(Ji, Jj, a, nx, ny, P0, r, d);
+}
+// component d of rc (the three are independent sums: the GPU computes them on three lanes)
+PERITHERM_HD inline double restrict_coarse_row(int Ji, int Jj, int a, int nxl, int nyl, const double* Pl,
+                                               const double* r, int d) {
+  double s = 0;
   for (int pj = 0; pj < a; ++pj)
     for (int pi = 0; pi < a; ++pi) {
       const int i = a * Ji + pi, j = a * Jj + pj;
       if (i >= nxl || j >= nyl) continue;
       const long long p = static_cast<long long>(j) * nxl + i;
       const double* P = Pl + 9 * p;
-      for (int d = 0; d < 3; ++d) s[d] += P[d] * r[3 * p] + P[3 + d] * r[3 * p + 1] + P[6 + d] * r[3 * p + 2];
+      s += P[d] * r[3 * p] + P[3 + d] * r[3 * p + 1] + P[6 + d] * r[3 * p + 2];
     }
-  rc[0] = s[0], rc[1] = s[1], rc[2] = s[2];
+  return s;
+}
+PERITHERM_HD inline void restrict_coarse(int Ji, int Jj, int a, int nxl, int nyl, const double* Pl, const double* r,
+                                         double* rc) {
+  for (int d = 0; d < 3; ++d) rc[d] = restrict_coarse_row(Ji, Jj, a, nxl, nyl, Pl, r, d);
 }
 
 // Prolongation x_p += alpha P_p xc of the node's aggregate (alpha: the
@@ -382,13 +426,17 @@ PERITHERM_HD inline void prolong_fine(long long n, int a, int nx, int ny, const 
   if (mask[n]) x[n] += P[0] * c[0] + P[1] * c[1] + P[2] * c[2];
   if (mask[n + N]) x[n + N] += P[3] * c[0] + P[4] * c[1] + P[5] * c[2];
 }
-PERITHERM_HD inline void prolong_coarse(long long p, int a, int nxl, const double* Pl, const double* xc0, int nxc,
-                                        double alpha, double* x) {
+// row t of x_p += alpha P_p xc (the GPU: a lane per row)
+PERITHERM_HD inline void prolong_coarse_row(long long p, int t, int a, int nxl, const double* Pl, const double* xc0,
+                                            int nxc, double alpha, double* x) {
   const int i = static_cast<int>(p % nxl), j = static_cast<int>(p / nxl);
   const double* xc = xc0 + 3 * (static_cast<long long>(j / a) * nxc + i / a);
-  const double c[3] = {alpha * xc[0], alpha * xc[1], alpha * xc[2]};
-  const double* P = Pl + 9 * p;
-  for (int t = 0; t < 3; ++t) x[3 * p + t] += P[3 * t] * c[0] + P[3 * t + 1] * c[1] + P[3 * t + 2] * c[2];
+  const double* P = Pl + 9 * p + 3 * t;
+  x[3 * p + t] += P[0] * (alpha * xc[0]) + P[1] * (alpha * xc[1]) + P[2] * (alpha * xc[2]);
+}
+PERITHERM_HD inline void prolong_coarse(long long p, int a, int nxl, const double* Pl, const double* xc0, int nxc,
+                                        double alpha, double* x) {
+  for (int t = 0; t < 3; ++t) prolong_coarse_row(p, t, a, nxl, Pl, xc0, nxc, alpha, x);
 }
 
 // --- the hierarchy's shape (host) ---

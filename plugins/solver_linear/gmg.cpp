@@ -128,18 +128,10 @@ const double* Gmg::cycle(int l) const {
   auto first = [&]() {  // x = omega D^-1 b
     if (l == 0) {
 #pragma omp parallel for schedule(static)
-      for (long long n = 0; n < nodes; ++n) {
-        const double* v = &inv0_[3 * n];
-        const double bx = b[n], by = b[n + nodes];
-        x[n] = om * (v[0] * bx + v[1] * by), x[n + nodes] = om * (v[1] * bx + v[2] * by);
-      }
+      for (long long n = 0; n < nodes; ++n) fine_first(&inv0_[3 * n], om, b[n], b[n + nodes], x[n], x[n + nodes]);
     } else {
 #pragma omp parallel for schedule(static)
-      for (long long p = 0; p < nodes; ++p) {
-        const double* v = &V.inv[9 * p];
-        for (int t = 0; t < 3; ++t)
-          x[3 * p + t] = om * (v[3 * t] * b[3 * p] + v[3 * t + 1] * b[3 * p + 1] + v[3 * t + 2] * b[3 * p + 2]);
-      }
+      for (long long p = 0; p < nodes; ++p) coarse_first(p, V.inv.data(), om, b, x);
     }
   };
   auto sweep = [&]() {  // y = x + omega D^-1 (b - A x); swap
@@ -148,17 +140,11 @@ const double* Gmg::cycle(int l) const {
       for (long long n = 0; n < nodes; ++n) {
         double rx, ry;
         fine_residual(fo, n, x, b, rx, ry);
-        const double* v = &inv0_[3 * n];
-        y[n] = x[n] + om * (v[0] * rx + v[1] * ry), y[n + nodes] = x[n + nodes] + om * (v[1] * rx + v[2] * ry);
+        fine_smooth(&inv0_[3 * n], om, rx, ry, x[n], x[n + nodes], y[n], y[n + nodes]);
       }
     } else {
 #pragma omp parallel for schedule(static)
-      for (long long p = 0; p < nodes; ++p) {
-        double r[3];
-        coarse_residual(co, p, x, b, r);
-        const double* v = &V.inv[9 * p];
-        for (int t = 0; t < 3; ++t) y[3 * p + t] = x[3 * p + t] + om * (v[3 * t] * r[0] + v[3 * t + 1] * r[1] + v[3 * t + 2] * r[2]);
-      }
+      for (long long p = 0; p < nodes; ++p) coarse_sweep(co, p, V.inv.data(), om, x, b, y);
     }
     std::swap(x, y);
   };

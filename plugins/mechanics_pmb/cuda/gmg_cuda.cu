@@ -6,6 +6,7 @@
 
 #include <algorithm>
 #include <cstdlib>
+#include <string>
 
 #include "core/error.hpp"
 
@@ -67,34 +68,43 @@ __global__ void k_first0(const int* active, long long N, const double* inv, doub
   if (skip(active)) return;
   const long long n = blockIdx.x * static_cast<long long>(blockDim.x) + threadIdx.x;
   if (n >= N) return;
-  const double* v = inv + 3 * n;
-  const double bx = b[n], by = b[n + N];
-  x[n] = om * (v[0] * bx + v[1] * by), x[n + N] = om * (v[1] * bx + v[2] * by);
+  fine_first(inv + 3 * n, om, b[n], b[n + N], x[n], x[n + N]);
 }
-__global__ void k_sweep0(const int* active, FineOp f, const double* inv, double om, const double* x, const double* b,
-                         double* y) {
-  if (skip(active)) return;
+// Level 0's residual and smoother, a thread a node, the force offsets' stiffness and shifts staged in
+// shared memory (fine_shared bytes: the same values from another address, as k_matvec). Two lanes a node,
+// a row each (the same numbers), were slower on an H200 (session 25 call 2: Fig. 5c +1.7 s, fig13 +4.6 s):
+// each lane walks the node's bonds and loads their displacements again.
+std::size_t fine_shared(int K) { return sizeof(double) * 3 * K + sizeof(int) * K; }
+__device__ __forceinline__ FineOp stage_fine(const FineOp& f, double* sh) {
+  int* shift = reinterpret_cast<int*>(sh + 3 * f.K);
+  for (int i = threadIdx.x; i < 3 * f.K; i += blockDim.x) sh[i] = f.lin[i];
+  for (int i = threadIdx.x; i < f.K; i += blockDim.x) shift[i] = f.shift[i];
+  __syncthreads();
+  FineOp g = f;
+  g.lin = sh, g.shift = shift;
+  return g;
+}
+__global__ void __launch_bounds__(kB) k_sweep0(const int* active, FineOp f, const double* inv, double om,
+                                               const double* x, const double* b, double* y) {
+  if (skip(active)) return;  // grid-uniform
+  extern __shared__ double sh[];
+  const FineOp g = stage_fine(f, sh);
   const long long N = static_cast<long long>(f.nx) * f.ny;
   const long long n = blockIdx.x * static_cast<long long>(blockDim.x) + threadIdx.x;
   if (n >= N) return;
   double rx, ry;
-  fine_residual(f, n, x, b, rx, ry);
-  const double* v = inv + 3 * n;
-  y[n] = x[n] + om * (v[0] * rx + v[1] * ry), y[n + N] = x[n + N] + om * (v[1] * rx + v[2] * ry);
+  fine_residual(g, n, x, b, rx, ry);
+  fine_smooth(inv + 3 * n, om, rx, ry, x[n], x[n + N], y[n], y[n + N]);
 }
-__global__ void k_resid0(const int* active, FineOp f, const double* x, const double* b, double* r) {
+__global__ void __launch_bounds__(kB) k_resid0(const int* active, FineOp f, const double* x, const double* b,
+                                               double* r) {
   if (skip(active)) return;
+  extern __shared__ double sh[];
+  const FineOp g = stage_fine(f, sh);
   const long long N = static_cast<long long>(f.nx) * f.ny;
   const long long n = blockIdx.x * static_cast<long long>(blockDim.x) + threadIdx.x;
   if (n >= N) return;
-  fine_residual(f, n, x, b, r[n], r[n + N]);
-}
-__global__ void k_restrict0(const int* active, long long nc, int cnx, int a, int nx, int ny, const double* P0,
-                            const double* r, double* rc) {
-  if (skip(active)) return;
-  const long long J = blockIdx.x * static_cast<long long>(blockDim.x) + threadIdx.x;
-  if (J >= nc) return;
-  restrict_fine(static_cast<int>(J % cnx), static_cast<int>(J / cnx), a, nx, ny, P0, r, rc + 3 * J);
+  fine_residual(g, n, x, b, r[n], r[n + N]);
 }
 __global__ void k_prolong0(const int* active, long long N, int a, int nx, int ny, const double* P0,
                            const std::uint8_t* mask, const double* xc, int cnx, double alpha, double* x) {
@@ -102,20 +112,6 @@ __global__ void k_prolong0(const int* active, long long N, int a, int nx, int ny
   const long long n = blockIdx.x * static_cast<long long>(blockDim.x) + threadIdx.x;
   if (n >= N) return;
   prolong_fine(n, a, nx, ny, P0, mask, xc, cnx, alpha, x);
-}
-// A coarse node's first smoothing step from x = 0 (x = om D^-1 b) and a later one (y = x + om D^-1 (b - A x)):
-// the per-level kernels and the tail (k_tail) call these, a thread per node.
-__device__ __forceinline__ void firstc_node(long long p, const double* inv, double om, const double* b, double* x) {
-  const double* v = inv + 9 * p;
-  for (int t = 0; t < 3; ++t)
-    x[3 * p + t] = om * (v[3 * t] * b[3 * p] + v[3 * t + 1] * b[3 * p + 1] + v[3 * t + 2] * b[3 * p + 2]);
-}
-__device__ __forceinline__ void sweepc_node(const CoarseOp& c, long long p, const double* inv, double om,
-                                            const double* x, const double* b, double* y) {
-  double r[3];
-  coarse_residual(c, p, x, b, r);
-  const double* v = inv + 9 * p;
-  for (int t = 0; t < 3; ++t) y[3 * p + t] = x[3 * p + t] + om * (v[3 * t] * r[0] + v[3 * t + 1] * r[1] + v[3 * t + 2] * r[2]);
 }
 // x = Ainv b, row `row` by one warp (the lanes' partial sums added in a fixed order)
 __device__ __forceinline__ void dense_row(int row, int n, const double* Ainv, const double* b, double* x) {
@@ -126,39 +122,67 @@ __device__ __forceinline__ void dense_row(int row, int n, const double* Ainv, co
   if (lane == 0) x[row] = v;
 }
 
-__global__ void k_firstc(const int* active, long long nodes, const double* inv, double om, const double* b,
-                         double* x) {
+// Levels >= 1: three lanes a node (or an aggregate), one for each of its rows (dofs), 32 nodes a block of
+// kC threads: the rows are independent sums in the CPU twin's order (gmg_law.hpp's *_row functions), so
+// the same numbers as a thread a node, with three times the threads. At 67,500 nodes (Fig. 5c) level 1
+// has 7,500 nodes, 30 blocks of a thread a node for 132 multiprocessors: its residual and smoother took
+// 15-16 us each for 13.5 MB of operator (ncu, H100, session 24 call 3).
+constexpr int kC = 96;
+int cblocks(long long nodes) { return static_cast<int>((nodes + kC / 3 - 1) / (kC / 3)); }
+__device__ __forceinline__ long long node3() { return blockIdx.x * static_cast<long long>(kC / 3) + threadIdx.x / 3; }
+__device__ __forceinline__ int row3() { return static_cast<int>(threadIdx.x % 3); }
+
+__global__ void __launch_bounds__(kC) k_firstc(const int* active, long long nodes, const double* inv, double om,
+                                               const double* b, double* x) {
   if (skip(active)) return;
-  const long long p = blockIdx.x * static_cast<long long>(blockDim.x) + threadIdx.x;
+  const long long p = node3();
   if (p >= nodes) return;
-  firstc_node(p, inv, om, b, x);
+  const int t = row3();
+  x[3 * p + t] = coarse_first_row(inv + 9 * p, t, om, b + 3 * p);
 }
-__global__ void k_sweepc(const int* active, CoarseOp c, const double* inv, double om, const double* x,
-                         const double* b, double* y) {
+// each lane its row of r, then its row of y from the node's three (shared memory)
+__global__ void __launch_bounds__(kC) k_sweepc(const int* active, CoarseOp c, const double* inv, double om,
+                                               const double* x, const double* b, double* y) {
+  if (skip(active)) return;  // block-uniform
+  __shared__ double rs[kC];
+  const long long p = node3(), nodes = static_cast<long long>(c.nx) * c.ny;
+  const int t = row3();
+  rs[threadIdx.x] = p < nodes ? coarse_residual_row(c, p, t, x, b) : 0.0;
+  __syncthreads();
+  if (p >= nodes) return;
+  const double* r = rs + (threadIdx.x - t);
+  y[3 * p + t] = coarse_smooth_row(inv + 9 * p, t, om, x[3 * p + t], r[0], r[1], r[2]);
+}
+__global__ void __launch_bounds__(kC) k_residc(const int* active, CoarseOp c, const double* x, const double* b,
+                                               double* r) {
   if (skip(active)) return;
-  const long long p = blockIdx.x * static_cast<long long>(blockDim.x) + threadIdx.x;
+  const long long p = node3();
   if (p >= static_cast<long long>(c.nx) * c.ny) return;
-  sweepc_node(c, p, inv, om, x, b, y);
+  const int t = row3();
+  r[3 * p + t] = coarse_residual_row(c, p, t, x, b);
 }
-__global__ void k_residc(const int* active, CoarseOp c, const double* x, const double* b, double* r) {
+__global__ void __launch_bounds__(kC) k_restrict0(const int* active, long long nc, int cnx, int a, int nx, int ny,
+                                                  const double* P0, const double* r, double* rc) {
   if (skip(active)) return;
-  const long long p = blockIdx.x * static_cast<long long>(blockDim.x) + threadIdx.x;
-  if (p >= static_cast<long long>(c.nx) * c.ny) return;
-  coarse_residual(c, p, x, b, r + 3 * p);
-}
-__global__ void k_restrictc(const int* active, long long nc, int cnx, int a, int nxl, int nyl, const double* Pl,
-                            const double* r, double* rc) {
-  if (skip(active)) return;
-  const long long J = blockIdx.x * static_cast<long long>(blockDim.x) + threadIdx.x;
+  const long long J = node3();
   if (J >= nc) return;
-  restrict_coarse(static_cast<int>(J % cnx), static_cast<int>(J / cnx), a, nxl, nyl, Pl, r, rc + 3 * J);
+  const int d = row3();
+  rc[3 * J + d] = restrict_fine_row(static_cast<int>(J % cnx), static_cast<int>(J / cnx), a, nx, ny, P0, r, d);
 }
-__global__ void k_prolongc(const int* active, long long nodes, int a, int nxl, const double* Pl, const double* xc,
-                           int cnx, double alpha, double* x) {
+__global__ void __launch_bounds__(kC) k_restrictc(const int* active, long long nc, int cnx, int a, int nxl, int nyl,
+                                                  const double* Pl, const double* r, double* rc) {
   if (skip(active)) return;
-  const long long p = blockIdx.x * static_cast<long long>(blockDim.x) + threadIdx.x;
+  const long long J = node3();
+  if (J >= nc) return;
+  const int d = row3();
+  rc[3 * J + d] = restrict_coarse_row(static_cast<int>(J % cnx), static_cast<int>(J / cnx), a, nxl, nyl, Pl, r, d);
+}
+__global__ void __launch_bounds__(kC) k_prolongc(const int* active, long long nodes, int a, int nxl, const double* Pl,
+                                                 const double* xc, int cnx, double alpha, double* x) {
+  if (skip(active)) return;
+  const long long p = node3();
   if (p >= nodes) return;
-  prolong_coarse(p, a, nxl, Pl, xc, cnx, alpha, x);
+  prolong_coarse_row(p, row3(), a, nxl, Pl, xc, cnx, alpha, x);
 }
 // x = Ainv b, one warp per row
 __global__ void k_dense(const int* active, int n, const double* Ainv, const double* b, double* x) {
@@ -202,10 +226,10 @@ __global__ void __launch_bounds__(kTailThreads) k_tail(const int* active, const 
     const CoarseOp co{o.nx, o.ny, o.r, o.A};
     switch (o.kind) {
       case TailOp::First:
-        for (long long p = threadIdx.x; p < nodes; p += blockDim.x) firstc_node(p, o.inv, om, o.b, o.out);
+        for (long long p = threadIdx.x; p < nodes; p += blockDim.x) coarse_first(p, o.inv, om, o.b, o.out);
         break;
       case TailOp::Sweep:
-        for (long long p = threadIdx.x; p < nodes; p += blockDim.x) sweepc_node(co, p, o.inv, om, o.in, o.b, o.out);
+        for (long long p = threadIdx.x; p < nodes; p += blockDim.x) coarse_sweep(co, p, o.inv, om, o.in, o.b, o.out);
         break;
       case TailOp::Resid:
         for (long long p = threadIdx.x; p < nodes; p += blockDim.x) coarse_residual(co, p, o.in, o.b, o.out + 3 * p);
@@ -243,6 +267,9 @@ CudaGmg::CudaGmg(const DeviceMechanics& dev, GmgDeviceOptions o) : dev_(dev), o_
   if (!(o_.aggregate >= 2 && o_.smoothing >= 1 && o_.omega > 0 && o_.omega < 1 && o_.scale > 0 && o_.max_coarse >= 1 &&
         (o_.cycle == 1 || o_.cycle == 2)))
     throw RunError("linear_pcg (cuda): bad gmg options");
+  if (fine_shared(dev.K) > 48 * 1024)
+    throw RunError("linear_pcg (cuda): gmg's fine level needs " + std::to_string(fine_shared(dev.K)) +
+                   " bytes of shared memory for " + std::to_string(dev.K) + " force offsets (at most 49152)");
   ny_ = dev.N / dev.nx;
   std::vector<int> di(dev.K), dj(dev.K);
   PT_CUDA(cudaMemcpy(di.data(), dev.di.get(), sizeof(int) * dev.K, cudaMemcpyDeviceToHost));
@@ -399,30 +426,30 @@ double* CudaGmg::cycle(int l, const double* b0, double* x0, double* y0, const in
   const CoarseOp co = l == 0 ? CoarseOp{} : coarse_op(l);
   auto sweep = [&]() {
     if (l == 0)
-      k_sweep0<<<blocks(nodes), kB, 0, s>>>(act, fo, inv0_.get(), om, x, b, y);
+      k_sweep0<<<blocks(nodes), kB, fine_shared(fo.K), s>>>(act, fo, inv0_.get(), om, x, b, y);
     else
-      k_sweepc<<<blocks(nodes), kB, 0, s>>>(act, co, V.inv.get(), om, x, b, y);
+      k_sweepc<<<cblocks(nodes), kC, 0, s>>>(act, co, V.inv.get(), om, x, b, y);
     std::swap(x, y);
   };
   if (l == 0)
     k_first0<<<blocks(nodes), kB, 0, s>>>(act, nodes, inv0_.get(), om, b, x);
   else
-    k_firstc<<<blocks(nodes), kB, 0, s>>>(act, nodes, V.inv.get(), om, b, x);
+    k_firstc<<<cblocks(nodes), kC, 0, s>>>(act, nodes, V.inv.get(), om, b, x);
   for (int k = 1; k < o_.smoothing; ++k) sweep();
   const LevelShape& cs = shape_[l + 1];
   const long long nc = static_cast<long long>(cs.nx) * cs.ny;
   Level& C = lv_[l + 1];
   if (l == 0) {
-    k_resid0<<<blocks(nodes), kB, 0, s>>>(act, fo, x, b, r0_.get());
-    k_restrict0<<<blocks(nc), kB, 0, s>>>(act, nc, cs.nx, a, sh.nx, sh.ny, V.P.get(), r0_.get(), C.b.get());
+    k_resid0<<<blocks(nodes), kB, fine_shared(fo.K), s>>>(act, fo, x, b, r0_.get());
+    k_restrict0<<<cblocks(nc), kC, 0, s>>>(act, nc, cs.nx, a, sh.nx, sh.ny, V.P.get(), r0_.get(), C.b.get());
   } else {
-    k_residc<<<blocks(nodes), kB, 0, s>>>(act, co, x, b, V.r.get());
-    k_restrictc<<<blocks(nc), kB, 0, s>>>(act, nc, cs.nx, a, sh.nx, sh.ny, V.P.get(), V.r.get(), C.b.get());
+    k_residc<<<cblocks(nodes), kC, 0, s>>>(act, co, x, b, V.r.get());
+    k_restrictc<<<cblocks(nc), kC, 0, s>>>(act, nc, cs.nx, a, sh.nx, sh.ny, V.P.get(), V.r.get(), C.b.get());
   }
   double* xc = cycle(l + 1, nullptr, nullptr, nullptr, act, s);
   if (o_.cycle == 2 && l + 1 < last) {  // W: the second coarse correction (gmg.cpp, the same steps)
     k_copy<<<blocks(3 * nc), kB, 0, s>>>(act, 3 * nc, xc, C.w.get());
-    k_residc<<<blocks(nc), kB, 0, s>>>(act, coarse_op(l + 1), xc, C.b.get(), C.r.get());
+    k_residc<<<cblocks(nc), kC, 0, s>>>(act, coarse_op(l + 1), xc, C.b.get(), C.r.get());
     k_copy<<<blocks(3 * nc), kB, 0, s>>>(act, 3 * nc, C.r.get(), C.b.get());
     const double* x2 = cycle(l + 1, nullptr, nullptr, nullptr, act, s);
     k_axpy1<<<blocks(3 * nc), kB, 0, s>>>(act, 3 * nc, x2, C.w.get());
@@ -431,7 +458,7 @@ double* CudaGmg::cycle(int l, const double* b0, double* x0, double* y0, const in
   if (l == 0)
     k_prolong0<<<blocks(nodes), kB, 0, s>>>(act, nodes, a, sh.nx, sh.ny, V.P.get(), mask_, xc, cs.nx, o_.scale, x);
   else
-    k_prolongc<<<blocks(nodes), kB, 0, s>>>(act, nodes, a, sh.nx, V.P.get(), xc, cs.nx, o_.scale, x);
+    k_prolongc<<<cblocks(nodes), kC, 0, s>>>(act, nodes, a, sh.nx, V.P.get(), xc, cs.nx, o_.scale, x);
   for (int k = 0; k < o_.smoothing; ++k) sweep();
   return x;
 }

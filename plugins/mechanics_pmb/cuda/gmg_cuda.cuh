@@ -15,7 +15,9 @@
 // blocks only (as linear_pcg's gmg_lag on the CPU).
 //
 // Apply: z = M r enqueued on a stream (graph-capturable: no host work), each
-// kernel skipped while *active == 0 (the PCG stopped inside a graph).
+// kernel skipped while *active == 0 (the PCG stopped inside a graph). Level 0
+// a thread a node; levels >= 1 a lane per row of a node (or of an aggregate),
+// the rows' sums in the CPU twin's order (gmg_law.hpp's *_row functions).
 #include <cuda_runtime.h>
 
 #include <vector>
