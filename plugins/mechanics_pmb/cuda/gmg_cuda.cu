@@ -215,46 +215,59 @@ __global__ void k_axpy1(const int* active, long long n, const double* a, double*
 // levels gain (calls 5-6, Fig. 5c on an H100): one SM reads the 850-node level's 1.5 MB operator slower
 // than the four blocks of its own kernels did (tail_nodes 1024: +0.4 s), while the 102- and 12-node
 // levels cost launches only (tail_nodes 128, the default: -0.33 s).
-constexpr int kTailThreads = 1024;
+constexpr int kTailThreads = 1024, kTailNodes = 1024;  // kTailNodes: gmg_tail's largest value
 
+// The block's threads run a step as a loop over the level's rows, a row a thread as the per-level kernels
+// (the same *_row functions); a sweep's residual rows wait in shared memory for the node's three.
 __global__ void __launch_bounds__(kTailThreads) k_tail(const int* active, const TailOp* ops, int nops, int a,
                                                        double om, double scale, const double* coarse_inv) {
   if (skip(active)) return;  // block-uniform
+  __shared__ double rs[3 * kTailNodes];
   for (int i = 0; i < nops; ++i) {
     const TailOp o = ops[i];
-    const long long nodes = static_cast<long long>(o.nx) * o.ny;
+    const long long nodes = static_cast<long long>(o.nx) * o.ny, rows = 3 * nodes;
     const CoarseOp co{o.nx, o.ny, o.r, o.A};
     switch (o.kind) {
       case TailOp::First:
-        for (long long p = threadIdx.x; p < nodes; p += blockDim.x) coarse_first(p, o.inv, om, o.b, o.out);
+        for (long long k = threadIdx.x; k < rows; k += blockDim.x)
+          o.out[k] = coarse_first_row(o.inv + 9 * (k / 3), static_cast<int>(k % 3), om, o.b + 3 * (k / 3));
         break;
       case TailOp::Sweep:
-        for (long long p = threadIdx.x; p < nodes; p += blockDim.x) coarse_sweep(co, p, o.inv, om, o.in, o.b, o.out);
+        for (long long k = threadIdx.x; k < rows; k += blockDim.x)
+          rs[k] = coarse_residual_row(co, k / 3, static_cast<int>(k % 3), o.in, o.b);
+        __syncthreads();
+        for (long long k = threadIdx.x; k < rows; k += blockDim.x) {
+          const double* r = rs + 3 * (k / 3);
+          o.out[k] = coarse_smooth_row(o.inv + 9 * (k / 3), static_cast<int>(k % 3), om, o.in[k], r[0], r[1], r[2]);
+        }
         break;
       case TailOp::Resid:
-        for (long long p = threadIdx.x; p < nodes; p += blockDim.x) coarse_residual(co, p, o.in, o.b, o.out + 3 * p);
+        for (long long k = threadIdx.x; k < rows; k += blockDim.x)
+          o.out[k] = coarse_residual_row(co, k / 3, static_cast<int>(k % 3), o.in, o.b);
         break;
       case TailOp::Restrict: {
         const long long nc = static_cast<long long>(o.cnx) * o.cny;
-        for (long long J = threadIdx.x; J < nc; J += blockDim.x)
-          restrict_coarse(static_cast<int>(J % o.cnx), static_cast<int>(J / o.cnx), a, o.nx, o.ny, o.P, o.in,
-                          o.out + 3 * J);
+        for (long long k = threadIdx.x; k < 3 * nc; k += blockDim.x) {
+          const long long J = k / 3;
+          o.out[k] = restrict_coarse_row(static_cast<int>(J % o.cnx), static_cast<int>(J / o.cnx), a, o.nx, o.ny, o.P,
+                                         o.in, static_cast<int>(k % 3));
+        }
         break;
       }
       case TailOp::Prolong:
-        for (long long p = threadIdx.x; p < nodes; p += blockDim.x)
-          prolong_coarse(p, a, o.nx, o.P, o.in, o.cnx, scale, o.out);
+        for (long long k = threadIdx.x; k < rows; k += blockDim.x)
+          prolong_coarse_row(k / 3, static_cast<int>(k % 3), a, o.nx, o.P, o.in, o.cnx, scale, o.out);
         break;
       case TailOp::Dense: {
-        const int n = static_cast<int>(3 * nodes);
+        const int n = static_cast<int>(rows);
         for (int row = threadIdx.x / 32; row < n; row += blockDim.x / 32) dense_row(row, n, coarse_inv, o.b, o.out);
         break;
       }
       case TailOp::Copy:
-        for (long long k = threadIdx.x; k < 3 * nodes; k += blockDim.x) o.out[k] = o.in[k];
+        for (long long k = threadIdx.x; k < rows; k += blockDim.x) o.out[k] = o.in[k];
         break;
       case TailOp::Axpy:
-        for (long long k = threadIdx.x; k < 3 * nodes; k += blockDim.x) o.out[k] += o.in[k];
+        for (long long k = threadIdx.x; k < rows; k += blockDim.x) o.out[k] += o.in[k];
         break;
     }
     __syncthreads();
@@ -267,6 +280,9 @@ CudaGmg::CudaGmg(const DeviceMechanics& dev, GmgDeviceOptions o) : dev_(dev), o_
   if (!(o_.aggregate >= 2 && o_.smoothing >= 1 && o_.omega > 0 && o_.omega < 1 && o_.scale > 0 && o_.max_coarse >= 1 &&
         (o_.cycle == 1 || o_.cycle == 2)))
     throw RunError("linear_pcg (cuda): bad gmg options");
+  if (o_.tail_nodes > kTailNodes)
+    throw RunError("linear_pcg (cuda): gmg_tail " + std::to_string(o_.tail_nodes) + " is above the one-block tail's " +
+                   std::to_string(kTailNodes) + " nodes");
   if (fine_shared(dev.K) > 48 * 1024)
     throw RunError("linear_pcg (cuda): gmg's fine level needs " + std::to_string(fine_shared(dev.K)) +
                    " bytes of shared memory for " + std::to_string(dev.K) + " force offsets (at most 49152)");
