@@ -1,4 +1,4 @@
-// peritherm sweep DECK --grid key=v1,v2,... [--grid ...] [-j N] [-o DIR] [--set ...] [--retry-failed]
+// peritherm sweep DECK --grid key=v1,v2,... [--grid ...] [-j N] [-o DIR] [--set ...] [--retry-failed] [--mps]
 //
 // Runs the cartesian product of the grids as independent processes of this
 // executable (`peritherm run DECK --set key=v ... -o DIR/cases/<case>`), at
@@ -234,6 +234,8 @@ int Plan::parse(int argc, char** argv) {
       sets.push_back(argv[++i]);
     } else if (s == "--retry-failed") {
       retry_failed = true;
+    } else if (s == "--mps") {
+      mps = true;
     } else if (!s.empty() && s[0] == '-') {
       std::fprintf(stderr, "error: unknown sweep option '%s'\n", s.c_str());
       return 2;
@@ -247,7 +249,7 @@ int Plan::parse(int argc, char** argv) {
   if (deck.empty() || axes.empty()) {
     std::fprintf(stderr,
                  "usage: peritherm sweep DECK --grid key=v1,v2,... [--grid ...] [-j N] [-o DIR] [--set k=v] "
-                 "[--retry-failed]\n");
+                 "[--retry-failed] [--mps]\n");
     return 2;
   }
   if (!fs::exists(deck)) {
@@ -371,6 +373,21 @@ int Plan::finish(const std::vector<std::optional<Outcome>>& outcome, std::size_t
                interrupted ? "; interrupted: run the same command again to continue" : "");
   if (interrupted) return 3;
   return n["completed"] == cases.size() ? 0 : 1;
+}
+
+// Does any case run on the cuda backend (the deck with the sweep's --set, or a grid value)?
+bool uses_cuda(const Plan& plan) {
+  for (const auto& a : plan.axes)
+    if (a.key == "execution.backend")
+      for (const auto& v : a.values)
+        if (v == "cuda") return true;
+  try {
+    Registry reg;
+    register_builtin_plugins(reg);
+    return load_deck(plan.deck, plan.sets, reg).execution.string("backend") == "cuda";
+  } catch (const std::exception&) {
+    return false;  // parse() validated the deck; a failure here only costs the note
+  }
 }
 
 // ---------------------------------------------------------------------------
@@ -550,12 +567,29 @@ int sweep_command(int argc, char** argv) {
   sweep::Plan plan;
   if (int rc = plan.parse(argc, argv)) return rc;
 #ifdef PERITHERM_HAVE_MPI
-  if (sweep::launched_under_mpi()) return sweep::run_mpi(plan);
+  if (sweep::launched_under_mpi()) {
+    if (plan.mps) {
+      std::fprintf(stderr, "error: --mps starts one MPS daemon for one machine's GPU: not under mpirun/srun (start "
+                           "one a node with nvidia-cuda-mps-control -d before the launch); no case was run\n");
+      return 2;
+    }
+    return sweep::run_mpi(plan);
+  }
 #endif
   sweep::install_signal_handlers();
   if (int rc = plan.lock_folder()) return rc;
   sweep::Executor ex(plan, plan.jobs);
-  return sweep::run_local(plan, ex);
+  sweep::MpsDaemon mps;
+  if (plan.mps) {
+    if (int rc = mps.start(plan.out, ex)) return rc;
+  } else if (plan.jobs > 1 && sweep::uses_cuda(plan)) {
+    std::fprintf(stderr, "[sweep] note: %d cases at once on the cuda backend share the GPU by time slicing (0.69x "
+                         "the cases an hour of one at a time on an H100); --mps runs their kernels at once (2.2-3.3x "
+                         "at N = 8: docs/performance.md)\n", plan.jobs);
+  }
+  const int rc = sweep::run_local(plan, ex);
+  mps.stop();
+  return rc;
 }
 
 }  // namespace peritherm

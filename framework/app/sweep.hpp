@@ -35,6 +35,7 @@ struct Plan {
   std::vector<std::vector<std::string>> cases;
   int jobs = 1;  // cases at once (per rank under MPI)
   bool retry_failed = false;
+  bool mps = false;  // --mps: the sweep's own CUDA MPS daemon (sweep_mps.cpp)
   int folder_lock = -1;
 
   int parse(int argc, char** argv);  // 0 or an exit code
@@ -78,12 +79,33 @@ class Executor {
   std::vector<Child> running_;
 };
 
+// peritherm sweep --mps (sweep_mps.cpp): the sweep's own CUDA MPS control daemon, so that its cases'
+// kernels share the one GPU at once instead of in time slices (docs/performance.md, session 25).
+class MpsDaemon {
+ public:
+  MpsDaemon() = default;
+  MpsDaemon(const MpsDaemon&) = delete;
+  MpsDaemon& operator=(const MpsDaemon&) = delete;
+  ~MpsDaemon();
+  // Starts it (log under out/mps_log) and gives every case started after its folders: 0, or 2 with the
+  // reason on stderr (no control program on PATH, no folder, the daemon did not start).
+  int start(const fs::path& out, Executor& ex);
+  void stop();  // tells it to quit (idempotent)
+
+ private:
+  int control(const std::vector<std::string>& args, const std::string& input) const;
+  std::string exe_;
+  fs::path pipe_dir_, log_dir_;
+  bool running_ = false;
+};
+
 extern volatile std::sig_atomic_t g_signal;        // the last SIGINT/SIGTERM received
 extern volatile std::sig_atomic_t g_signal_count;  // how many
 void install_signal_handlers();
 void sleep_ms(int ms);
 std::map<std::string, std::string> read_summary(const fs::path& p);
 int run_local(Plan& plan, Executor& ex);
+bool uses_cuda(const Plan& plan);  // a case on the cuda backend (the deck with --set, or a grid value)
 #ifdef PERITHERM_HAVE_MPI
 bool launched_under_mpi();
 int run_mpi(Plan& plan);

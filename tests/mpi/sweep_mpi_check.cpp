@@ -137,6 +137,21 @@ TEST_CASE("mpirun sweep: a failing case is recorded and the others run", "[mpi][
   CHECK(rows[3].status == "completed");
 }
 
+// --mps starts one daemon for one machine's GPU (sweep_mps.cpp): under mpirun it is refused before
+// any case runs (one daemon a node is the user's to start before the launch).
+TEST_CASE("mpirun sweep: --mps is refused before any case runs", "[mpi][faults]") {
+  const fs::path d = tmp("mpi_mps");
+  std::ofstream(d / "slow.yaml") << deck(3);
+  const std::vector<std::string> args = {"sweep", (d / "slow.yaml").string(), "--grid", "solver.max_iterations=100,200",
+                                         "--mps", "-o", (d / "s").string()};
+  const int rc = mpirun_sync(2, args, d / "mpi.log");
+  const std::string log = read(d / "mpi.log");
+  INFO(log);
+  CHECK(rc == 2);
+  CHECK_THAT(log, Catch::Contains("--mps starts one MPS daemon"));
+  CHECK_FALSE(fs::exists(d / "s" / "sweep.csv"));
+}
+
 int main(int argc, char** argv) {
 #if !PERITHERM_HAVE_MPI
   std::puts("SKIP: this build has no MPI (find_package(MPI) found none at configure time)");

@@ -122,6 +122,65 @@ TEST_CASE("sweep runs cases in parallel and skips finished ones on restart", "[c
   CHECK_THAT(again.out, Catch::Contains("4 cases: 0 run, 4 skipped"));
 }
 
+// --mps (framework/app/sweep_mps.cpp): the sweep starts its own CUDA MPS control daemon before the
+// first case (`nvidia-cuda-mps-control -d` with CUDA_MPS_PIPE_DIRECTORY and CUDA_MPS_LOG_DIRECTORY
+// set) and tells it to quit after the last (`quit` on the control program's input, the same folders);
+// without the control program on PATH, or when the daemon does not start, it runs no case (exit 2).
+// A fake control program records what it was given (no GPU needed).
+TEST_CASE("sweep --mps starts its own MPS daemon, stops it after the cases, and runs no case without one",
+          "[cli][sweep]") {
+  const fs::path d = tmp("sweep_mps");
+  std::ofstream(d / "tiny.yaml") << kTiny;
+  fs::create_directories(d / "bin");
+  const fs::path fake = d / "bin" / "nvidia-cuda-mps-control", calls = d / "calls.txt";
+  {
+    std::ofstream f(fake);
+    f << "#!/bin/sh\n{ echo \"args:$*\"; echo \"pipe:$CUDA_MPS_PIPE_DIRECTORY\"; echo \"log:$CUDA_MPS_LOG_DIRECTORY\";"
+         " [ -z \"$1\" ] && echo \"stdin:$(cat)\"; } >> "
+      << calls.string() << "\nexit ${FAKE_MPS_RC:-0}\n";
+  }
+  fs::permissions(fake, fs::perms::owner_all);
+  const std::string grid = " --grid thermal.T_gap=150,250 -j 2 --mps -o ";
+  auto with_path = [&](const std::string& pre, const std::string& args) {
+    return peritherm_test::shell(pre + "PATH=" + (d / "bin").string() + ":/usr/bin:/bin " + PERITHERM_EXE + " " + args);
+  };
+  Result r = with_path("", "sweep " + (d / "tiny.yaml").string() + grid + (d / "s").string());
+  INFO(r.out);
+  REQUIRE(r.rc == 0);
+  CHECK_THAT(r.out, Catch::Contains("2 cases: 2 run, 0 skipped"));
+  CHECK_THAT(r.out, Catch::Contains("CUDA MPS daemon started"));
+  const std::string c = read(calls);
+  INFO(c);
+  // the start, then the quit, both with the sweep's folders: a fresh pipe folder, the log in the sweep's
+  const auto start = c.find("args:-d\n"), quit = c.find("stdin:quit");
+  REQUIRE(start != std::string::npos);
+  REQUIRE(quit != std::string::npos);
+  CHECK(start < quit);
+  CHECK_THAT(c, Catch::Contains("pipe:/tmp/peritherm-mps-"));
+  CHECK_THAT(c, Catch::Contains("log:" + (d / "s" / "mps_log").string()));
+  const auto p0 = c.find("pipe:"), p1 = c.rfind("pipe:");
+  CHECK(c.substr(p0, c.find('\n', p0) - p0) == c.substr(p1, c.find('\n', p1) - p1));  // one daemon
+  // the pipe folder is gone after the sweep (the fake daemon leaves nothing in it)
+  const std::string pipe = c.substr(p0 + 5, c.find('\n', p0) - p0 - 5);
+  CHECK_FALSE(fs::exists(pipe));
+
+  // the daemon does not start: no case runs
+  fs::remove(calls);
+  Result bad = with_path("FAKE_MPS_RC=3 ", "sweep " + (d / "tiny.yaml").string() + grid + (d / "s_bad").string());
+  CHECK(bad.rc == 2);
+  CHECK_THAT(bad.out, Catch::Contains("exited with status 3"));
+  CHECK_THAT(bad.out, Catch::Contains("no case was run"));
+  CHECK_FALSE(fs::exists(d / "s_bad" / "sweep.csv"));
+  CHECK(read(calls).find("stdin:quit") == std::string::npos);  // nothing to stop
+
+  // no control program on PATH: no case runs
+  Result none = peritherm_test::shell("PATH=/usr/bin:/bin " + std::string(PERITHERM_EXE) + " sweep " +
+                                      (d / "tiny.yaml").string() + grid + (d / "s_none").string());
+  CHECK(none.rc == 2);
+  CHECK_THAT(none.out, Catch::Contains("nvidia-cuda-mps-control is not on PATH"));
+  CHECK_FALSE(fs::exists(d / "s_none" / "sweep.csv"));
+}
+
 TEST_CASE("the quick quench deck runs end to end with its recorded crack type", "[cli][quick]") {
   // inputs/quick/quench_quick.yaml (the README's first command): 4256 nodes, 400
   // steps with the fast solver (linear_pcg, AMG, amg_lag 20; about 8 s of CPU).
