@@ -220,6 +220,7 @@ int Plan::parse(int argc, char** argv) {
       axes.push_back(a);
     } else if (s == "-j") {
       try {
+        jobs_given = true;
         jobs = std::stoi(argv[++i]);
       } catch (...) {
         jobs = 0;
@@ -578,10 +579,14 @@ int sweep_command(int argc, char** argv) {
 #endif
   sweep::install_signal_handlers();
   if (int rc = plan.lock_folder()) return rc;
+  // --mps without -j: 8 cases at once, the best of N = 1, 2, 4, 8 measured on an H100 (session 25:
+  // 3.3x the cases an hour of one at a time at 67,500 nodes, 2.2x at 405,000)
+  if (plan.mps && !plan.jobs_given) plan.jobs = 8;
   sweep::Executor ex(plan, plan.jobs);
   sweep::MpsDaemon mps;
   if (plan.mps) {
     if (int rc = mps.start(plan.out, ex)) return rc;
+    std::fprintf(stderr, "[sweep] %d cases at once%s\n", plan.jobs, plan.jobs_given ? "" : " (--mps's default)");
   } else if (plan.jobs > 1 && sweep::uses_cuda(plan)) {
     std::fprintf(stderr, "[sweep] note: %d cases at once on the cuda backend share the GPU by time slicing (0.69x "
                          "the cases an hour of one at a time on an H100); --mps runs their kernels at once (2.2-3.3x "

@@ -34,6 +34,7 @@ struct Plan {
   std::vector<std::string> grid_specs;  // the --grid arguments as given (validate_sweep_grid)
   std::vector<std::vector<std::string>> cases;
   int jobs = 1;  // cases at once (per rank under MPI)
+  bool jobs_given = false;  // -j on the command line (else --mps makes it 8)
   bool retry_failed = false;
   bool mps = false;  // --mps: the sweep's own CUDA MPS daemon (sweep_mps.cpp)
   int folder_lock = -1;

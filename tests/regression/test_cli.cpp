@@ -164,6 +164,15 @@ TEST_CASE("sweep --mps starts its own MPS daemon, stops it after the cases, and 
   const std::string pipe = c.substr(p0 + 5, c.find('\n', p0) - p0 - 5);
   CHECK_FALSE(fs::exists(pipe));
 
+  // --mps without -j: 8 cases at once (the measured best), the same daemon start and quit
+  fs::remove(calls);
+  Result dflt = with_path("", "sweep " + (d / "tiny.yaml").string() + " --grid thermal.T_gap=150,250 --mps -o " +
+                                  (d / "s_default").string());
+  INFO(dflt.out);
+  CHECK(dflt.rc == 0);
+  CHECK_THAT(dflt.out, Catch::Contains("8 cases at once (--mps's default)"));
+  CHECK(read(calls).find("stdin:quit") != std::string::npos);
+
   // the daemon does not start: no case runs
   fs::remove(calls);
   Result bad = with_path("FAKE_MPS_RC=3 ", "sweep " + (d / "tiny.yaml").string() + grid + (d / "s_bad").string());
