@@ -11,7 +11,8 @@
 // The daemon's pipe folder is a fresh /tmp/peritherm-mps-XXXXXX (a Unix socket's path must stay short),
 // its log folder DIR/mps_log; both go to the cases as CUDA_MPS_PIPE_DIRECTORY and
 // CUDA_MPS_LOG_DIRECTORY. A sweep killed by SIGKILL cannot stop its daemon: the start message names
-// the command that does.
+// the command that does, and the pipe folder's name stays in DIR/mps_log/pipe_dir, so that the next
+// --mps sweep into DIR tells that daemon to quit before it starts its own.
 #include <spawn.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -20,6 +21,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <fstream>
 #include <string>
 #include <system_error>
 #include <vector>
@@ -116,6 +118,22 @@ int MpsDaemon::start(const fs::path& out, Executor& ex) {
     fs::remove_all(pipe_dir_, ec);
     return 2;
   }
+  // a daemon left by a killed sweep into the same folder: told to quit first
+  const fs::path record = log_dir_ / "pipe_dir";
+  {
+    std::ifstream in(record);
+    std::string old;
+    if (std::getline(in, old) && !old.empty() && old.rfind("/tmp/peritherm-mps-", 0) == 0 && fs::exists(old, ec)) {
+      const fs::path mine = pipe_dir_;
+      pipe_dir_ = old;
+      const int q = control({}, "quit\n");
+      std::fprintf(stderr, "[sweep] --mps: the MPS daemon of an earlier sweep into this folder (pipe %s) told to quit "
+                   "(status %d)\n", old.c_str(), q);
+      for (int i = 0; i < 50 && !fs::is_empty(old, ec) && !ec; ++i) sleep_ms(100);
+      fs::remove_all(old, ec);
+      pipe_dir_ = mine;
+    }
+  }
   const int rc = control({"-d"}, "");
   if (rc != 0) {
     std::fprintf(stderr, "error: --mps: `%s -d` %s; its log: %s; no case was run\n", exe_.c_str(),
@@ -125,6 +143,7 @@ int MpsDaemon::start(const fs::path& out, Executor& ex) {
     return 2;
   }
   running_ = true;
+  std::ofstream(record) << pipe_dir_.string() << "\n";
   ex.set_env("CUDA_MPS_PIPE_DIRECTORY", pipe_dir_.string());
   ex.set_env("CUDA_MPS_LOG_DIRECTORY", log_dir_.string());
   std::fprintf(stderr,
@@ -152,6 +171,7 @@ void MpsDaemon::stop() {
   }
   std::error_code ec;
   fs::remove(pipe_dir_, ec);
+  if (rc == 0) fs::remove(log_dir_ / "pipe_dir", ec);  // nothing left for a later sweep to stop
 }
 
 }  // namespace peritherm::sweep

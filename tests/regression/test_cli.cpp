@@ -10,6 +10,8 @@
 #include <sstream>
 #include <string>
 
+#include <unistd.h>
+
 #include "support/shell.hpp"
 
 namespace fs = std::filesystem;
@@ -163,6 +165,27 @@ TEST_CASE("sweep --mps starts its own MPS daemon, stops it after the cases, and 
   // the pipe folder is gone after the sweep (the fake daemon leaves nothing in it)
   const std::string pipe = c.substr(p0 + 5, c.find('\n', p0) - p0 - 5);
   CHECK_FALSE(fs::exists(pipe));
+
+  CHECK_FALSE(fs::exists(d / "s" / "mps_log" / "pipe_dir"));  // stopped: nothing left for a later sweep
+
+  // a daemon left by a killed sweep into the same folder (its pipe folder named in mps_log/pipe_dir):
+  // the next --mps sweep there tells it to quit, then starts its own
+  const fs::path stale = "/tmp/peritherm-mps-stale-" + std::to_string(::getpid());
+  fs::create_directories(stale);
+  std::ofstream(stale / "control") << "";
+  std::ofstream(d / "s" / "mps_log" / "pipe_dir") << stale.string() << "\n";
+  fs::remove(calls);
+  Result again = with_path("", "sweep " + (d / "tiny.yaml").string() + grid + (d / "s").string());
+  INFO(again.out);
+  CHECK(again.rc == 0);
+  CHECK_THAT(again.out, Catch::Contains("the MPS daemon of an earlier sweep into this folder"));
+  const std::string c2 = read(calls);
+  INFO(c2);
+  const auto q_old = c2.find("pipe:" + stale.string()), d_new = c2.find("args:-d\n");
+  REQUIRE(q_old != std::string::npos);
+  REQUIRE(d_new != std::string::npos);
+  CHECK(q_old < d_new);  // the old daemon told to quit before the new one starts
+  CHECK_FALSE(fs::exists(stale));
 
   // --mps without -j: 8 cases at once (the measured best), the same daemon start and quit
   fs::remove(calls);
