@@ -13,6 +13,8 @@
 #include <filesystem>
 #include <iostream>
 
+#include "app/commands.hpp"
+
 extern char** environ;
 
 namespace peritherm {
@@ -35,8 +37,15 @@ bool is_file(const fs::path& p) {
   return fs::is_regular_file(p, ec);
 }
 
-// First executable `name` on the PATH (as execvp would find it), or "".
-std::string on_path(const std::string& name) {
+std::string canonical_or(const std::string& p) {
+  std::error_code ec;
+  const fs::path c = fs::canonical(p, ec);
+  return ec ? p : c.string();
+}
+
+}  // namespace
+
+std::string executable_on_path(const std::string& name) {
   if (name.find('/') != std::string::npos) return ::access(name.c_str(), X_OK) == 0 && is_file(name) ? name : "";
   const char* path = std::getenv("PATH");
   std::string s = path ? path : "/usr/local/bin:/usr/bin:/bin";
@@ -51,14 +60,6 @@ std::string on_path(const std::string& name) {
   }
   return "";
 }
-
-std::string canonical_or(const std::string& p) {
-  std::error_code ec;
-  const fs::path c = fs::canonical(p, ec);
-  return ec ? p : c.string();
-}
-
-}  // namespace
 
 std::string plot_script_path(std::string* tried) {
   std::vector<fs::path> cands;
@@ -105,7 +106,7 @@ int run_plot_tool(const std::vector<std::string>& args, std::string* why) {
   std::string report;
   std::vector<std::string> seen;
   for (const std::string& interp : interps) {
-    const std::string found = on_path(interp);
+    const std::string found = executable_on_path(interp);
     std::string label = interp;
     if (found.empty()) {
       report += (report.empty() ? "" : "; ") + label + ": not found";

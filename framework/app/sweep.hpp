@@ -94,7 +94,8 @@ class MpsDaemon {
   void stop();  // tells it to quit (idempotent)
 
  private:
-  int control(const std::vector<std::string>& args, const std::string& input) const;
+  int control(const fs::path& pipe, const std::vector<std::string>& args, const std::string& input) const;
+  int quit(const fs::path& pipe) const;  // the daemon of `pipe` told to quit, its folder removed
   std::string exe_;
   fs::path pipe_dir_, log_dir_;
   bool running_ = false;

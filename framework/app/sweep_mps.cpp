@@ -26,41 +26,25 @@
 #include <system_error>
 #include <vector>
 
+#include "app/commands.hpp"
 #include "app/sweep.hpp"
 
 extern char** environ;
 
 namespace peritherm::sweep {
 
-namespace {
-
-std::string find_on_path(const std::string& name) {
-  const char* p = std::getenv("PATH");
-  const std::string path = p ? p : "/usr/bin:/bin";
-  std::size_t a = 0;
-  while (a <= path.size()) {
-    const std::size_t b = std::min(path.find(':', a), path.size());
-    const fs::path c = fs::path(b > a ? path.substr(a, b - a) : ".") / name;
-    if (::access(c.c_str(), X_OK) == 0) return c.string();
-    a = b + 1;
-  }
-  return {};
-}
-
-}  // namespace
-
 MpsDaemon::~MpsDaemon() { stop(); }
 
-// Runs the control program with `args`, the daemon's two folders in its environment and `input` on
-// its standard input; its exit status (-1: could not start it).
-int MpsDaemon::control(const std::vector<std::string>& args, const std::string& input) const {
+// Runs the control program with `args`, the daemon of pipe folder `pipe` (and the log folder) in its
+// environment and `input` on its standard input; its exit status (-1: could not start it).
+int MpsDaemon::control(const fs::path& pipe, const std::vector<std::string>& args, const std::string& input) const {
   std::vector<std::string> env;
   for (char** e = environ; *e; ++e) {
     const std::string s = *e;
     if (s.rfind("CUDA_MPS_PIPE_DIRECTORY=", 0) == 0 || s.rfind("CUDA_MPS_LOG_DIRECTORY=", 0) == 0) continue;
     env.push_back(s);
   }
-  env.push_back("CUDA_MPS_PIPE_DIRECTORY=" + pipe_dir_.string());
+  env.push_back("CUDA_MPS_PIPE_DIRECTORY=" + pipe.string());
   env.push_back("CUDA_MPS_LOG_DIRECTORY=" + log_dir_.string());
   std::vector<std::string> argv = {exe_};
   argv.insert(argv.end(), args.begin(), args.end());
@@ -96,8 +80,19 @@ int MpsDaemon::control(const std::vector<std::string>& args, const std::string& 
   return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + (WIFSIGNALED(status) ? WTERMSIG(status) : 0);
 }
 
+// Tells the daemon of pipe folder `pipe` to quit and removes the folder once the daemon has emptied it
+// (its socket goes as it exits; a daemon still shutting down after 5 s leaves it, a few bytes under
+// /tmp); the control program's status.
+int MpsDaemon::quit(const fs::path& pipe) const {
+  const int rc = control(pipe, {}, "quit\n");
+  std::error_code ec;
+  for (int i = 0; i < 50 && !fs::is_empty(pipe, ec) && !ec; ++i) sleep_ms(100);
+  fs::remove(pipe, ec);
+  return rc;
+}
+
 int MpsDaemon::start(const fs::path& out, Executor& ex) {
-  exe_ = find_on_path("nvidia-cuda-mps-control");
+  exe_ = executable_on_path("nvidia-cuda-mps-control");
   if (exe_.empty()) {
     std::fprintf(stderr,
                  "error: --mps: nvidia-cuda-mps-control is not on PATH (the NVIDIA driver's utilities); without "
@@ -124,17 +119,13 @@ int MpsDaemon::start(const fs::path& out, Executor& ex) {
     std::ifstream in(record);
     std::string old;
     if (std::getline(in, old) && !old.empty() && old.rfind("/tmp/peritherm-mps-", 0) == 0 && fs::exists(old, ec)) {
-      const fs::path mine = pipe_dir_;
-      pipe_dir_ = old;
-      const int q = control({}, "quit\n");
+      const int q = quit(old);
       std::fprintf(stderr, "[sweep] --mps: the MPS daemon of an earlier sweep into this folder (pipe %s) told to quit "
                    "(status %d)\n", old.c_str(), q);
-      for (int i = 0; i < 50 && !fs::is_empty(old, ec) && !ec; ++i) sleep_ms(100);
-      fs::remove_all(old, ec);
-      pipe_dir_ = mine;
+      fs::remove_all(old, ec);  // what a daemon that had gone without quitting left
     }
   }
-  const int rc = control({"-d"}, "");
+  const int rc = control(pipe_dir_, {"-d"}, "");
   if (rc != 0) {
     std::fprintf(stderr, "error: --mps: `%s -d` %s; its log: %s; no case was run\n", exe_.c_str(),
                  rc < 0 ? "could not be started" : ("exited with status " + std::to_string(rc)).c_str(),
@@ -156,21 +147,13 @@ int MpsDaemon::start(const fs::path& out, Executor& ex) {
 void MpsDaemon::stop() {
   if (!running_) return;
   running_ = false;
-  const int rc = control({}, "quit\n");
+  const int rc = quit(pipe_dir_);
   if (rc != 0)
     std::fprintf(stderr, "warning: --mps: telling the MPS daemon to quit failed (status %d); stop it with: echo quit | "
                  "CUDA_MPS_PIPE_DIRECTORY=%s %s\n", rc, pipe_dir_.c_str(), exe_.c_str());
   else
     std::fprintf(stderr, "[sweep] CUDA MPS daemon told to quit\n");
-  // the daemon removes its socket as it exits; the folder goes when it is empty (a daemon still
-  // shutting down keeps it a moment: then it stays, a few bytes under /tmp)
-  for (int i = 0; i < 50; ++i) {
-    std::error_code ec;
-    if (fs::is_empty(pipe_dir_, ec) || ec) break;
-    sleep_ms(100);
-  }
   std::error_code ec;
-  fs::remove(pipe_dir_, ec);
   if (rc == 0) fs::remove(log_dir_ / "pipe_dir", ec);  // nothing left for a later sweep to stop
 }
 
