@@ -122,67 +122,81 @@ __device__ __forceinline__ void dense_row(int row, int n, const double* Ainv, co
   if (lane == 0) x[row] = v;
 }
 
-// Levels >= 1: three lanes a node (or an aggregate), one for each of its rows (dofs), 32 nodes a block of
-// kC threads: the rows are independent sums in the CPU twin's order (gmg_law.hpp's *_row functions), so
-// the same numbers as a thread a node, with three times the threads. At 67,500 nodes (Fig. 5c) level 1
-// has 7,500 nodes, 30 blocks of a thread a node for 132 multiprocessors: its residual and smoother took
-// 15-16 us each for 13.5 MB of operator (ncu, H100, session 24 call 3).
+// Levels >= 1: a thread a row, row k of a level being dof k % 3 of node (or aggregate) k / 3: the rows are
+// independent sums in the CPU twin's order (gmg_law.hpp's *_row functions), so the same numbers as a thread
+// a node, with three times the threads. At 67,500 nodes (Fig. 5c) level 1 has 7,500 nodes, 30 blocks of a
+// thread a node for 132 multiprocessors: its residual and smoother took 15-16 us each for 13.5 MB of
+// operator (ncu, H100, session 24 call 3). The steps of row k below serve the per-level kernels (k the
+// thread's index; kC a multiple of 3, so a node's three rows share a block) and the one-block tail (k_tail:
+// a loop over the rows).
 constexpr int kC = 96;
-int cblocks(long long nodes) { return static_cast<int>((nodes + kC / 3 - 1) / (kC / 3)); }
-__device__ __forceinline__ long long node3() { return blockIdx.x * static_cast<long long>(kC / 3) + threadIdx.x / 3; }
-__device__ __forceinline__ int row3() { return static_cast<int>(threadIdx.x % 3); }
+int cblocks(long long nodes) { return static_cast<int>((3 * nodes + kC - 1) / kC); }
+__device__ __forceinline__ long long row_index() { return blockIdx.x * static_cast<long long>(kC) + threadIdx.x; }
+
+__device__ __forceinline__ void first_row(long long k, const double* inv, double om, const double* b, double* x) {
+  x[k] = coarse_first_row(inv + 9 * (k / 3), static_cast<int>(k % 3), om, b + 3 * (k / 3));
+}
+__device__ __forceinline__ double resid_row(const CoarseOp& c, long long k, const double* x, const double* b) {
+  return coarse_residual_row(c, k / 3, static_cast<int>(k % 3), x, b);
+}
+// y_k from x_k and the node's three residual rows r3
+__device__ __forceinline__ void smooth_row(long long k, const double* inv, double om, const double* x,
+                                          const double* r3, double* y) {
+  y[k] = coarse_smooth_row(inv + 9 * (k / 3), static_cast<int>(k % 3), om, x[k], r3[0], r3[1], r3[2]);
+}
+// row k of rc: component k % 3 of aggregate k / 3 of the next level (cnx aggregates a row)
+__device__ __forceinline__ void restrict_row(long long k, int cnx, int a, int nxl, int nyl, const double* Pl,
+                                            const double* r, double* rc) {
+  const long long J = k / 3;
+  rc[k] = restrict_coarse_row(static_cast<int>(J % cnx), static_cast<int>(J / cnx), a, nxl, nyl, Pl, r,
+                              static_cast<int>(k % 3));
+}
+__device__ __forceinline__ void prolong_row(long long k, int a, int nxl, const double* Pl, const double* xc, int cnx,
+                                           double alpha, double* x) {
+  prolong_coarse_row(k / 3, static_cast<int>(k % 3), a, nxl, Pl, xc, cnx, alpha, x);
+}
 
 __global__ void __launch_bounds__(kC) k_firstc(const int* active, long long nodes, const double* inv, double om,
                                                const double* b, double* x) {
   if (skip(active)) return;
-  const long long p = node3();
-  if (p >= nodes) return;
-  const int t = row3();
-  x[3 * p + t] = coarse_first_row(inv + 9 * p, t, om, b + 3 * p);
+  const long long k = row_index();
+  if (k < 3 * nodes) first_row(k, inv, om, b, x);
 }
-// each lane its row of r, then its row of y from the node's three (shared memory)
+// each thread its row of r, then its row of y from the node's three (shared memory)
 __global__ void __launch_bounds__(kC) k_sweepc(const int* active, CoarseOp c, const double* inv, double om,
                                                const double* x, const double* b, double* y) {
   if (skip(active)) return;  // block-uniform
   __shared__ double rs[kC];
-  const long long p = node3(), nodes = static_cast<long long>(c.nx) * c.ny;
-  const int t = row3();
-  rs[threadIdx.x] = p < nodes ? coarse_residual_row(c, p, t, x, b) : 0.0;
+  const long long k = row_index(), rows = 3 * static_cast<long long>(c.nx) * c.ny;
+  rs[threadIdx.x] = k < rows ? resid_row(c, k, x, b) : 0.0;
   __syncthreads();
-  if (p >= nodes) return;
-  const double* r = rs + (threadIdx.x - t);
-  y[3 * p + t] = coarse_smooth_row(inv + 9 * p, t, om, x[3 * p + t], r[0], r[1], r[2]);
+  if (k < rows) smooth_row(k, inv, om, x, rs + (threadIdx.x - k % 3), y);
 }
 __global__ void __launch_bounds__(kC) k_residc(const int* active, CoarseOp c, const double* x, const double* b,
                                                double* r) {
   if (skip(active)) return;
-  const long long p = node3();
-  if (p >= static_cast<long long>(c.nx) * c.ny) return;
-  const int t = row3();
-  r[3 * p + t] = coarse_residual_row(c, p, t, x, b);
+  const long long k = row_index();
+  if (k < 3 * static_cast<long long>(c.nx) * c.ny) r[k] = resid_row(c, k, x, b);
 }
 __global__ void __launch_bounds__(kC) k_restrict0(const int* active, long long nc, int cnx, int a, int nx, int ny,
                                                   const double* P0, const double* r, double* rc) {
   if (skip(active)) return;
-  const long long J = node3();
-  if (J >= nc) return;
-  const int d = row3();
-  rc[3 * J + d] = restrict_fine_row(static_cast<int>(J % cnx), static_cast<int>(J / cnx), a, nx, ny, P0, r, d);
+  const long long k = row_index(), J = k / 3;
+  if (k < 3 * nc)
+    rc[k] = restrict_fine_row(static_cast<int>(J % cnx), static_cast<int>(J / cnx), a, nx, ny, P0, r,
+                              static_cast<int>(k % 3));
 }
 __global__ void __launch_bounds__(kC) k_restrictc(const int* active, long long nc, int cnx, int a, int nxl, int nyl,
                                                   const double* Pl, const double* r, double* rc) {
   if (skip(active)) return;
-  const long long J = node3();
-  if (J >= nc) return;
-  const int d = row3();
-  rc[3 * J + d] = restrict_coarse_row(static_cast<int>(J % cnx), static_cast<int>(J / cnx), a, nxl, nyl, Pl, r, d);
+  const long long k = row_index();
+  if (k < 3 * nc) restrict_row(k, cnx, a, nxl, nyl, Pl, r, rc);
 }
 __global__ void __launch_bounds__(kC) k_prolongc(const int* active, long long nodes, int a, int nxl, const double* Pl,
                                                  const double* xc, int cnx, double alpha, double* x) {
   if (skip(active)) return;
-  const long long p = node3();
-  if (p >= nodes) return;
-  prolong_coarse_row(p, row3(), a, nxl, Pl, xc, cnx, alpha, x);
+  const long long k = row_index();
+  if (k < 3 * nodes) prolong_row(k, a, nxl, Pl, xc, cnx, alpha, x);
 }
 // x = Ainv b, one warp per row
 __global__ void k_dense(const int* active, int n, const double* Ainv, const double* b, double* x) {
@@ -217,8 +231,8 @@ __global__ void k_axpy1(const int* active, long long n, const double* a, double*
 // levels cost launches only (tail_nodes 128, the default: -0.33 s).
 constexpr int kTailThreads = 1024, kTailNodes = 1024;  // kTailNodes: gmg_tail's largest value
 
-// The block's threads run a step as a loop over the level's rows, a row a thread as the per-level kernels
-// (the same *_row functions); a sweep's residual rows wait in shared memory for the node's three.
+// The block's threads run a step as a loop over the level's rows with the per-level kernels' row steps
+// (first_row, ...); a sweep's residual rows wait in shared memory for the node's three.
 __global__ void __launch_bounds__(kTailThreads) k_tail(const int* active, const TailOp* ops, int nops, int a,
                                                        double om, double scale, const double* coarse_inv) {
   if (skip(active)) return;  // block-uniform
@@ -229,34 +243,24 @@ __global__ void __launch_bounds__(kTailThreads) k_tail(const int* active, const 
     const CoarseOp co{o.nx, o.ny, o.r, o.A};
     switch (o.kind) {
       case TailOp::First:
-        for (long long k = threadIdx.x; k < rows; k += blockDim.x)
-          o.out[k] = coarse_first_row(o.inv + 9 * (k / 3), static_cast<int>(k % 3), om, o.b + 3 * (k / 3));
+        for (long long k = threadIdx.x; k < rows; k += blockDim.x) first_row(k, o.inv, om, o.b, o.out);
         break;
       case TailOp::Sweep:
-        for (long long k = threadIdx.x; k < rows; k += blockDim.x)
-          rs[k] = coarse_residual_row(co, k / 3, static_cast<int>(k % 3), o.in, o.b);
+        for (long long k = threadIdx.x; k < rows; k += blockDim.x) rs[k] = resid_row(co, k, o.in, o.b);
         __syncthreads();
-        for (long long k = threadIdx.x; k < rows; k += blockDim.x) {
-          const double* r = rs + 3 * (k / 3);
-          o.out[k] = coarse_smooth_row(o.inv + 9 * (k / 3), static_cast<int>(k % 3), om, o.in[k], r[0], r[1], r[2]);
-        }
+        for (long long k = threadIdx.x; k < rows; k += blockDim.x)
+          smooth_row(k, o.inv, om, o.in, rs + 3 * (k / 3), o.out);
         break;
       case TailOp::Resid:
-        for (long long k = threadIdx.x; k < rows; k += blockDim.x)
-          o.out[k] = coarse_residual_row(co, k / 3, static_cast<int>(k % 3), o.in, o.b);
+        for (long long k = threadIdx.x; k < rows; k += blockDim.x) o.out[k] = resid_row(co, k, o.in, o.b);
         break;
-      case TailOp::Restrict: {
-        const long long nc = static_cast<long long>(o.cnx) * o.cny;
-        for (long long k = threadIdx.x; k < 3 * nc; k += blockDim.x) {
-          const long long J = k / 3;
-          o.out[k] = restrict_coarse_row(static_cast<int>(J % o.cnx), static_cast<int>(J / o.cnx), a, o.nx, o.ny, o.P,
-                                         o.in, static_cast<int>(k % 3));
-        }
+      case TailOp::Restrict:
+        for (long long k = threadIdx.x; k < 3 * static_cast<long long>(o.cnx) * o.cny; k += blockDim.x)
+          restrict_row(k, o.cnx, a, o.nx, o.ny, o.P, o.in, o.out);
         break;
-      }
       case TailOp::Prolong:
         for (long long k = threadIdx.x; k < rows; k += blockDim.x)
-          prolong_coarse_row(k / 3, static_cast<int>(k % 3), a, o.nx, o.P, o.in, o.cnx, scale, o.out);
+          prolong_row(k, a, o.nx, o.P, o.in, o.cnx, scale, o.out);
         break;
       case TailOp::Dense: {
         const int n = static_cast<int>(rows);
