@@ -44,6 +44,7 @@
 #include <ctime>
 #include <fstream>
 #include <sstream>
+#include <thread>
 
 #include "app/commands.hpp"
 #include "core/error.hpp"
@@ -410,6 +411,15 @@ void Executor::set_env(const std::string& key, const std::string& value) {
   env_.push_back(key + "=" + value);
 }
 
+std::string Executor::share_cores(unsigned sharers) {
+  const char* v = std::getenv("OMP_NUM_THREADS");
+  if (v && *v) return "";
+  const unsigned cores = std::max(1u, std::thread::hardware_concurrency());
+  const unsigned t = std::max(1u, cores / std::max(1u, sharers));
+  set_env("OMP_NUM_THREADS", std::to_string(t));
+  return "OMP_NUM_THREADS=" + std::to_string(t) + " per case";
+}
+
 std::optional<Outcome> Executor::start(std::size_t i) {
   const fs::path dir = plan_.case_dir(i);
   std::error_code ec;
@@ -583,6 +593,13 @@ int sweep_command(int argc, char** argv) {
   // 3.3x the cases an hour of one at a time at 67,500 nodes, 2.2x at 405,000)
   if (plan.mps && !plan.jobs_given) plan.jobs = 8;
   sweep::Executor ex(plan, plan.jobs);
+  // N cases at once share the cores (session 26: 8 cuda cases of 16 threads each on one H100's 16 cores
+  // ran 646 of 1600 steps in 450 s, their host phases 70-150 s where one case alone takes about 1 s)
+  if (plan.jobs > 1) {
+    const std::string t = ex.share_cores(static_cast<unsigned>(plan.jobs));
+    if (!t.empty()) std::fprintf(stderr, "[sweep] %s (%u cores, %d cases at once)\n", t.c_str(),
+                                 std::max(1u, std::thread::hardware_concurrency()), plan.jobs);
+  }
   sweep::MpsDaemon mps;
   if (plan.mps) {
     if (int rc = mps.start(plan.out, ex)) return rc;

@@ -34,7 +34,6 @@
 #include <cstdlib>
 #include <cstring>
 #include <sstream>
-#include <thread>
 
 #include "app/sweep.hpp"
 
@@ -110,12 +109,7 @@ void place(Executor& ex, const Plan& plan, int rank, int size) {
 #else
   line += std::to_string(gpus.size()) + " GPU(s) visible, but this build has no CUDA backend: cases run on the CPU";
 #endif
-  if (!env_set("OMP_NUM_THREADS")) {
-    const unsigned cores = std::max(1u, std::thread::hardware_concurrency());
-    const unsigned t = std::max(1u, cores / static_cast<unsigned>(lsize * plan.jobs));
-    ex.set_env("OMP_NUM_THREADS", std::to_string(t));
-    line += "; OMP_NUM_THREADS=" + std::to_string(t) + " per case";
-  }
+  if (const std::string t = ex.share_cores(static_cast<unsigned>(lsize * plan.jobs)); !t.empty()) line += "; " + t;
   if (rank == 0) {
     std::fprintf(stderr, "[sweep] MPI: %d ranks, %d case(s) at a time per rank\n[sweep]   %s\n", size, plan.jobs,
                  line.c_str());

@@ -9,6 +9,8 @@
 #include <fstream>
 #include <sstream>
 #include <string>
+#include <thread>
+#include <algorithm>
 
 #include <unistd.h>
 
@@ -109,10 +111,20 @@ TEST_CASE("sweep runs cases in parallel and skips finished ones on restart", "[c
   std::ofstream(d / "tiny.yaml") << kTiny;
   const std::string cmd = "sweep " + (d / "tiny.yaml").string() +
                           " --grid thermal.T_gap=150,250 --grid \"domain.width=3 mm,4 mm\" -j 2 -o " + (d / "s").string();
-  Result r = sh(cmd);
+  // OMP_NUM_THREADS unset: the 2 cases at once share the cores (each case's run.log names its threads)
+  Result r = peritherm_test::shell("env -u OMP_NUM_THREADS " + std::string(PERITHERM_EXE) + " " + cmd);
   INFO(r.out);
   REQUIRE(r.rc == 0);
   CHECK_THAT(r.out, Catch::Contains("4 cases: 4 run, 0 skipped"));
+  const unsigned share = std::max(1u, std::thread::hardware_concurrency() / 2);
+  CHECK_THAT(r.out, Catch::Contains("[sweep] OMP_NUM_THREADS=" + std::to_string(share) + " per case"));
+  int logs = 0;
+  for (const auto& e : fs::directory_iterator(d / "s" / "cases")) {
+    INFO(e.path());
+    CHECK_THAT(read(e.path() / "run.log"), Catch::Contains(" steps, " + std::to_string(share) + " threads;"));
+    ++logs;
+  }
+  CHECK(logs == 4);
   const std::string csv = read(d / "s" / "sweep.csv");
   CHECK_THAT(csv, Catch::StartsWith("thermal.T_gap,domain.width,crack.type"));
   int rows = 0;
@@ -122,6 +134,15 @@ TEST_CASE("sweep runs cases in parallel and skips finished ones on restart", "[c
   Result again = sh(cmd);
   CHECK(again.rc == 0);
   CHECK_THAT(again.out, Catch::Contains("4 cases: 0 run, 4 skipped"));
+  // OMP_NUM_THREADS set by the user: left as it is
+  Result own = peritherm_test::shell("OMP_NUM_THREADS=1 " + std::string(PERITHERM_EXE) + " sweep " +
+                                     (d / "tiny.yaml").string() + " --grid thermal.T_gap=150,250 -j 2 -o " +
+                                     (d / "s1").string());
+  INFO(own.out);
+  REQUIRE(own.rc == 0);
+  CHECK_THAT(own.out, !Catch::Contains("OMP_NUM_THREADS="));
+  for (const auto& e : fs::directory_iterator(d / "s1" / "cases"))
+    CHECK_THAT(read(e.path() / "run.log"), Catch::Contains(" steps, 1 threads;"));
 }
 
 // --mps (framework/app/sweep_mps.cpp): the sweep starts its own CUDA MPS control daemon before the
