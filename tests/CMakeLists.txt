@@ -67,7 +67,7 @@ endif()
 # cpu_batch: docs/scripts/cpu_batch.sh (paper cases on the CPU, resumable) with the built peritherm.
 # device_batch: tests/gpu/device_batch.sh with BACKEND=cpu (the estimate skip, cases one after the other).
 # device_batch_resume: a case cut by its limit goes on (--resume) in the next batch on the machine.
-foreach(g jobs csv fit ingest plot cpu_batch device_batch device_batch_resume)
+foreach(g jobs csv fit compare ingest plot cpu_batch device_batch device_batch_resume)
   if(PERITHERM_TEST_PYTHON)
     add_test(NAME paper_ensemble:${g}
       COMMAND ${PERITHERM_TEST_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/scripts/test_paper_ensemble.py ${g})

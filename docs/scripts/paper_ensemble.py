@@ -947,6 +947,93 @@ def cmd_plot(args):
     return 0
 
 
+# ---------------------------------------------------------------------------
+# compare: another sweep of the Fig. 6 grid against the stored points (the rule pre-registered in
+# docs/validation.md, "Pre-registered: Fig. 6 as one sweep of the fast path (session 26)")
+
+FIG6_SPEEDS = (0.05, 0.1, 0.2, 0.3, 0.4, 0.5)
+FIG6_WIDTHS = tuple(range(5, 19))
+
+
+def read_sweep_csv(path):
+    """{(v mm/s, w mm): row} of a `peritherm sweep` table (sweep.csv)."""
+    import csv
+    rows = {}
+    with open(path, newline="") as f:
+        for r in csv.DictReader(f):
+            v = num(r.get("cold_front.speed", "").replace("mm/s", "").strip())
+            w = num(r.get("domain.width", "").replace("mm", "").strip())
+            rows[key_of(v, w)] = r
+    return rows
+
+
+def cmd_compare(args):
+    pool = load_pool(data_root(args))
+    new = read_sweep_csv(args.sweep_csv)
+    grid = [key_of(v, w) for v in FIG6_SPEEDS for w in FIG6_WIDTHS]
+    stored_class = {}
+    for k in grid:
+        c = pool.get(k)
+        if c and c["status"][0] == "completed":
+            stored_class[k] = c["summary"].get("crack.class", "")
+    same, differ, missing, tips, walls = [], [], [], [], []
+    for k in grid:
+        r = new.get(k)
+        if not r or r.get("run.status") != "completed":
+            missing.append((k, (r or {}).get("run.status", "absent")))
+            continue
+        walls.append(num(r.get("run.wall_seconds")))
+        if k not in stored_class:
+            missing.append((k, "no stored point"))
+            continue
+        a, b = stored_class[k], r.get("crack.class", "")
+        if a == b:
+            same.append(k)
+        else:
+            v, w = k
+            nb = [stored_class.get(key_of(v, w + d)) for d in (-1, 1)]
+            boundary = any(x is not None and x != a for x in nb)
+            differ.append((k, a, b, boundary))
+        if a != "no_growth" and b != "no_growth":
+            tn = 1e3 * num(r.get("crack.tip_x"))
+            ts = 1e3 * num(pool[k]["summary"].get("crack.tip_x"))
+            if math.isfinite(tn) and math.isfinite(ts):
+                tips.append((k, tn - ts))
+    n = len(grid)
+    print("Fig. 6 grid: %d points; %d completed in %s; %d stored" % (n, n - len([m for m in missing if m[1] != "no stored point"]),
+                                                                  args.sweep_csv, len(stored_class)))
+    print("same class: %d; different: %d; not compared: %d" % (len(same), len(differ), len(missing)))
+    for (v, w), a, b, boundary in differ:
+        print("  v %s w %s: stored %s, new %s (%s)" % (fmt(v), fmt(w), a, b,
+                                                       "on a stored class boundary" if boundary else "NOT on a stored boundary"))
+    for (v, w), st in missing:
+        print("  v %s w %s: not compared (%s)" % (fmt(v), fmt(w), st))
+    if tips:
+        d = [abs(t) for _, t in tips]
+        worst = max(tips, key=lambda t: abs(t[1]))
+        print("tip x, new - stored, over %d points that grow in both: mean |d| %.3f mm, largest %.3f mm (v %s w %s)"
+              % (len(d), sum(d) / len(d), worst[1], fmt(worst[0][0]), fmt(worst[0][1])))
+    if walls:
+        print("case walls: %.1f-%.1f s (sum %.0f s)" % (min(walls), max(walls), sum(walls)))
+    need = int(math.ceil(0.9 * n))
+    off_boundary = [x for x in differ if not x[3]]
+    if missing:
+        best = len(same) + len(missing)
+        verdict = ("incomplete: %d of %d compared; at most %d could agree (the rule needs %d) -- no verdict"
+                   % (n - len(missing), n, best, need))
+        if best < need or off_boundary:
+            verdict = "NOT FIT already: " + ("%d points off a stored boundary" % len(off_boundary) if off_boundary
+                                             else "at most %d of %d can agree (rule: %d)" % (best, n, need))
+    elif len(same) >= need and not off_boundary:
+        verdict = "FIT for Fig. 6-scale scans: %d of %d same class (rule: %d), every other on a stored boundary" % (
+            len(same), n, need)
+    else:
+        verdict = "NOT FIT: %d of %d same class (rule: %d), %d differing off a stored boundary" % (
+            len(same), n, need, len(off_boundary))
+    print("rule (docs/validation.md, session 26): " + verdict)
+    return 0
+
+
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--data", help="folder holding fig6/, fig7/, fig8/ (default: the repository's data/)")
@@ -972,6 +1059,8 @@ def main(argv=None):
                    help="accept a case whose deck differs from the reference only in linear_pcg's preconditioner "
                         "keys (recorded in origin.txt and the CSV)")
     sub.add_parser("csv", help="rebuild data/fig6|7|8/sweep.csv")
+    c = sub.add_parser("compare", help="another sweep of the Fig. 6 grid (its sweep.csv) against the stored points")
+    c.add_argument("sweep_csv")
     sub.add_parser("check", help="every stored case's resolved deck against the reference")
     q = sub.add_parser("plot", help="draw Fig. 6, 7 or 8 and print its table")
     q.add_argument("--figure", type=int, choices=(6, 7, 8), required=True)
@@ -979,7 +1068,7 @@ def main(argv=None):
     args = p.parse_args(argv)
     try:
         return {"jobs": cmd_jobs, "ingest": cmd_ingest, "csv": cmd_csv, "check": cmd_check,
-                "plot": cmd_plot}[args.cmd](args)
+                "plot": cmd_plot, "compare": cmd_compare}[args.cmd](args)
     except Failure as e:
         sys.stderr.write("paper_ensemble: %s\n" % e)
         return 2

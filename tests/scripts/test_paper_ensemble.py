@@ -558,7 +558,47 @@ def test_device_batch_resume(tmp):
     check('run.status: "completed"' in summ and "run.steps: 3" in summ, summ)
 
 
-GROUPS = {"device_batch": ((), test_device_batch), "device_batch_resume": ((), test_device_batch_resume), "jobs": ((), test_jobs), "csv": ((), test_csv), "fit": ((), test_fit),
+def test_compare(tmp):
+    # the rule pre-registered in docs/validation.md (session 26): at least 76 of the 84 classes as stored,
+    # every other on a stored class boundary (a stored neighbour in w at the same speed of another class)
+    root = os.path.join(tmp, "data")
+    def stored_cls(w):
+        return "no_growth" if w < 10 else "irregular"
+    for v in pe.FIG6_SPEEDS:
+        for w in pe.FIG6_WIDTHS:
+            store(root, 6, v, w, cls=stored_cls(w))
+    def sweep_csv(name, change=None, drop=()):
+        path = os.path.join(tmp, name)
+        with open(path, "w") as f:
+            f.write("cold_front.speed,domain.width,crack.type,crack.wavelength,crack.amplitude,crack.tip_x,"
+                    "crack.branches,run.wall_seconds,run.status,run.error,case,crack.class,crack.edge_cracks\n")
+            for v in pe.FIG6_SPEEDS:
+                for w in pe.FIG6_WIDTHS:
+                    if (v, w) in drop:
+                        continue
+                    cls = (change or {}).get((v, w), stored_cls(w))
+                    f.write("%s mm/s,%d mm,x,,,0.0205,1,12.5,completed,,c,%s,0\n" % (pe.fmt(v), w, cls))
+        return path
+    rc, out = run("--data", root, "compare", sweep_csv("same.csv"))
+    check(rc == 0 and "same class: 84; different: 0" in out and "FIT for Fig. 6-scale scans: 84 of 84" in out, out)
+    check("mean |d| 0.500 mm, largest 0.500 mm" in out, "tip x difference: " + out)   # 20.5 - 20.0 mm
+    # w 9 and 10 sit on the stored boundary (no growth | irregular): 8 of them differ -> 76 of 84, fit
+    chg = {(v, w): ("irregular" if w == 9 else "no_growth") for v in pe.FIG6_SPEEDS[:4] for w in (9, 10)}
+    rc, out = run("--data", root, "compare", sweep_csv("edge.csv", chg))
+    check("FIT for Fig. 6-scale scans: 76 of 84" in out and out.count("on a stored class boundary") == 8, out)
+    chg[(0.5, 9)] = "irregular"   # a ninth: 75 of 84, not fit
+    rc, out = run("--data", root, "compare", sweep_csv("nine.csv", chg))
+    check("NOT FIT: 75 of 84" in out, out)
+    # one point off a boundary (w 15: both neighbours irregular as stored) -> not fit
+    rc, out = run("--data", root, "compare", sweep_csv("off.csv", {(0.2, 15): "stable_oscillation"}))
+    check("NOT FIT: 83 of 84 same class (rule: 76), 1 differing off a stored boundary" in out
+          and "v 0.2 w 15: stored irregular, new stable_oscillation (NOT on a stored boundary)" in out, out)
+    # a sweep cut short: no verdict while the rule can still go either way
+    rc, out = run("--data", root, "compare", sweep_csv("cut.csv", drop={(0.5, w) for w in range(5, 19)}))
+    check("incomplete: 70 of 84 compared; at most 84 could agree (the rule needs 76) -- no verdict" in out, out)
+
+
+GROUPS = {"device_batch": ((), test_device_batch), "device_batch_resume": ((), test_device_batch_resume), "jobs": ((), test_jobs), "csv": ((), test_csv), "fit": ((), test_fit), "compare": ((), test_compare),
           "ingest": (("yaml",), test_ingest), "plot": (("yaml", "numpy", "matplotlib"), test_plot),
           "cpu_batch": ((), test_cpu_batch)}
 
