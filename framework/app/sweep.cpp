@@ -38,6 +38,7 @@
 
 #include <algorithm>
 #include <cctype>
+#include <chrono>
 #include <csignal>
 #include <cstdio>
 #include <cstring>
@@ -48,6 +49,7 @@
 
 #include "app/commands.hpp"
 #include "core/error.hpp"
+#include "core/log.hpp"
 #include "app/sweep_plot.hpp"
 #include "app/stop_signals.hpp"
 #include "core/registry.hpp"
@@ -542,9 +544,10 @@ int run_local(Plan& plan, Executor& ex) {
   std::vector<std::optional<Outcome>> outcome(plan.cases.size());
   std::size_t skipped = 0, ran = 0;
   auto queue = plan.todo(skipped);
-  std::size_t next = 0;
+  std::size_t next = 0, finished = 0, failed = 0;
   int seen = 0;
   bool interrupted = false;
+  const auto t0 = std::chrono::steady_clock::now();
   while (true) {
     if (g_signal_count != seen) {
       seen = g_signal_count;
@@ -565,7 +568,16 @@ int run_local(Plan& plan, Executor& ex) {
         ++ran;
       }
     }
-    for (auto& [i, o] : ex.reap()) outcome[i] = o;
+    const auto reaped = ex.reap();
+    for (auto& [i, o] : reaped) {
+      outcome[i] = o;
+      ++finished;
+      failed += o.status == "failed";
+    }
+    if (!reaped.empty() && queue.size() > 1)  // progress of a long sweep: what is done, running, waiting
+      std::fprintf(stderr, "[sweep] %zu of %zu done (%zu failed), %zu running, %zu waiting; %s elapsed\n", finished,
+                   queue.size(), failed, ex.running(), interrupted ? 0 : queue.size() - next,
+                   format_duration(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count()).c_str());
     if (ex.running() == 0 && (interrupted || next >= queue.size())) break;
     sleep_ms(20);
   }
