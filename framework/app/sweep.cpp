@@ -605,8 +605,8 @@ int sweep_command(int argc, char** argv) {
   // 3.3x the cases an hour of one at a time at 67,500 nodes, 2.2x at 405,000)
   if (plan.mps && !plan.jobs_given) plan.jobs = 8;
   sweep::Executor ex(plan, plan.jobs);
-  // N cases at once share the cores (session 26: 8 cuda cases of 16 threads each on one H100's 16 cores
-  // ran 646 of 1600 steps in 450 s, their host phases 70-150 s where one case alone takes about 1 s)
+  // N cases at once share the cores (session 26: 8 cuda cases of 16 threads each on one H100 host's 16
+  // cores ran 646 of 1600 steps in 451 s: thermal 75 s, prepare 150 s, analysis 76 s of host phases)
   if (plan.jobs > 1) {
     const std::string t = ex.share_cores(static_cast<unsigned>(plan.jobs));
     if (!t.empty()) std::fprintf(stderr, "[sweep] %s (%u cores, %d cases at once)\n", t.c_str(),
