@@ -14,8 +14,8 @@
 #include <iostream>
 
 #include "app/commands.hpp"
+#include "app/process.hpp"
 
-extern char** environ;
 
 namespace peritherm {
 
@@ -95,13 +95,9 @@ int run_plot_tool(const std::vector<std::string>& args, std::string* why) {
   }
   // The environment of the child: ours, plus the switch that keeps the script from
   // printing its own "missing module" message (we print one for all interpreters).
-  std::vector<std::string> env_s;
-  for (char** e = environ; *e; ++e)
-    if (std::strncmp(*e, "PERITHERM_PLOT_QUIET_MISSING=", 29) != 0) env_s.push_back(*e);
-  env_s.push_back("PERITHERM_PLOT_QUIET_MISSING=1");
-  std::vector<char*> envp;
-  for (auto& s : env_s) envp.push_back(s.data());
-  envp.push_back(nullptr);
+  std::vector<std::string> env_s = environment_strings();
+  set_env_entry(env_s, "PERITHERM_PLOT_QUIET_MISSING", "1");
+  std::vector<char*> envp = c_pointers(env_s);
 
   std::string report;
   std::vector<std::string> seen;
@@ -120,9 +116,7 @@ int run_plot_tool(const std::vector<std::string>& args, std::string* why) {
     seen.push_back(canon);
     std::vector<std::string> argv_s = {found, script};
     argv_s.insert(argv_s.end(), args.begin(), args.end());
-    std::vector<char*> argv;
-    for (auto& s : argv_s) argv.push_back(s.data());
-    argv.push_back(nullptr);
+    std::vector<char*> argv = c_pointers(argv_s);
     pid_t pid = 0;
     const int rc = posix_spawn(&pid, found.c_str(), nullptr, nullptr, argv.data(), envp.data());
     if (rc != 0) {

@@ -48,6 +48,7 @@
 #include <thread>
 
 #include "app/commands.hpp"
+#include "app/process.hpp"
 #include "core/error.hpp"
 #include "core/log.hpp"
 #include "app/sweep_plot.hpp"
@@ -56,8 +57,6 @@
 #include "input/deck.hpp"
 #include "io/dir_lock.hpp"
 #include "run/builtin.hpp"
-
-extern char** environ;
 
 namespace peritherm {
 namespace sweep {
@@ -397,21 +396,17 @@ bool uses_cuda(const Plan& plan) {
 // ---------------------------------------------------------------------------
 // Local executor: cases as child processes of this process.
 
-Executor::Executor(const Plan& p, int slots) : plan_(p), slots_(slots) {
-  for (char** e = environ; *e; ++e) {
-    const std::string s = *e;
-    // The case is not an MPI program: do not let it (or a library it loads)
-    // believe it was launched by mpirun/srun.
-    if (s.rfind("OMPI_", 0) == 0 || s.rfind("PMI_", 0) == 0 || s.rfind("PMIX_", 0) == 0) continue;
-    env_.push_back(s);
-  }
+Executor::Executor(const Plan& p, int slots) : plan_(p), slots_(slots), env_(environment_strings()) {
+  // The case is not an MPI program: do not let it (or a library it loads)
+  // believe it was launched by mpirun/srun.
+  env_.erase(std::remove_if(env_.begin(), env_.end(),
+                            [](const std::string& s) {
+                              return s.rfind("OMPI_", 0) == 0 || s.rfind("PMI_", 0) == 0 || s.rfind("PMIX_", 0) == 0;
+                            }),
+             env_.end());
 }
 
-void Executor::set_env(const std::string& key, const std::string& value) {
-  env_.erase(std::remove_if(env_.begin(), env_.end(), [&](const std::string& s) { return s.rfind(key + "=", 0) == 0; }),
-             env_.end());
-  env_.push_back(key + "=" + value);
-}
+void Executor::set_env(const std::string& key, const std::string& value) { set_env_entry(env_, key, value); }
 
 std::string Executor::share_cores(unsigned sharers) {
   const char* v = std::getenv("OMP_NUM_THREADS");
@@ -419,7 +414,8 @@ std::string Executor::share_cores(unsigned sharers) {
   const unsigned cores = std::max(1u, std::thread::hardware_concurrency());
   const unsigned t = std::max(1u, cores / std::max(1u, sharers));
   set_env("OMP_NUM_THREADS", std::to_string(t));
-  return "OMP_NUM_THREADS=" + std::to_string(t) + " per case";
+  return "OMP_NUM_THREADS=" + std::to_string(t) + " per case (" + std::to_string(cores) + " cores, " +
+         std::to_string(sharers) + " cases at once)";
 }
 
 std::optional<Outcome> Executor::start(std::size_t i) {
@@ -438,12 +434,7 @@ std::optional<Outcome> Executor::start(std::size_t i) {
   for (const auto& s : plan_.sets) args.insert(args.end(), {"--set", s});
   for (std::size_t a = 0; a < plan_.cases[i].size(); ++a)
     args.insert(args.end(), {"--set", plan_.axes[a].key + "=" + plan_.cases[i][a]});
-  std::vector<char*> cargs, cenv;
-  for (auto& s : args) cargs.push_back(s.data());
-  cargs.push_back(nullptr);
-  std::vector<std::string> env = env_;
-  for (auto& s : env) cenv.push_back(s.data());
-  cenv.push_back(nullptr);
+  std::vector<char*> cargs = c_pointers(args), cenv = c_pointers(env_);
   const std::string log = (dir / "run.log").string();
   const pid_t parent = ::getpid();
   sigset_t all, old;
@@ -607,11 +598,9 @@ int sweep_command(int argc, char** argv) {
   sweep::Executor ex(plan, plan.jobs);
   // N cases at once share the cores (session 26: 8 cuda cases of 16 threads each on one H100 host's 16
   // cores ran 646 of 1600 steps in 451 s: thermal 75 s, prepare 150 s, analysis 76 s of host phases)
-  if (plan.jobs > 1) {
-    const std::string t = ex.share_cores(static_cast<unsigned>(plan.jobs));
-    if (!t.empty()) std::fprintf(stderr, "[sweep] %s (%u cores, %d cases at once)\n", t.c_str(),
-                                 std::max(1u, std::thread::hardware_concurrency()), plan.jobs);
-  }
+  if (plan.jobs > 1)
+    if (const std::string t = ex.share_cores(static_cast<unsigned>(plan.jobs)); !t.empty())
+      std::fprintf(stderr, "[sweep] %s\n", t.c_str());
   sweep::MpsDaemon mps;
   if (plan.mps) {
     if (int rc = mps.start(plan.out, ex)) return rc;

@@ -60,7 +60,7 @@ class Executor {
   void set_env(const std::string& key, const std::string& value);  // for every case started after
   // Unless OMP_NUM_THREADS is set already: every case started after gets this machine's cores shared by
   // `sharers` cases at once (at least 1 thread), so that N cases do not each start a thread a core
-  // (execution.threads 0 reads OMP_NUM_THREADS). Returns "OMP_NUM_THREADS=T per case" or "" when left as set.
+  // (execution.threads 0 reads OMP_NUM_THREADS). Returns "OMP_NUM_THREADS=T per case (C cores, S cases at once)", or "" when left as set.
   std::string share_cores(unsigned sharers);
   // Starts case i; an Outcome when it could not be started (busy, fork failed).
   std::optional<Outcome> start(std::size_t i);

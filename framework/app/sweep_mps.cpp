@@ -27,9 +27,8 @@
 #include <vector>
 
 #include "app/commands.hpp"
+#include "app/process.hpp"
 #include "app/sweep.hpp"
-
-extern char** environ;
 
 namespace peritherm::sweep {
 
@@ -38,21 +37,12 @@ MpsDaemon::~MpsDaemon() { stop(); }
 // Runs the control program with `args`, the daemon of pipe folder `pipe` (and the log folder) in its
 // environment and `input` on its standard input; its exit status (-1: could not start it).
 int MpsDaemon::control(const fs::path& pipe, const std::vector<std::string>& args, const std::string& input) const {
-  std::vector<std::string> env;
-  for (char** e = environ; *e; ++e) {
-    const std::string s = *e;
-    if (s.rfind("CUDA_MPS_PIPE_DIRECTORY=", 0) == 0 || s.rfind("CUDA_MPS_LOG_DIRECTORY=", 0) == 0) continue;
-    env.push_back(s);
-  }
-  env.push_back("CUDA_MPS_PIPE_DIRECTORY=" + pipe.string());
-  env.push_back("CUDA_MPS_LOG_DIRECTORY=" + log_dir_.string());
+  std::vector<std::string> env = environment_strings();
+  set_env_entry(env, "CUDA_MPS_PIPE_DIRECTORY", pipe.string());
+  set_env_entry(env, "CUDA_MPS_LOG_DIRECTORY", log_dir_.string());
   std::vector<std::string> argv = {exe_};
   argv.insert(argv.end(), args.begin(), args.end());
-  std::vector<char*> cargv, cenv;
-  for (auto& s : argv) cargv.push_back(s.data());
-  cargv.push_back(nullptr);
-  for (auto& s : env) cenv.push_back(s.data());
-  cenv.push_back(nullptr);
+  std::vector<char*> cargv = c_pointers(argv), cenv = c_pointers(env);
   int in[2];
   if (::pipe(in) != 0) return -1;
   posix_spawn_file_actions_t fa;
