@@ -535,7 +535,7 @@ int run_local(Plan& plan, Executor& ex) {
   std::vector<std::optional<Outcome>> outcome(plan.cases.size());
   std::size_t skipped = 0, ran = 0;
   auto queue = plan.todo(skipped);
-  std::size_t next = 0, finished = 0, failed = 0;
+  std::size_t next = 0, ended = 0, completed = 0, failed = 0;
   int seen = 0;
   bool interrupted = false;
   const auto t0 = std::chrono::steady_clock::now();
@@ -562,12 +562,13 @@ int run_local(Plan& plan, Executor& ex) {
     const auto reaped = ex.reap();
     for (auto& [i, o] : reaped) {
       outcome[i] = o;
-      ++finished;
+      ++ended;
+      completed += o.status == "completed";
       failed += o.status == "failed";
     }
-    if (!reaped.empty() && queue.size() > 1)  // progress of a long sweep: what is done, running, waiting
-      std::fprintf(stderr, "[sweep] %zu of %zu done (%zu failed), %zu running, %zu waiting; %s elapsed\n", finished,
-                   queue.size(), failed, ex.running(), interrupted ? 0 : queue.size() - next,
+    if (!reaped.empty() && queue.size() > 1)  // progress of a long sweep: what has ended, is running, waits
+      std::fprintf(stderr, "[sweep] %zu of %zu ended (%zu completed, %zu failed), %zu running, %zu waiting; %s elapsed\n",
+                   ended, queue.size(), completed, failed, ex.running(), interrupted ? 0 : queue.size() - next,
                    format_duration(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count()).c_str());
     if (ex.running() == 0 && (interrupted || next >= queue.size())) break;
     sleep_ms(20);

@@ -127,7 +127,7 @@ TEST_CASE("sweep runs cases in parallel and skips finished ones on restart", "[c
   CHECK(logs == 4);
   // progress of the sweep: a line as each case ends
   // (two cases that end within one poll share a line, so only the last line's counts are fixed)
-  CHECK_THAT(r.out, Catch::Contains("[sweep] 4 of 4 done (0 failed), 0 running, 0 waiting;"));
+  CHECK_THAT(r.out, Catch::Contains("[sweep] 4 of 4 ended (4 completed, 0 failed), 0 running, 0 waiting;"));
   const std::string csv = read(d / "s" / "sweep.csv");
   CHECK_THAT(csv, Catch::StartsWith("thermal.T_gap,domain.width,crack.type"));
   int rows = 0;
